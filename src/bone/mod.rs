@@ -1,0 +1,164 @@
+//! The bone model: two closed shells (outer cortex and medullary canal) in
+//! one labelled mesh, the centerline with its frames, the radius and
+//! thickness profiles, the diaphysis interval and metadata.
+
+mod centerline;
+mod shaft;
+
+pub use centerline::{AxialCoord, Centerline};
+pub use shaft::{ShaftError, ShaftParams, shaft_bone};
+
+/// Check shaft parameters without building the bone.
+pub fn shaft_bone_check(p: &ShaftParams) -> Result<(), ShaftError> {
+    p.validate()
+}
+
+use crate::mesh::Mesh;
+use serde::{Deserialize, Serialize};
+
+/// Which long bone.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BoneKind {
+    /// Femur (AO/OTA segment 32).
+    Femur,
+    /// Tibia (42).
+    Tibia,
+    /// Fibula (4F2).
+    Fibula,
+    /// Humerus (12).
+    Humerus,
+    /// Radius (2R2).
+    Radius,
+    /// Ulna (2U2).
+    Ulna,
+}
+
+impl BoneKind {
+    /// Every bone kind.
+    pub const ALL: [BoneKind; 6] = [
+        BoneKind::Femur,
+        BoneKind::Tibia,
+        BoneKind::Fibula,
+        BoneKind::Humerus,
+        BoneKind::Radius,
+        BoneKind::Ulna,
+    ];
+
+    /// Lower-case name, as in configs and tables.
+    pub fn name(self) -> &'static str {
+        match self {
+            BoneKind::Femur => "femur",
+            BoneKind::Tibia => "tibia",
+            BoneKind::Fibula => "fibula",
+            BoneKind::Humerus => "humerus",
+            BoneKind::Radius => "radius",
+            BoneKind::Ulna => "ulna",
+        }
+    }
+
+    /// Parse a lower-case name.
+    pub fn parse(s: &str) -> Option<BoneKind> {
+        BoneKind::ALL.into_iter().find(|b| b.name() == s.to_ascii_lowercase())
+    }
+
+    /// AO/OTA diaphyseal segment code (`32` for the femur shaft, …).
+    pub fn ao_segment(self) -> &'static str {
+        match self {
+            BoneKind::Femur => "32",
+            BoneKind::Tibia => "42",
+            BoneKind::Fibula => "4F2",
+            BoneKind::Humerus => "12",
+            BoneKind::Radius => "2R2",
+            BoneKind::Ulna => "2U2",
+        }
+    }
+}
+
+/// Body side.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Side {
+    /// Left.
+    Left,
+    /// Right.
+    Right,
+}
+
+/// Sex of the population statistics a bone was drawn from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Sex {
+    /// Female.
+    Female,
+    /// Male.
+    Male,
+}
+
+/// One sample of the radius and thickness profiles.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
+pub struct ProfileSample {
+    /// Arc length along the centerline, mm.
+    pub v: f64,
+    /// Generalized radius R(v): mean radius of the outer cross-section, mm.
+    pub radius: f64,
+    /// Cortical thickness t(v) = R(v) − r_canal(v), mm (0 where there is no canal).
+    pub thickness: f64,
+}
+
+/// Where a bone came from and what it is.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct BoneMeta {
+    /// A stable identifier (`femur_m_r_s0`, a file stem, …).
+    pub id: String,
+    /// Which bone.
+    pub kind: BoneKind,
+    /// Body side.
+    pub side: Side,
+    /// Sex, when known.
+    pub sex: Option<Sex>,
+    /// `procedural` or the file it was imported from.
+    pub source: String,
+    /// Licence of the geometry.
+    pub licence: String,
+    /// Named parameters (mm unless the name says otherwise): length, diameters, …
+    pub params: Vec<(String, f64)>,
+}
+
+/// A hollow long bone ready to be fractured.
+#[derive(Clone, Debug)]
+pub struct Bone {
+    /// Both shells in one mesh: faces labelled `OuterCortex` form the closed
+    /// outer shell (outward), faces labelled `Canal` the closed canal shell
+    /// (oriented into the canal, so the pair bounds the cortical solid).
+    pub mesh: Mesh,
+    /// Centerline, proximal to distal.
+    pub centerline: Centerline,
+    /// R(v) and t(v), sorted by `v`.
+    pub profile: Vec<ProfileSample>,
+    /// Diaphysis interval [v0, v1] in mm of arc length.
+    pub diaphysis: [f64; 2],
+    /// Metadata.
+    pub meta: BoneMeta,
+}
+
+impl Bone {
+    /// R(v) and t(v) at `v`, linearly interpolated (clamped at the ends).
+    pub fn profile_at(&self, v: f64) -> ProfileSample {
+        let p = &self.profile;
+        let i = p.partition_point(|s| s.v < v);
+        if i == 0 {
+            return ProfileSample { v, ..p[0] };
+        }
+        if i >= p.len() {
+            return ProfileSample { v, ..p[p.len() - 1] };
+        }
+        let (a, b) = (p[i - 1], p[i]);
+        let s = if b.v > a.v { (v - a.v) / (b.v - a.v) } else { 0.0 };
+        ProfileSample {
+            v,
+            radius: a.radius + s * (b.radius - a.radius),
+            thickness: a.thickness + s * (b.thickness - a.thickness),
+        }
+    }
+}

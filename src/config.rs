@@ -1,0 +1,224 @@
+//! The run configuration (TOML): what to generate, where, and how.
+//!
+//! Every field has a default; unknown keys and bad values are errors that
+//! name the file, line and column.
+
+use crate::bone::ShaftParams;
+use crate::fracture::FractureOptions;
+use crate::mesh::io::Format;
+use crate::pattern::{AoType, TransverseParams};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// The configuration embedded in the binary: `bonefrac generate` without `--config` runs it.
+pub const EMBEDDED_DEFAULT: &str = include_str!("../configs/quickstart.toml");
+
+/// A whole run.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    /// Name, output folder, size and seed.
+    pub dataset: DatasetConfig,
+    /// The bone to fracture.
+    #[serde(default)]
+    pub bone: ShaftParams,
+    /// Which fracture types to sample, and their sampler parameters.
+    #[serde(default)]
+    pub patterns: PatternConfig,
+    /// Cutting, closing and roughness.
+    #[serde(default)]
+    pub fracture: FractureOptions,
+    /// What files to write.
+    #[serde(default)]
+    pub output: OutputConfig,
+}
+
+/// Name, output folder, size and seed of a dataset.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct DatasetConfig {
+    /// Dataset name (letters, digits, `_`, `-`).
+    pub name: String,
+    /// Output folder, relative to the working directory. Default value: `outputs/<name>`.
+    #[serde(default)]
+    pub output: Option<PathBuf>,
+    /// Number of cases. Default value: 8.
+    #[serde(default = "default_cases")]
+    pub cases: u32,
+    /// Run seed: every case's seed is derived from it and the case index. Default value: 0.
+    #[serde(default)]
+    pub seed: u64,
+    /// Attempts per case before it is recorded as failed (each rejection draws a new pattern). Default value: 20.
+    #[serde(default = "default_attempts")]
+    pub max_attempts: u32,
+}
+
+fn default_cases() -> u32 {
+    8
+}
+fn default_attempts() -> u32 {
+    20
+}
+
+/// Which fracture types to sample.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct PatternConfig {
+    /// AO/OTA types to draw from, uniformly. Default value: `["A3"]`.
+    pub types: Vec<String>,
+    /// Parameters of the A3 transverse sampler.
+    pub transverse: TransverseParams,
+    /// Fracture centre range as a share of the diaphysis, from its proximal end. Default value: [0.2, 0.8].
+    pub centre_range: [f64; 2],
+}
+
+impl Default for PatternConfig {
+    fn default() -> Self {
+        PatternConfig { types: vec!["A3".into()], transverse: TransverseParams::default(), centre_range: [0.2, 0.8] }
+    }
+}
+
+/// What to write per case.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutputConfig {
+    /// Mesh formats for the fragments. Default value: `["ply"]`.
+    pub formats: Vec<Format>,
+    /// Also write the intact bone. Default value: false.
+    pub intact: bool,
+}
+
+impl Default for OutputConfig {
+    fn default() -> Self {
+        OutputConfig { formats: vec![Format::Ply], intact: false }
+    }
+}
+
+/// A configuration could not be read or is invalid.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// The TOML does not parse or does not fit the schema.
+    #[error("{path}:{line}:{column}: {message}")]
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line.
+        line: usize,
+        /// 1-based column.
+        column: usize,
+        /// What is wrong.
+        message: String,
+    },
+    /// A value is out of range.
+    #[error("{path}: {field}: {message}")]
+    Invalid {
+        /// The file.
+        path: PathBuf,
+        /// The field, dotted (`dataset.cases`).
+        field: String,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+impl Config {
+    /// Read and validate a config file.
+    pub fn load(path: &Path) -> Result<Config, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io { path: path.to_path_buf(), source })?;
+        Config::parse(&text, path)
+    }
+
+    /// Parse and validate TOML text; `path` names it in messages.
+    pub fn parse(text: &str, path: &Path) -> Result<Config, ConfigError> {
+        let cfg: Config = toml::from_str(text).map_err(|e| {
+            let (line, column) = e
+                .span()
+                .map(|s| {
+                    let before = &text[..s.start.min(text.len())];
+                    let line = before.matches('\n').count() + 1;
+                    let column = before.len() - before.rfind('\n').map(|i| i + 1).unwrap_or(0) + 1;
+                    (line, column)
+                })
+                .unwrap_or((1, 1));
+            ConfigError::Parse { path: path.to_path_buf(), line, column, message: e.message().to_string() }
+        })?;
+        cfg.validate(path)?;
+        Ok(cfg)
+    }
+
+    fn validate(&self, path: &Path) -> Result<(), ConfigError> {
+        let bad = |field: &str, message: String| ConfigError::Invalid { path: path.to_path_buf(), field: field.into(), message };
+        let name = &self.dataset.name;
+        if name.is_empty() || !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-') {
+            return Err(bad("dataset.name", format!("'{name}' must be non-empty letters, digits, '_' or '-'")));
+        }
+        if self.dataset.cases == 0 {
+            return Err(bad("dataset.cases", "must be at least 1".into()));
+        }
+        if self.dataset.max_attempts == 0 {
+            return Err(bad("dataset.max_attempts", "must be at least 1".into()));
+        }
+        if self.patterns.types.is_empty() {
+            return Err(bad("patterns.types", "list at least one AO/OTA type".into()));
+        }
+        for t in &self.patterns.types {
+            match AoType::parse(t) {
+                Some(AoType::A3) => {}
+                Some(other) => {
+                    return Err(bad(
+                        "patterns.types",
+                        format!("type {} is not available in this version (A3 only)", other.code()),
+                    ))
+                }
+                None => return Err(bad("patterns.types", format!("'{t}' is not an AO/OTA diaphyseal type (A1..C3)"))),
+            }
+        }
+        let [a, b] = self.patterns.centre_range;
+        if !(0.0..=1.0).contains(&a) || !(0.0..=1.0).contains(&b) || a > b {
+            return Err(bad("patterns.centre_range", format!("[{a}, {b}] must be within [0, 1] and increasing")));
+        }
+        let t = &self.patterns.transverse;
+        if !(t.max_angle_deg > 0.0 && t.max_angle_deg < 30.0) {
+            return Err(bad("patterns.transverse.max_angle_deg", format!("{} must be in (0, 30) degrees for A3", t.max_angle_deg)));
+        }
+        if !(t.inner_radius_ratio > 0.0 && t.inner_radius_ratio < 1.0) {
+            return Err(bad("patterns.transverse.inner_radius_ratio", format!("{} must be in (0, 1)", t.inner_radius_ratio)));
+        }
+        for (f, v) in [("waviness_sd", t.waviness_sd), ("jag_sd", t.jag_sd), ("max_bevel", t.max_bevel)] {
+            if !(v.is_finite() && (0.0..=2.0).contains(&v)) {
+                return Err(bad(&format!("patterns.transverse.{f}"), format!("{v} must be in [0, 2] R")));
+            }
+        }
+        if !(8..=100_000).contains(&t.points) {
+            return Err(bad("patterns.transverse.points", format!("{} must be in 8..=100000", t.points)));
+        }
+        let p = &self.fracture.perturbation;
+        if !(p.amplitude_mm.iter().all(|a| a.is_finite() && *a >= 0.0 && *a <= 5.0)) {
+            return Err(bad("fracture.perturbation.amplitude_mm", format!("{:?} must be within [0, 5] mm", p.amplitude_mm)));
+        }
+        if !(p.feature_mm.is_finite() && p.feature_mm > 0.0) {
+            return Err(bad("fracture.perturbation.feature_mm", format!("{} must be positive", p.feature_mm)));
+        }
+        if !(self.fracture.surface_spacing_mm.is_finite() && self.fracture.surface_spacing_mm >= 0.0) {
+            return Err(bad("fracture.surface_spacing_mm", "must be 0 (automatic) or positive".into()));
+        }
+        if self.output.formats.is_empty() {
+            return Err(bad("output.formats", "list at least one of \"ply\", \"obj\", \"stl\"".into()));
+        }
+        crate::bone::shaft_bone_check(&self.bone).map_err(|e| bad("bone", e.to_string()))?;
+        Ok(())
+    }
+
+    /// The output folder: `dataset.output`, or `outputs/<name>`.
+    pub fn output_dir(&self) -> PathBuf {
+        self.dataset.output.clone().unwrap_or_else(|| PathBuf::from("outputs").join(&self.dataset.name))
+    }
+}

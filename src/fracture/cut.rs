@@ -1,0 +1,511 @@
+//! Cut insertion into one shell: the pattern's polylines of one layer are
+//! inserted into the shell's triangles (subdivision: exact cut points on
+//! triangle edges, each computed once per mesh edge), crossed triangles are
+//! re-triangulated, and every face of the shell is labelled with its pattern
+//! region by a flood fill that must agree with the pattern on both sides of
+//! every cut.
+
+use super::FractureError;
+use super::split::{SplitPoint, embed, triangulate_polygon};
+use crate::mesh::Mesh;
+use crate::pattern::{Layer, Pattern};
+use glam::{DVec2, DVec3};
+use std::collections::HashMap;
+
+/// Chart coordinates (pattern units) of the vertices in the fracture zone.
+pub(crate) struct Chart {
+    /// x in turns, [0, 1), per vertex of the intact mesh; NaN outside the zone.
+    pub x: Vec<f64>,
+    /// y in units of R, per vertex of the intact mesh; NaN outside the zone.
+    pub y: Vec<f64>,
+}
+
+/// The result of cutting one shell.
+pub(crate) struct LayerCut {
+    /// Faces of this shell after cutting (global vertex ids) and their region.
+    pub faces: Vec<([u32; 3], u32)>,
+    /// For each pattern edge, the cut vertices along it in pattern order
+    /// (for a closed loop the first vertex is repeated at the end).
+    pub lines: Vec<Vec<u32>>,
+    /// For each pattern edge, the region of the face that traverses the first
+    /// cut segment `lines[e][0] → lines[e][1]` in its winding.
+    pub forward_region: Vec<u32>,
+    /// Quality (inradius/circumradius, 1 = equilateral) of the crossed faces before cutting.
+    pub quality_before: Vec<f64>,
+    /// Quality of the faces that replaced them.
+    pub quality_after: Vec<f64>,
+}
+
+/// Normalised triangle quality: 2·inradius/circumradius (1 for equilateral, 0 for degenerate).
+pub(crate) fn quality(a: DVec3, b: DVec3, c: DVec3) -> f64 {
+    let (la, lb, lc) = ((b - c).length(), (c - a).length(), (a - b).length());
+    let s = 0.5 * (la + lb + lc);
+    let area = (b - a).cross(c - a).length() * 0.5;
+    if area <= 0.0 || s <= 0.0 {
+        return 0.0;
+    }
+    let r_in = area / s;
+    let r_circ = la * lb * lc / (4.0 * area);
+    (2.0 * r_in / r_circ).clamp(0.0, 1.0)
+}
+
+fn orient(a: DVec2, b: DVec2, c: DVec2) -> f64 {
+    robust::orient2d(
+        robust::Coord { x: a.x, y: a.y },
+        robust::Coord { x: b.x, y: b.y },
+        robust::Coord { x: c.x, y: c.y },
+    )
+}
+
+/// Side of `p` relative to the directed mesh edge i→j, with ties broken the
+/// same way for both faces of the edge: +1 left, −1 right.
+fn side(ids: (u32, u32), pi: DVec2, pj: DVec2, p: DVec2) -> i32 {
+    let (lo, hi, flip) = if ids.0 < ids.1 { (pi, pj, 1) } else { (pj, pi, -1) };
+    let o = orient(lo, hi, p);
+    flip * if o < 0.0 { -1 } else { 1 }
+}
+
+struct Grid {
+    nx: usize,
+    ny: usize,
+    y0: f64,
+    dy: f64,
+    cells: Vec<Vec<u32>>, // zone-face indices
+}
+
+impl Grid {
+    fn cells_of(&self, xlo: f64, xhi: f64, ylo: f64, yhi: f64) -> impl Iterator<Item = usize> + '_ {
+        let ix0 = (xlo * self.nx as f64).floor() as i64;
+        let ix1 = (xhi * self.nx as f64).floor() as i64;
+        let iy0 = (((ylo - self.y0) / self.dy).floor() as i64).clamp(0, self.ny as i64 - 1);
+        let iy1 = (((yhi - self.y0) / self.dy).floor() as i64).clamp(0, self.ny as i64 - 1);
+        let nx = self.nx as i64;
+        let ix1 = ix1.min(ix0 + nx - 1);
+        (iy0..=iy1).flat_map(move |iy| (ix0..=ix1).map(move |ix| (iy as usize) * self.nx + ix.rem_euclid(nx) as usize))
+    }
+}
+
+/// A point of the cut line: a pattern vertex inside a face, or a crossing of a mesh edge.
+#[derive(Clone, Copy)]
+enum Event {
+    Point { zf: u32, vid: u32 },
+    Cross { edge: (u32, u32), vid: u32 },
+}
+
+impl Event {
+    fn vid(&self) -> u32 {
+        match *self {
+            Event::Point { vid, .. } | Event::Cross { vid, .. } => vid,
+        }
+    }
+}
+
+/// Cut the shell formed by `faces` (indices into `mesh.triangles`; `zone[k]`
+/// tells whether face `faces[k]` is in the charted fracture zone).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn cut_layer(
+    mesh: &Mesh,
+    faces: &[usize],
+    zone: &[bool],
+    chart: &Chart,
+    pattern: &Pattern,
+    layer: Layer,
+    positions: &mut Vec<DVec3>,
+    outside_region: &dyn Fn([u32; 3]) -> u32,
+) -> Result<LayerCut, FractureError> {
+    let lname = match layer {
+        Layer::Outer => "outer",
+        Layer::Inner => "canal",
+    };
+    let reject = |m: String| FractureError::Rejected(format!("{lname} shell: {m}"));
+    let zf: Vec<usize> = faces.iter().zip(zone).filter(|(_, z)| **z).map(|(f, _)| *f).collect();
+    if zf.is_empty() {
+        return Err(reject("no faces in the fracture zone".into()));
+    }
+    // Chart corners of each zone face, unwrapped relative to its first corner.
+    let corner_chart = |f: usize| -> [DVec2; 3] {
+        let t = mesh.triangles[f];
+        let x0 = chart.x[t[0] as usize];
+        t.map(|v| {
+            let x = chart.x[v as usize];
+            DVec2::new(x + (x0 - x).round(), chart.y[v as usize])
+        })
+    };
+    let charts: Vec<[DVec2; 3]> = zf.iter().map(|&f| corner_chart(f)).collect();
+    // Orientation of the chart relative to the mesh winding; must be uniform.
+    let mut pos_n = 0usize;
+    let mut neg_n = 0usize;
+    for c in &charts {
+        let o = orient(c[0], c[1], c[2]);
+        if o > 0.0 {
+            pos_n += 1;
+        } else if o < 0.0 {
+            neg_n += 1;
+        }
+    }
+    let sigma: i32 = if pos_n >= neg_n { 1 } else { -1 };
+    if pos_n.min(neg_n) > 0 {
+        return Err(reject(format!(
+            "the mesh folds in the (φ, v) chart of the fracture zone ({} of {} faces inverted)",
+            pos_n.min(neg_n),
+            charts.len()
+        )));
+    }
+
+    // Bucket zone faces in a grid over the chart.
+    let (mut ylo, mut yhi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for c in &charts {
+        for p in c {
+            ylo = ylo.min(p.y);
+            yhi = yhi.max(p.y);
+        }
+    }
+    let n = charts.len();
+    let aspect = (yhi - ylo).max(1e-9);
+    let nx = ((n as f64 / aspect).sqrt().ceil() as usize).clamp(1, 4096);
+    let ny = ((n as f64 * aspect).sqrt().ceil() as usize).clamp(1, 4096);
+    let mut grid = Grid { nx, ny, y0: ylo, dy: aspect / ny as f64 * (1.0 + 1e-12), cells: vec![Vec::new(); nx * ny] };
+    for (k, c) in charts.iter().enumerate() {
+        let xl = c.iter().map(|p| p.x).fold(f64::INFINITY, f64::min);
+        let xh = c.iter().map(|p| p.x).fold(f64::NEG_INFINITY, f64::max);
+        let yl = c.iter().map(|p| p.y).fold(f64::INFINITY, f64::min);
+        let yh = c.iter().map(|p| p.y).fold(f64::NEG_INFINITY, f64::max);
+        let cells: Vec<usize> = grid.cells_of(xl, xh, yl, yh).collect();
+        for cell in cells {
+            grid.cells[cell].push(k as u32);
+        }
+    }
+    // Zone-face index by mesh face, and the zone faces of each undirected edge.
+    let mut edge_faces: HashMap<(u32, u32), Vec<u32>> = HashMap::with_capacity(n * 2);
+    for (k, &f) in zf.iter().enumerate() {
+        let t = mesh.triangles[f];
+        for i in 0..3 {
+            let (a, b) = (t[i], t[(i + 1) % 3]);
+            edge_faces.entry((a.min(b), a.max(b))).or_default().push(k as u32);
+        }
+    }
+
+    let locate = |p: DVec2| -> Option<u32> {
+        let x = crate::pattern::wrap01(p.x);
+        for cell in grid.cells_of(x, x, p.y, p.y) {
+            for &k in &grid.cells[cell] {
+                let t = mesh.triangles[zf[k as usize]];
+                let c = charts[k as usize];
+                let shift = (x - c[0].x).round();
+                let q = DVec2::new(x - shift, p.y);
+                let inside = (0..3).all(|i| {
+                    let j = (i + 1) % 3;
+                    sigma * side((t[i], t[j]), c[i], c[j], q) > 0
+                });
+                if inside {
+                    return Some(k);
+                }
+            }
+        }
+        None
+    };
+
+    // Per zone face: crossing points on its edges (by edge key) and interior points.
+    let mut crossings: HashMap<(u32, u32), Vec<(f64, u32)>> = HashMap::new(); // t along lo→hi, vid
+    let mut interior: HashMap<u32, Vec<(u32, [f64; 3])>> = HashMap::new(); // zone face → (vid, bary)
+    let mut constraints: HashMap<u32, Vec<[u32; 2]>> = HashMap::new(); // zone face → segments
+    let mut lines = Vec::with_capacity(pattern.edges.len());
+    let mut forward_region = Vec::with_capacity(pattern.edges.len());
+    let mut node_vid: HashMap<u32, u32> = HashMap::new();
+    let mut sides: Vec<(u32, u32, u32, u32)> = Vec::new(); // (a, b, left, right) per constraint
+
+    for (ei, e) in pattern.edges.iter().enumerate() {
+        let line = e.line(layer);
+        let closed = e.start.is_none();
+        let mut events: Vec<Event> = Vec::new();
+        let mut point_event = |i: usize, p: DVec2, positions: &mut Vec<DVec3>, node_vid: &mut HashMap<u32, u32>| -> Result<Event, FractureError> {
+            let k = locate(p).ok_or_else(|| reject(format!("pattern edge {ei} point {i} lies outside the charted fracture zone")))?;
+            let node = if i == 0 { e.start } else if i == line.len() - 1 { e.end } else { None };
+            if let Some(nd) = node {
+                if let Some(&vid) = node_vid.get(&nd) {
+                    return Ok(Event::Point { zf: k, vid });
+                }
+            }
+            let c = charts[k as usize];
+            let shift = (crate::pattern::wrap01(p.x) - c[0].x).round();
+            let q = DVec2::new(crate::pattern::wrap01(p.x) - shift, p.y);
+            let area = orient(c[0], c[1], c[2]);
+            let bary = [orient(c[1], c[2], q) / area, orient(c[2], c[0], q) / area, orient(c[0], c[1], q) / area];
+            let [a, b, cc] = mesh.corners(zf[k as usize]);
+            let vid = positions.len() as u32;
+            positions.push(a * bary[0] + b * bary[1] + cc * bary[2]);
+            interior.entry(k).or_default().push((vid, bary));
+            if let Some(nd) = node {
+                node_vid.insert(nd, vid);
+            }
+            Ok(Event::Point { zf: k, vid })
+        };
+        let last = if closed { line.len() - 1 } else { line.len() };
+        for i in 0..last {
+            let p = DVec2::new(line[i][0], line[i][1]);
+            events.push(point_event(i, p, positions, &mut node_vid)?);
+            let q = if i + 1 < line.len() { DVec2::new(line[i + 1][0], line[i + 1][1]) } else { break };
+            // Crossings of segment p→q with mesh edges of the faces its box touches.
+            let (xl, xh) = (p.x.min(q.x), p.x.max(q.x));
+            let base = xl.floor();
+            let mut seen: Vec<(u32, u32)> = Vec::new();
+            let mut hits: Vec<(f64, (u32, u32), f64)> = Vec::new(); // (τ along p→q, edge, t along lo→hi)
+            for cell in grid.cells_of(xl - base, xh - base, p.y.min(q.y), p.y.max(q.y)) {
+                for &k in &grid.cells[cell] {
+                    let t = mesh.triangles[zf[k as usize]];
+                    for j in 0..3 {
+                        let (a, b) = (t[j], t[(j + 1) % 3]);
+                        let key = (a.min(b), a.max(b));
+                        if seen.contains(&key) {
+                            continue;
+                        }
+                        seen.push(key);
+                        let pa = DVec2::new(chart.x[key.0 as usize], chart.y[key.0 as usize]);
+                        let xb = chart.x[key.1 as usize];
+                        let pb = DVec2::new(xb + (pa.x - xb).round(), chart.y[key.1 as usize]);
+                        let s0 = (pa.x - p.x).round();
+                        for s in [s0 - 1.0, s0, s0 + 1.0] {
+                            let (pp, qq) = (DVec2::new(p.x + s, p.y), DVec2::new(q.x + s, q.y));
+                            let o1 = orient(pp, qq, pa);
+                            let o2 = orient(pp, qq, pb);
+                            let s1 = o1 >= 0.0;
+                            let s2 = o2 >= 0.0;
+                            if s1 == s2 {
+                                continue;
+                            }
+                            let o3 = orient(pa, pb, pp);
+                            let o4 = orient(pa, pb, qq);
+                            if (o3 >= 0.0) == (o4 >= 0.0) {
+                                continue;
+                            }
+                            let tau = o3 / (o3 - o4);
+                            let te = o1 / (o1 - o2);
+                            hits.push((tau, key, te));
+                        }
+                    }
+                }
+            }
+            hits.sort_by(|a, b| a.0.total_cmp(&b.0));
+            for (_, key, te) in hits {
+                let vid = positions.len() as u32;
+                positions.push(positions[key.0 as usize].lerp(positions[key.1 as usize], te));
+                crossings.entry(key).or_default().push((te, vid));
+                events.push(Event::Cross { edge: key, vid });
+            }
+        }
+        if closed {
+            let first = events[0];
+            events.push(first);
+        } else {
+            // The last point was pushed in the loop (i = len - 1).
+        }
+        // Chain consecutive events through the face they share.
+        let faces_of = |ev: &Event| -> Vec<u32> {
+            match *ev {
+                Event::Point { zf, .. } => vec![zf],
+                Event::Cross { edge, .. } => edge_faces.get(&edge).cloned().unwrap_or_default(),
+            }
+        };
+        for w in events.windows(2) {
+            let fa = faces_of(&w[0]);
+            let fb = faces_of(&w[1]);
+            let common: Vec<u32> = fa.iter().copied().filter(|f| fb.contains(f)).collect();
+            if common.len() != 1 {
+                return Err(reject(format!(
+                    "pattern edge {ei}: consecutive cut points share {} faces (expected one): degenerate geometry or the line leaves the zone",
+                    common.len()
+                )));
+            }
+            if w[0].vid() == w[1].vid() {
+                return Err(reject(format!("pattern edge {ei}: repeated cut point")));
+            }
+            constraints.entry(common[0]).or_default().push([w[0].vid(), w[1].vid()]);
+            sides.push((w[0].vid(), w[1].vid(), e.left, e.right));
+        }
+        let vids: Vec<u32> = events.iter().map(|e| e.vid()).collect();
+        lines.push(vids);
+        forward_region.push(u32::MAX);
+    }
+
+    // Split every zone face that the cut touches.
+    let mut out_faces: Vec<[u32; 3]> = Vec::with_capacity(faces.len() + 4 * constraints.len());
+    let mut zone_out: Vec<bool> = Vec::with_capacity(out_faces.capacity());
+    let mut quality_before = Vec::new();
+    let mut quality_after = Vec::new();
+    let zf_index: HashMap<usize, u32> = zf.iter().enumerate().map(|(k, &f)| (f, k as u32)).collect();
+    for (fi, &f) in faces.iter().enumerate() {
+        let t = mesh.triangles[f];
+        let k = if zone[fi] { zf_index.get(&f).copied() } else { None };
+        let touched = k.is_some_and(|k| {
+            constraints.contains_key(&k)
+                || interior.contains_key(&k)
+                || (0..3).any(|i| crossings.contains_key(&(t[i].min(t[(i + 1) % 3]), t[i].max(t[(i + 1) % 3]))))
+        });
+        if !touched {
+            out_faces.push(t);
+            zone_out.push(k.is_some());
+            continue;
+        }
+        let k = k.unwrap();
+        let [a, b, c] = mesh.corners(f);
+        quality_before.push(quality(a, b, c));
+        let e2 = embed(a, b, c);
+        let mut pts: Vec<SplitPoint> = Vec::new();
+        let mut boundary = Vec::new();
+        let mut local: HashMap<u32, usize> = HashMap::new();
+        for i in 0..3 {
+            let j = (i + 1) % 3;
+            local.insert(t[i], pts.len());
+            boundary.push(pts.len());
+            pts.push(SplitPoint { id: t[i], pos: e2[i] });
+            let key = (t[i].min(t[j]), t[i].max(t[j]));
+            if let Some(list) = crossings.get(&key) {
+                let mut along: Vec<(f64, u32)> = list.iter().map(|&(te, vid)| (if t[i] == key.0 { te } else { 1.0 - te }, vid)).collect();
+                along.sort_by(|x, y| x.0.total_cmp(&y.0));
+                for (s, vid) in along {
+                    local.insert(vid, pts.len());
+                    boundary.push(pts.len());
+                    pts.push(SplitPoint { id: vid, pos: e2[i].lerp(e2[j], s) });
+                }
+            }
+        }
+        if let Some(list) = interior.get(&k) {
+            for &(vid, bary) in list {
+                local.insert(vid, pts.len());
+                pts.push(SplitPoint { id: vid, pos: e2[0] * bary[0] + e2[1] * bary[1] + e2[2] * bary[2] });
+            }
+        }
+        let cons: Vec<[usize; 2]> = constraints
+            .get(&k)
+            .map(|v| v.iter().map(|s| [local[&s[0]], local[&s[1]]]).collect())
+            .unwrap_or_default();
+        let tris = triangulate_polygon(&pts, &boundary, &cons)
+            .ok_or_else(|| reject(format!("cannot re-triangulate face {f}: cut points coincide or cross")))?;
+        let area0 = (b - a).cross(c - a).length();
+        let area1: f64 = tris
+            .iter()
+            .map(|t| (positions[t[1] as usize] - positions[t[0] as usize]).cross(positions[t[2] as usize] - positions[t[0] as usize]).length())
+            .sum();
+        if (area1 - area0).abs() > 1e-6 * area0.max(1e-12) {
+            return Err(reject(format!("re-triangulation of face {f} does not cover it (area {area1} vs {area0})")));
+        }
+        for st in tris {
+            quality_after.push(quality(positions[st[0] as usize], positions[st[1] as usize], positions[st[2] as usize]));
+            out_faces.push(st);
+            zone_out.push(true);
+        }
+    }
+
+    // Flood fill the zone faces across uncut edges.
+    let mut is_cut: HashMap<(u32, u32), (u32, u32)> = HashMap::with_capacity(sides.len());
+    for &(a, b, l, r) in &sides {
+        is_cut.insert((a, b), (l, r));
+    }
+    let zone_idx: Vec<usize> = (0..out_faces.len()).filter(|&i| zone_out[i]).collect();
+    let mut parent: Vec<usize> = (0..zone_idx.len()).collect();
+    fn find(p: &mut [usize], mut x: usize) -> usize {
+        while p[x] != x {
+            p[x] = p[p[x]];
+            x = p[x];
+        }
+        x
+    }
+    let mut edge_use: HashMap<(u32, u32), Vec<(usize, bool)>> = HashMap::with_capacity(zone_idx.len() * 2);
+    for (zi, &oi) in zone_idx.iter().enumerate() {
+        let t = out_faces[oi];
+        for i in 0..3 {
+            let (a, b) = (t[i], t[(i + 1) % 3]);
+            edge_use.entry((a.min(b), a.max(b))).or_default().push((zi, a < b));
+        }
+    }
+    // Region requirements per face: (zone index, region).
+    let mut wants: Vec<(usize, u32)> = Vec::new();
+    for (key, uses) in &edge_use {
+        let cut = is_cut.get(key).map(|&(l, r)| (key.0, l, r)).or_else(|| is_cut.get(&(key.1, key.0)).map(|&(l, r)| (key.1, l, r)));
+        match (cut, uses.len()) {
+            (Some((from, l, r)), 2) => {
+                for &(zi, lo_to_hi) in uses {
+                    // Does this face traverse the cut in the pattern direction (from → other)?
+                    let forward = (from == key.0) == lo_to_hi;
+                    let left_side = (sigma > 0) == forward;
+                    wants.push((zi, if left_side { l } else { r }));
+                }
+            }
+            (None, 2) => {
+                let (a, b) = (find(&mut parent, uses[0].0), find(&mut parent, uses[1].0));
+                if a != b {
+                    parent[a.max(b)] = a.min(b);
+                }
+            }
+            (None, 1) => {
+                // Zone border: the face beyond is outside the pattern's y range.
+                let y = 0.5 * (chart.y[key.0 as usize] + chart.y[key.1 as usize]);
+                wants.push((uses[0].0, if y < 0.0 { 0 } else { 1 }));
+            }
+            (Some(_), m) => return Err(reject(format!("a cut edge is used by {m} faces"))),
+            (None, m) => {
+                let fs: Vec<[u32; 3]> = uses.iter().map(|u| out_faces[zone_idx[u.0]]).collect();
+                return Err(reject(format!("a mesh edge {key:?} in the fracture zone is used by {m} faces: not manifold {fs:?} nv0={}", mesh.positions.len())));
+            }
+        }
+    }
+    let mut comp_region: HashMap<usize, u32> = HashMap::new();
+    for &(zi, r) in &wants {
+        let root = find(&mut parent, zi);
+        match comp_region.get(&root) {
+            Some(&r0) if r0 != r => {
+                return Err(reject(format!(
+                    "a flood-fill component meets pattern regions {r0} and {r}: the cut does not separate them"
+                )));
+            }
+            _ => {
+                comp_region.insert(root, r);
+            }
+        }
+    }
+    let mut region_of_out = vec![u32::MAX; out_faces.len()];
+    for (zi, &oi) in zone_idx.iter().enumerate() {
+        let root = find(&mut parent, zi);
+        let r = match comp_region.get(&root) {
+            Some(&r) => r,
+            None => {
+                let t = out_faces[oi];
+                // An island touching no cut and no border: place it by its first vertex's chart.
+                let v = t[0] as usize;
+                let (x, y) = if v < chart.x.len() { (chart.x[v], chart.y[v]) } else { (f64::NAN, f64::NAN) };
+                if !x.is_finite() {
+                    return Err(reject("an isolated island of faces in the zone cannot be placed".into()));
+                }
+                let r = pattern.region_at(layer, x, y);
+                comp_region.insert(root, r);
+                r
+            }
+        };
+        region_of_out[oi] = r;
+    }
+    let mut out = Vec::with_capacity(out_faces.len());
+    let mut present = vec![false; pattern.regions.len()];
+    for (oi, t) in out_faces.iter().enumerate() {
+        // Faces beyond the zone are proximal or distal by which end they lie beyond.
+        let r = if zone_out[oi] { region_of_out[oi] } else { outside_region(*t) };
+        out.push((*t, r));
+        present[r as usize] = true;
+    }
+    if let Some(r) = present.iter().position(|p| !p) {
+        return Err(reject(format!("pattern region {r} ({}) has no triangles after cutting", pattern.regions[r].role.name())));
+    }
+    // Band orientation reference: which region's face runs along the first cut segment forwards.
+    for (ei, vids) in lines.iter().enumerate() {
+        let (a, b) = (vids[0], vids[1]);
+        let key = (a.min(b), a.max(b));
+        let uses = &edge_use[&key];
+        let mut found = None;
+        for &(zi, lo_to_hi) in uses {
+            if (a < b) == lo_to_hi {
+                found = Some(region_of_out[zone_idx[zi]]);
+            }
+        }
+        forward_region[ei] = found.ok_or_else(|| reject(format!("pattern edge {ei}: no face runs along its first cut segment")))?;
+    }
+    Ok(LayerCut { faces: out, lines, forward_region, quality_before, quality_after })
+}

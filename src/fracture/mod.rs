@@ -1,0 +1,347 @@
+//! The fracture engine: place a pattern on a bone, cut both cortical
+//! shells, close the fracture surfaces between them, and assemble one
+//! closed, labelled mesh per fragment.
+//!
+//! Pipeline: [`Placement`] → chart the fracture zone (v, φ) → `cut::cut_layer`
+//! for the outer and the canal shell → `close::build_band` per pattern edge
+//! (shared by the two fragments it separates, reversed for one) → fragments.
+
+mod close;
+mod cut;
+mod split;
+
+pub use close::Perturbation;
+
+use crate::bone::Bone;
+use crate::mesh::{self, Label, Mesh};
+use crate::pattern::{Layer, Pattern, Role, wrap01};
+use rand::SeedableRng;
+use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+
+/// Where and how a pattern sits on a bone.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Placement {
+    /// Fracture centre, mm of arc length along the centerline.
+    pub v_center: f64,
+    /// Rotation of the pattern's x = 0 about the axis, radians from anterior.
+    pub phi0: f64,
+    /// Generalized radius R at the centre, mm: the pattern's y unit.
+    pub radius: f64,
+}
+
+/// Options of the fracture engine.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+#[non_exhaustive]
+pub struct FractureOptions {
+    /// Extra height charted above and below the pattern, in units of R. Default value: 0.6.
+    pub zone_margin_r: f64,
+    /// Spacing of interior points of the fracture surface, mm; 0 = the median
+    /// length of the cut segments, clamped to [0.4, 3] mm. Default value: 0.
+    pub surface_spacing_mm: f64,
+    /// Roughness of the fracture surface.
+    pub perturbation: Perturbation,
+    /// Check every fragment (closed, manifold, oriented, no degenerate faces) and the volume sum. Default value: true.
+    pub check: bool,
+    /// Largest allowed relative difference between the fragments' total volume and the intact volume. Default value: 1e-6.
+    pub volume_tolerance: f64,
+}
+
+impl Default for FractureOptions {
+    fn default() -> Self {
+        FractureOptions {
+            zone_margin_r: 0.6,
+            surface_spacing_mm: 0.0,
+            perturbation: Perturbation::default(),
+            check: true,
+            volume_tolerance: 1e-6,
+        }
+    }
+}
+
+/// Why a case could not be fractured.
+#[derive(Debug, thiserror::Error)]
+pub enum FractureError {
+    /// The pattern cannot be cut on this bone; the case is rejected with this reason.
+    #[error("rejected: {0}")]
+    Rejected(String),
+    /// The result broke an invariant (a bug, reported rather than written).
+    #[error("invariant violated: {0}")]
+    Invariant(String),
+}
+
+/// One fragment: a closed, labelled mesh.
+#[derive(Clone, Debug)]
+pub struct Fragment {
+    /// Index of the pattern region (and the fragment id in the mesh).
+    pub region: u32,
+    /// What the fragment is.
+    pub role: Role,
+    /// The closed mesh, faces labelled outer cortex / canal / fracture.
+    pub mesh: Mesh,
+    /// Volume, mm³.
+    pub volume: f64,
+    /// Area per label, mm², indexed by `Label::code()`.
+    pub areas: [f64; 4],
+}
+
+/// Triangle-quality statistics (2·inradius/circumradius; 1 = equilateral).
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct Quality {
+    /// Faces crossed by the cut, before cutting.
+    pub crossed_faces: usize,
+    /// Mean quality of those faces.
+    pub mean_before: f64,
+    /// Worst quality of those faces.
+    pub min_before: f64,
+    /// Faces that replaced them.
+    pub split_faces: usize,
+    /// Mean quality of the split faces.
+    pub mean_after: f64,
+    /// Worst quality of the split faces.
+    pub min_after: f64,
+}
+
+/// The fractured bone.
+#[derive(Clone, Debug)]
+pub struct Fractured {
+    /// One fragment per pattern region, in region order.
+    pub fragments: Vec<Fragment>,
+    /// Volume of the intact bone, mm³.
+    pub intact_volume: f64,
+    /// Cut quality over both shells.
+    pub quality: Quality,
+    /// The roughness amplitude drawn for this case, mm.
+    pub perturbation_amplitude_mm: f64,
+}
+
+#[derive(Clone, Copy, PartialEq)]
+enum Class {
+    Proximal,
+    Zone,
+    Distal,
+}
+
+/// Fracture `bone` along `pattern` placed at `placement`. Pure: the same
+/// inputs and `seed` give the same fragments, bit for bit.
+pub fn fracture(
+    bone: &Bone,
+    pattern: &Pattern,
+    placement: &Placement,
+    opts: &FractureOptions,
+    seed: u64,
+) -> Result<Fractured, FractureError> {
+    pattern.check_structure().map_err(|e| FractureError::Rejected(e.to_string()))?;
+    let r = placement.radius;
+    if !(r.is_finite() && r > 0.0) {
+        return Err(FractureError::Rejected(format!("generalized radius {r} mm is not positive")));
+    }
+    let (ylo, yhi) = pattern.y_range();
+    let m = opts.zone_margin_r.max(0.05);
+    let v_lo = placement.v_center + (ylo - m) * r;
+    let v_hi = placement.v_center + (yhi + m) * r;
+    let [d0, d1] = bone.diaphysis;
+    if v_lo < d0 || v_hi > d1 {
+        return Err(FractureError::Rejected(format!(
+            "the pattern spans v = {v_lo:.1}..{v_hi:.1} mm, outside the diaphysis {d0:.1}..{d1:.1} mm"
+        )));
+    }
+    for k in 0..=8 {
+        let v = v_lo + (v_hi - v_lo) * k as f64 / 8.0;
+        if bone.profile_at(v).thickness <= 0.0 {
+            return Err(FractureError::Rejected(format!("no medullary canal at v = {v:.1} mm")));
+        }
+    }
+
+    // Classify and chart the vertices (one linear pass; only zone vertices are located).
+    let cl = &bone.centerline;
+    let (c_lo, t_lo, _, _) = cl.frame_at(v_lo);
+    let (c_hi, t_hi, _, _) = cl.frame_at(v_hi);
+    let mirror = if bone.meta.side == crate::bone::Side::Left { -1.0 } else { 1.0 };
+    let nv = bone.mesh.positions.len();
+    let mut class = vec![Class::Proximal; nv];
+    let mut chart = cut::Chart { x: vec![f64::NAN; nv], y: vec![f64::NAN; nv] };
+    for (i, p) in bone.mesh.positions.iter().enumerate() {
+        if (*p - c_lo).dot(t_lo) < 0.0 {
+            class[i] = Class::Proximal;
+            continue;
+        }
+        if (*p - c_hi).dot(t_hi) > 0.0 {
+            class[i] = Class::Distal;
+            continue;
+        }
+        match cl.locate(*p, v_lo - r, v_hi + r) {
+            Some(a) if a.v < v_lo => class[i] = Class::Proximal,
+            Some(a) if a.v > v_hi => class[i] = Class::Distal,
+            Some(a) => {
+                class[i] = Class::Zone;
+                chart.x[i] = wrap01((mirror * a.phi - placement.phi0) / std::f64::consts::TAU);
+                chart.y[i] = (a.v - placement.v_center) / r;
+            }
+            None => return Err(FractureError::Rejected(format!("vertex {i} cannot be placed on the centerline"))),
+        }
+    }
+    let mut positions = bone.mesh.positions.clone();
+    let outside_region = |t: [u32; 3]| -> u32 {
+        if t.iter().any(|&v| class[v as usize] == Class::Proximal) { 0 } else { 1 }
+    };
+    let mut cuts = Vec::with_capacity(2);
+    for (label, layer) in [(Label::OuterCortex, Layer::Outer), (Label::Canal, Layer::Inner)] {
+        let faces: Vec<usize> = (0..bone.mesh.triangles.len()).filter(|&f| bone.mesh.labels[f] == label).collect();
+        let zone: Vec<bool> = faces
+            .iter()
+            .map(|&f| bone.mesh.triangles[f].iter().all(|&v| class[v as usize] == Class::Zone))
+            .collect();
+        for &f in &faces {
+            let t = bone.mesh.triangles[f];
+            let has = |c: Class| t.iter().any(|&v| class[v as usize] == c);
+            if has(Class::Proximal) && has(Class::Distal) {
+                return Err(FractureError::Rejected("the fracture zone is thinner than a mesh edge: mesh too coarse".into()));
+            }
+        }
+        cuts.push(cut::cut_layer(&bone.mesh, &faces, &zone, &chart, pattern, layer, &mut positions, &outside_region)?);
+    }
+    let (outer, inner) = (&cuts[0], &cuts[1]);
+
+    // Surface spacing: the median cut segment length unless given.
+    let h = if opts.surface_spacing_mm > 0.0 {
+        opts.surface_spacing_mm
+    } else {
+        let mut lens: Vec<f64> = outer
+            .lines
+            .iter()
+            .flat_map(|l| l.windows(2).map(|w| positions[w[0] as usize].distance(positions[w[1] as usize])))
+            .collect();
+        lens.sort_by(f64::total_cmp);
+        lens.get(lens.len() / 2).copied().unwrap_or(1.0).clamp(0.4, 3.0)
+    };
+
+    // Node segments, shared by every band meeting at the node.
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+    let field = close::Field::new(&opts.perturbation, &mut rng);
+    let mut node_seg: HashMap<u32, Vec<u32>> = HashMap::new();
+    for (ei, e) in pattern.edges.iter().enumerate() {
+        for (node, k) in [(e.start, 0usize), (e.end, usize::MAX)] {
+            if let Some(n) = node {
+                if !node_seg.contains_key(&n) {
+                    let (o, i) = if k == 0 {
+                        (outer.lines[ei][0], inner.lines[ei][0])
+                    } else {
+                        (*outer.lines[ei].last().unwrap(), *inner.lines[ei].last().unwrap())
+                    };
+                    let seg = close::node_segment(&mut positions, o, i, h);
+                    node_seg.insert(n, seg);
+                }
+            }
+        }
+    }
+    // Bands, each built once and given to both of its fragments.
+    let mut bands: Vec<(u32, u32, Vec<[u32; 3]>)> = Vec::new(); // (region of forward winding, other, tris)
+    for (ei, e) in pattern.edges.iter().enumerate() {
+        let (o, i) = (&outer.lines[ei], &inner.lines[ei]);
+        let (start, end) = match (e.start, e.end) {
+            (Some(s), Some(t)) => (node_seg[&s].clone(), node_seg[&t].clone()),
+            _ => {
+                let seg = close::node_segment(&mut positions, o[0], i[0], h);
+                (seg.clone(), seg)
+            }
+        };
+        let tris = close::build_band(&mut positions, o, i, &start, &end, h, &field, &mut rng)?;
+        let fwd = outer.forward_region[ei];
+        let other = if fwd == e.left { e.right } else if fwd == e.right { e.left } else {
+            return Err(FractureError::Invariant(format!("edge {ei}: region {fwd} along the cut is neither side")));
+        };
+        bands.push((fwd, other, tris));
+    }
+
+    // Assemble fragments.
+    let intact_volume = mesh::signed_volume(&bone.mesh);
+    let mut fragments = Vec::with_capacity(pattern.regions.len());
+    let mut remap = vec![u32::MAX; positions.len()];
+    for (ri, region) in pattern.regions.iter().enumerate() {
+        let ri = ri as u32;
+        let mut fm = Mesh::default();
+        let mut used: Vec<u32> = Vec::new();
+        let mut add = |fm: &mut Mesh, t: [u32; 3], label: Label| {
+            let lt = t.map(|v| {
+                let slot = &mut remap[v as usize];
+                if *slot == u32::MAX {
+                    *slot = fm.positions.len() as u32;
+                    fm.positions.push(positions[v as usize]);
+                    used.push(v);
+                }
+                *slot
+            });
+            fm.triangles.push(lt);
+            fm.labels.push(label);
+            fm.fragments.push(ri as u16);
+        };
+        for (cut, label) in [(outer, Label::OuterCortex), (inner, Label::Canal)] {
+            for &(t, reg) in &cut.faces {
+                if reg == ri {
+                    add(&mut fm, t, label);
+                }
+            }
+        }
+        for (fwd, other, tris) in &bands {
+            if *fwd == ri {
+                for t in tris {
+                    add(&mut fm, [t[0], t[2], t[1]], Label::Fracture);
+                }
+            } else if *other == ri {
+                for t in tris {
+                    add(&mut fm, *t, Label::Fracture);
+                }
+            }
+        }
+        // Reset the remap slots this fragment used.
+        for v in used {
+            remap[v as usize] = u32::MAX;
+        }
+        let volume = mesh::signed_volume(&fm);
+        let areas = mesh::area_by_label(&fm);
+        fragments.push(Fragment { region: ri, role: region.role, mesh: fm, volume, areas });
+    }
+
+    let q = |v: &[f64]| {
+        if v.is_empty() {
+            (0.0, 0.0)
+        } else {
+            (v.iter().sum::<f64>() / v.len() as f64, v.iter().copied().fold(f64::INFINITY, f64::min))
+        }
+    };
+    let before: Vec<f64> = outer.quality_before.iter().chain(&inner.quality_before).copied().collect();
+    let after: Vec<f64> = outer.quality_after.iter().chain(&inner.quality_after).copied().collect();
+    let (mb, nb) = q(&before);
+    let (ma, na) = q(&after);
+    let result = Fractured {
+        fragments,
+        intact_volume,
+        quality: Quality { crossed_faces: before.len(), mean_before: mb, min_before: nb, split_faces: after.len(), mean_after: ma, min_after: na },
+        perturbation_amplitude_mm: field.amplitude(),
+    };
+    if opts.check {
+        check_fractured(&result, opts.volume_tolerance)?;
+    }
+    Ok(result)
+}
+
+/// Check the invariants of a fractured bone: every fragment a valid solid,
+/// volumes adding up to the intact volume within `tolerance` (relative).
+pub fn check_fractured(f: &Fractured, tolerance: f64) -> Result<(), FractureError> {
+    for frag in &f.fragments {
+        mesh::check_solid(&frag.mesh).map_err(|e| {
+            FractureError::Invariant(format!("fragment {} ({}): {e}", frag.region, frag.role.name()))
+        })?;
+    }
+    let total: f64 = f.fragments.iter().map(|g| g.volume).sum();
+    let rel = (total - f.intact_volume).abs() / f.intact_volume.abs().max(1e-300);
+    if rel > tolerance {
+        return Err(FractureError::Invariant(format!(
+            "fragment volumes sum to {total:.6} mm³, intact {:.6} mm³ (relative difference {rel:.2e})",
+            f.intact_volume
+        )));
+    }
+    Ok(())
+}

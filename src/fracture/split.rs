@@ -1,0 +1,107 @@
+//! Re-triangulate one crossed mesh triangle with spade's constrained
+//! Delaunay triangulation in the triangle's own plane.
+
+use glam::{DVec2, DVec3};
+use spade::handles::FixedFaceHandle;
+use spade::{ConstrainedDelaunayTriangulation, Point2, Triangulation};
+
+/// A point of the split: its global vertex id and its 2D position in the
+/// triangle's plane.
+pub(crate) struct SplitPoint {
+    pub id: u32,
+    pub pos: DVec2,
+}
+
+/// Embed triangle (a, b, c) in 2D with a at the origin and b on +x, keeping
+/// its orientation (counter-clockwise in 2D).
+pub(crate) fn embed(a: DVec3, b: DVec3, c: DVec3) -> [DVec2; 3] {
+    let ab = b - a;
+    let ac = c - a;
+    let ex = ab.normalize();
+    let n = ab.cross(ac);
+    let ey = n.cross(ab).normalize();
+    [DVec2::ZERO, DVec2::new(ab.length(), 0.0), DVec2::new(ac.dot(ex), ac.dot(ey))]
+}
+
+/// Triangulate the polygon bounded by `boundary` (indices into `points`,
+/// counter-clockwise, a closed loop) with the `constraints` (index pairs)
+/// inside it. Returns triangles of global ids, counter-clockwise, covering
+/// exactly the inside of the boundary. `None` if points coincide or
+/// constraints cross.
+pub(crate) fn triangulate_polygon(
+    points: &[SplitPoint],
+    boundary: &[usize],
+    constraints: &[[usize; 2]],
+) -> Option<Vec<[u32; 3]>> {
+    let mut cdt: ConstrainedDelaunayTriangulation<Point2<f64>> = ConstrainedDelaunayTriangulation::new();
+    let mut handles = Vec::with_capacity(points.len());
+    for p in points {
+        let h = cdt.insert(Point2::new(p.pos.x, p.pos.y)).ok()?;
+        handles.push(h);
+    }
+    if cdt.num_vertices() != points.len() || handles.iter().enumerate().any(|(k, h)| h.index() != k) {
+        return None; // two points coincide
+    }
+    let mut add = |a: usize, b: usize| -> Option<()> {
+        if a == b {
+            return None;
+        }
+        if !cdt.can_add_constraint(handles[a], handles[b]) {
+            return None;
+        }
+        cdt.add_constraint(handles[a], handles[b]);
+        Some(())
+    };
+    for k in 0..boundary.len() {
+        add(boundary[k], boundary[(k + 1) % boundary.len()])?;
+    }
+    for c in constraints {
+        add(c[0], c[1])?;
+    }
+    // Flood from the outer face across non-constraint edges: what it reaches is outside.
+    let n_faces = cdt.num_all_faces();
+    let mut outside = vec![false; n_faces];
+    let mut stack: Vec<FixedFaceHandle<spade::handles::InnerTag>> = Vec::new();
+    for e in cdt.convex_hull() {
+        if cdt.is_constraint_edge(e.as_undirected().fix()) {
+            continue;
+        }
+        for f in [e.face(), e.rev().face()] {
+            if let Some(inner) = f.as_inner() {
+                if !outside[inner.fix().index()] {
+                    outside[inner.fix().index()] = true;
+                    stack.push(inner.fix());
+                }
+            }
+        }
+    }
+    while let Some(f) = stack.pop() {
+        for e in cdt.face(f).adjacent_edges() {
+            if cdt.is_constraint_edge(e.as_undirected().fix()) {
+                continue;
+            }
+            if let Some(nb) = e.rev().face().as_inner() {
+                let i = nb.fix().index();
+                if !outside[i] {
+                    outside[i] = true;
+                    stack.push(nb.fix());
+                }
+            }
+        }
+    }
+    let index_of = |h: spade::handles::FixedVertexHandle| h.index();
+    // handles[k].index() == k because points were inserted in order without duplicates.
+    let mut out = Vec::new();
+    for face in cdt.inner_faces() {
+        if outside[face.fix().index()] {
+            continue;
+        }
+        let v = face.vertices();
+        out.push([
+            points[index_of(v[0].fix())].id,
+            points[index_of(v[1].fix())].id,
+            points[index_of(v[2].fix())].id,
+        ]);
+    }
+    Some(out)
+}

@@ -1,0 +1,299 @@
+//! Checks of a mesh as a solid: closed, edge-manifold, consistently and
+//! outward oriented, no degenerate or duplicate faces.
+//!
+//! `check_mesh` measures and lists every problem; `check_solid` turns the
+//! list into an error. Both are usable from tests, from `--check` and after
+//! every stage.
+
+use super::measure::{connected_components, point_inside, signed_volume_of, triangle_area};
+use super::Mesh;
+use serde::Serialize;
+
+/// Tolerances of the mesh checks.
+#[derive(Clone, Copy, Debug)]
+#[non_exhaustive]
+pub struct CheckOptions {
+    /// A face whose area is at most this fraction of the squared bounding-box
+    /// diagonal is degenerate. Unitless. Default value: 1e-14.
+    pub degenerate_area_fraction: f64,
+}
+
+impl Default for CheckOptions {
+    fn default() -> Self {
+        CheckOptions {
+            degenerate_area_fraction: 1e-14,
+        }
+    }
+}
+
+/// One kind of defect, with how often it occurs and one example.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Problem {
+    /// The per-face arrays or indices are inconsistent, or a coordinate is not finite.
+    BadBuffers {
+        /// What is wrong.
+        detail: String,
+    },
+    /// The mesh has no faces.
+    Empty,
+    /// Edges used by a single face (the surface has holes).
+    OpenEdges {
+        /// How many.
+        count: usize,
+        /// One such edge (vertex indices).
+        example: [u32; 2],
+    },
+    /// Edges used by more than two faces.
+    NonManifoldEdges {
+        /// How many.
+        count: usize,
+        /// One such edge.
+        example: [u32; 2],
+    },
+    /// Edges whose two faces traverse them in the same direction (inconsistent winding).
+    InconsistentWinding {
+        /// How many.
+        count: usize,
+        /// One such edge.
+        example: [u32; 2],
+    },
+    /// Faces of zero area (repeated or collinear corners).
+    DegenerateFaces {
+        /// How many.
+        count: usize,
+        /// One such face index.
+        example: usize,
+    },
+    /// Faces that repeat another face's three vertices.
+    DuplicateFaces {
+        /// How many.
+        count: usize,
+        /// One such face index.
+        example: usize,
+    },
+    /// Components whose faces point inwards (negative volume, not a cavity of another component).
+    InwardOrientation {
+        /// How many components.
+        count: usize,
+        /// Signed volume of one of them in mm³.
+        example_volume: f64,
+    },
+}
+
+impl std::fmt::Display for Problem {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Problem::BadBuffers { detail } => write!(f, "bad buffers: {detail}"),
+            Problem::Empty => write!(f, "the mesh has no faces"),
+            Problem::OpenEdges { count, example } => {
+                write!(f, "{count} open edge(s) used by one face only, e.g. vertices {example:?}: the surface has holes")
+            }
+            Problem::NonManifoldEdges { count, example } => {
+                write!(f, "{count} non-manifold edge(s) used by more than two faces, e.g. vertices {example:?}")
+            }
+            Problem::InconsistentWinding { count, example } => {
+                write!(f, "{count} edge(s) with inconsistent winding (both faces run the same way), e.g. vertices {example:?}")
+            }
+            Problem::DegenerateFaces { count, example } => {
+                write!(f, "{count} degenerate face(s) of zero area, e.g. face {example}")
+            }
+            Problem::DuplicateFaces { count, example } => {
+                write!(f, "{count} duplicate face(s), e.g. face {example}")
+            }
+            Problem::InwardOrientation { count, example_volume } => write!(
+                f,
+                "{count} component(s) oriented inwards (signed volume {example_volume:.3} mm³ and not a cavity inside another component)"
+            ),
+        }
+    }
+}
+
+/// What the checks found, with the measures they computed on the way.
+#[derive(Clone, Debug, Serialize)]
+pub struct MeshReport {
+    /// Number of faces.
+    pub faces: usize,
+    /// Number of vertices.
+    pub vertices: usize,
+    /// Connected components (by shared vertices).
+    pub components: usize,
+    /// Signed volume in mm³.
+    pub volume: f64,
+    /// Every defect found; empty for a valid solid.
+    pub problems: Vec<Problem>,
+}
+
+impl MeshReport {
+    /// True when no problem was found.
+    pub fn is_valid(&self) -> bool {
+        self.problems.is_empty()
+    }
+}
+
+/// The mesh is not a valid solid; carries every problem found.
+#[derive(Debug, thiserror::Error)]
+#[error("{}", .problems.iter().map(|p| p.to_string()).collect::<Vec<_>>().join("; "))]
+pub struct MeshCheckError {
+    /// Every defect found.
+    pub problems: Vec<Problem>,
+}
+
+/// Run every check and measure; never fails, lists problems instead.
+pub fn check_mesh(mesh: &Mesh, opts: &CheckOptions) -> MeshReport {
+    let mut problems = Vec::new();
+    let mut report = MeshReport {
+        faces: mesh.triangles.len(),
+        vertices: mesh.positions.len(),
+        components: 0,
+        volume: 0.0,
+        problems: Vec::new(),
+    };
+    if let Err(detail) = mesh.validate_buffers() {
+        report.problems.push(Problem::BadBuffers { detail });
+        return report;
+    }
+    if mesh.triangles.is_empty() {
+        report.problems.push(Problem::Empty);
+        return report;
+    }
+
+    // Edges: (lo, hi, +1 if traversed lo→hi else -1), sorted.
+    let mut edges: Vec<(u32, u32, i8)> = Vec::with_capacity(mesh.triangles.len() * 3);
+    for t in &mesh.triangles {
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            if a == b {
+                continue;
+            }
+            edges.push(if a < b { (a, b, 1) } else { (b, a, -1) });
+        }
+    }
+    edges.sort_unstable();
+    let (mut open, mut nonman, mut wind) = ((0, [0, 0]), (0, [0, 0]), (0, [0, 0]));
+    let mut i = 0;
+    while i < edges.len() {
+        let mut j = i;
+        while j < edges.len() && edges[j].0 == edges[i].0 && edges[j].1 == edges[i].1 {
+            j += 1;
+        }
+        let e = [edges[i].0, edges[i].1];
+        match j - i {
+            1 => {
+                open.0 += 1;
+                open.1 = e;
+            }
+            2 => {
+                if edges[i].2 == edges[i + 1].2 {
+                    wind.0 += 1;
+                    wind.1 = e;
+                }
+            }
+            _ => {
+                nonman.0 += 1;
+                nonman.1 = e;
+            }
+        }
+        i = j;
+    }
+    if open.0 > 0 {
+        problems.push(Problem::OpenEdges { count: open.0, example: open.1 });
+    }
+    if nonman.0 > 0 {
+        problems.push(Problem::NonManifoldEdges { count: nonman.0, example: nonman.1 });
+    }
+    if wind.0 > 0 {
+        problems.push(Problem::InconsistentWinding { count: wind.0, example: wind.1 });
+    }
+
+    // Degenerate faces.
+    let diag2 = mesh
+        .bounding_box()
+        .map(|(lo, hi)| (hi - lo).length_squared())
+        .unwrap_or(0.0);
+    let min_area = opts.degenerate_area_fraction * diag2;
+    let mut degenerate = (0, 0);
+    for f in 0..mesh.triangles.len() {
+        let t = mesh.triangles[f];
+        let [a, b, c] = mesh.corners(f);
+        if t[0] == t[1] || t[1] == t[2] || t[0] == t[2] || triangle_area(a, b, c) <= min_area {
+            if degenerate.0 == 0 {
+                degenerate.1 = f;
+            }
+            degenerate.0 += 1;
+        }
+    }
+    if degenerate.0 > 0 {
+        problems.push(Problem::DegenerateFaces { count: degenerate.0, example: degenerate.1 });
+    }
+
+    // Duplicate faces (same vertex set).
+    let mut keys: Vec<([u32; 3], usize)> = mesh
+        .triangles
+        .iter()
+        .enumerate()
+        .map(|(f, t)| {
+            let mut k = *t;
+            k.sort_unstable();
+            (k, f)
+        })
+        .collect();
+    keys.sort_unstable();
+    let mut dup = (0, 0);
+    for w in keys.windows(2) {
+        if w[0].0 == w[1].0 {
+            if dup.0 == 0 {
+                dup.1 = w[1].1;
+            }
+            dup.0 += 1;
+        }
+    }
+    if dup.0 > 0 {
+        problems.push(Problem::DuplicateFaces { count: dup.0, example: dup.1 });
+    }
+
+    // Orientation per component: negative components must be cavities.
+    let (comp, ncomp) = connected_components(mesh);
+    let mut faces_of: Vec<Vec<usize>> = vec![Vec::new(); ncomp];
+    for (f, &c) in comp.iter().enumerate() {
+        faces_of[c as usize].push(f);
+    }
+    let vols: Vec<f64> = faces_of
+        .iter()
+        .map(|fs| signed_volume_of(mesh, fs.iter().copied()))
+        .collect();
+    report.components = ncomp;
+    report.volume = vols.iter().sum();
+    if open.0 == 0 && nonman.0 == 0 && wind.0 == 0 {
+        let mut inward = (0, 0.0);
+        for c in 0..ncomp {
+            if vols[c] >= 0.0 {
+                continue;
+            }
+            let probe = mesh.positions[mesh.triangles[faces_of[c][0]][0] as usize];
+            // A cavity: inside an odd number of positive components that contain it.
+            let depth = (0..ncomp)
+                .filter(|&o| o != c && vols[o].abs() > vols[c].abs() && point_inside(mesh, &faces_of[o], probe))
+                .count();
+            if depth % 2 == 0 {
+                inward.0 += 1;
+                inward.1 = vols[c];
+            }
+        }
+        if inward.0 > 0 {
+            problems.push(Problem::InwardOrientation { count: inward.0, example_volume: inward.1 });
+        }
+    }
+    report.problems = problems;
+    report
+}
+
+/// Check that the mesh is a valid solid; the error lists every problem.
+pub fn check_solid(mesh: &Mesh) -> Result<MeshReport, MeshCheckError> {
+    let report = check_mesh(mesh, &CheckOptions::default());
+    if report.is_valid() {
+        Ok(report)
+    } else {
+        Err(MeshCheckError { problems: report.problems })
+    }
+}

@@ -1,0 +1,474 @@
+//! Reading and writing meshes: STL (ASCII and binary, identical vertices
+//! welded), OBJ, PLY (ASCII and binary, per-face `label` and `fragment`
+//! properties when present).
+//!
+//! Writers produce binary PLY with the per-face properties, OBJ (with the
+//! labels as groups) and binary STL (geometry only). Writers go to a temporary
+//! file beside the target and rename it when complete, so a failed or
+//! interrupted write never leaves a partial file under the final name.
+
+use super::{Label, Mesh};
+use crate::fsutil::write_atomic;
+use glam::DVec3;
+use ply_rs_bw::ply::{self, Property, PropertyAccessResult};
+use std::io::{BufReader, Cursor, Write};
+use std::path::{Path, PathBuf};
+
+/// A mesh file format, chosen by file extension.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Format {
+    /// Stanford PLY (`.ply`).
+    Ply,
+    /// Wavefront OBJ (`.obj`).
+    Obj,
+    /// Stereolithography (`.stl`).
+    Stl,
+}
+
+impl Format {
+    /// The format for a path's extension (case-insensitive).
+    pub fn from_path(path: &Path) -> Option<Format> {
+        match path.extension()?.to_str()?.to_ascii_lowercase().as_str() {
+            "ply" => Some(Format::Ply),
+            "obj" => Some(Format::Obj),
+            "stl" => Some(Format::Stl),
+            _ => None,
+        }
+    }
+
+    /// The file extension, without the dot.
+    pub fn extension(self) -> &'static str {
+        match self {
+            Format::Ply => "ply",
+            Format::Obj => "obj",
+            Format::Stl => "stl",
+        }
+    }
+}
+
+/// A mesh file could not be read or written.
+#[derive(Debug, thiserror::Error)]
+pub enum MeshIoError {
+    /// The file could not be opened, read or written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The underlying error.
+        source: std::io::Error,
+    },
+    /// The extension names no format we read.
+    #[error("{path}: unknown mesh format (expected .stl, .obj or .ply)")]
+    UnknownFormat {
+        /// The file.
+        path: PathBuf,
+    },
+    /// The content is not valid for its format.
+    #[error("{path}{}: {detail}", .line.map(|l| format!(":{l}")).unwrap_or_default())]
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// The line, where the parser knows it.
+        line: Option<usize>,
+        /// What is wrong.
+        detail: String,
+    },
+}
+
+fn parse_err(path: &Path, line: Option<usize>, detail: impl Into<String>) -> MeshIoError {
+    MeshIoError::Parse {
+        path: path.to_path_buf(),
+        line,
+        detail: detail.into(),
+    }
+}
+
+/// Read a mesh, choosing the format by extension. Indices, finiteness and
+/// face counts are checked; topology is not (see `check_mesh`).
+pub fn read_mesh(path: &Path) -> Result<Mesh, MeshIoError> {
+    let format = Format::from_path(path).ok_or_else(|| MeshIoError::UnknownFormat {
+        path: path.to_path_buf(),
+    })?;
+    let bytes = std::fs::read(path).map_err(|source| MeshIoError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let mesh = read_mesh_bytes(&bytes, format, path)?;
+    mesh.validate_buffers().map_err(|d| parse_err(path, None, d))?;
+    if mesh.triangles.is_empty() {
+        return Err(parse_err(path, None, "the file holds no faces"));
+    }
+    Ok(mesh)
+}
+
+/// Read a mesh from bytes in a given format; `path` is used in messages only.
+pub fn read_mesh_bytes(bytes: &[u8], format: Format, path: &Path) -> Result<Mesh, MeshIoError> {
+    match format {
+        Format::Stl => read_stl(bytes, path),
+        Format::Obj => read_obj(bytes, path),
+        Format::Ply => read_ply(bytes, path),
+    }
+}
+
+fn read_stl(bytes: &[u8], path: &Path) -> Result<Mesh, MeshIoError> {
+    let mut cur = Cursor::new(bytes);
+    let indexed = stl_io::read_stl(&mut cur).map_err(|e| parse_err(path, None, format!("not a valid STL file: {e}")))?;
+    let positions = indexed
+        .vertices
+        .iter()
+        .map(|v| DVec3::new(v.0[0] as f64, v.0[1] as f64, v.0[2] as f64))
+        .collect();
+    let triangles = indexed
+        .faces
+        .iter()
+        .map(|f| [f.vertices[0] as u32, f.vertices[1] as u32, f.vertices[2] as u32])
+        .collect();
+    Ok(Mesh::new(positions, triangles, Label::Unlabelled))
+}
+
+fn read_obj(bytes: &[u8], path: &Path) -> Result<Mesh, MeshIoError> {
+    let opts = tobj::LoadOptions {
+        triangulate: true,
+        single_index: false,
+        ..Default::default()
+    };
+    let mut reader = BufReader::new(bytes);
+    let (models, _) = tobj::load_obj_buf(&mut reader, &opts, |_| Err(tobj::LoadError::OpenFileFailed))
+        .map_err(|e| parse_err(path, obj_error_line(bytes, &e), format!("not a valid OBJ file: {e}")))?;
+    let mut mesh = Mesh::default();
+    for m in &models {
+        let off = mesh.positions.len() as u32;
+        mesh.positions.extend(
+            m.mesh
+                .positions
+                .chunks_exact(3)
+                .map(|c| DVec3::new(c[0] as f64, c[1] as f64, c[2] as f64)),
+        );
+        for t in m.mesh.indices.chunks_exact(3) {
+            mesh.triangles.push([t[0] + off, t[1] + off, t[2] + off]);
+        }
+    }
+    let n = mesh.triangles.len();
+    mesh.labels = vec![Label::Unlabelled; n];
+    mesh.fragments = vec![0; n];
+    // OBJ groups share one position list in the file; tobj copies it per model. Weld exact copies.
+    Ok(weld_exact(mesh))
+}
+
+/// tobj does not report lines; find the first line it would object to for the common cases.
+fn obj_error_line(bytes: &[u8], err: &tobj::LoadError) -> Option<usize> {
+    let text = std::str::from_utf8(bytes).ok()?;
+    let prefix = match err {
+        tobj::LoadError::PositionParseError => "v ",
+        tobj::LoadError::FaceParseError | tobj::LoadError::FaceVertexOutOfBounds | tobj::LoadError::InvalidPolygon => "f ",
+        _ => return None,
+    };
+    let mut nv = 0usize;
+    for (i, line) in text.lines().enumerate() {
+        let l = line.trim_start();
+        if l.starts_with("v ") {
+            nv += 1;
+            if prefix == "v " && l.split_whitespace().skip(1).take(3).filter(|s| s.parse::<f64>().is_ok()).count() < 3 {
+                return Some(i + 1);
+            }
+        } else if l.starts_with("f ") && prefix == "f " {
+            let idx: Vec<Option<i64>> = l
+                .split_whitespace()
+                .skip(1)
+                .map(|s| s.split('/').next().and_then(|x| x.parse::<i64>().ok()))
+                .collect();
+            if idx.len() < 3 || idx.iter().any(|x| x.is_none_or(|v| v == 0 || v.unsigned_abs() as usize > nv)) {
+                return Some(i + 1);
+            }
+        }
+    }
+    None
+}
+
+/// Merge vertices with bit-identical coordinates (the STL reader does this itself).
+pub fn weld_exact(mut mesh: Mesh) -> Mesh {
+    let mut map = std::collections::HashMap::with_capacity(mesh.positions.len());
+    let mut positions = Vec::with_capacity(mesh.positions.len());
+    let remap: Vec<u32> = mesh
+        .positions
+        .iter()
+        .map(|p| {
+            let key = [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()];
+            *map.entry(key).or_insert_with(|| {
+                positions.push(*p);
+                positions.len() as u32 - 1
+            })
+        })
+        .collect();
+    for t in &mut mesh.triangles {
+        for i in t.iter_mut() {
+            *i = remap[*i as usize];
+        }
+    }
+    mesh.positions = positions;
+    mesh
+}
+
+#[derive(Default)]
+struct PlyVertex {
+    p: [f64; 3],
+}
+
+impl ply::PropertyAccess for PlyVertex {
+    fn new() -> Self {
+        PlyVertex::default()
+    }
+    fn set_property(&mut self, key: &str, property: Property) -> PropertyAccessResult {
+        let k = match key {
+            "x" => 0,
+            "y" => 1,
+            "z" => 2,
+            _ => return PropertyAccessResult::Ignored,
+        };
+        self.p[k] = match property {
+            Property::Float(v) => v as f64,
+            Property::Double(v) => v,
+            Property::Char(v) => v as f64,
+            Property::UChar(v) => v as f64,
+            Property::Short(v) => v as f64,
+            Property::UShort(v) => v as f64,
+            Property::Int(v) => v as f64,
+            Property::UInt(v) => v as f64,
+            _ => f64::NAN,
+        };
+        PropertyAccessResult::Set
+    }
+    fn get_float(&self, key: &str) -> Option<f32> {
+        Some(self.p[axis(key)?] as f32)
+    }
+}
+
+fn axis(key: &str) -> Option<usize> {
+    match key {
+        "x" => Some(0),
+        "y" => Some(1),
+        "z" => Some(2),
+        _ => None,
+    }
+}
+
+#[derive(Default)]
+struct PlyFace {
+    indices: Vec<i64>,
+    idx32: [i32; 3],
+    label: Option<u8>,
+    fragment: Option<u16>,
+}
+
+impl ply::PropertyAccess for PlyFace {
+    fn new() -> Self {
+        PlyFace::default()
+    }
+    fn set_property(&mut self, key: &str, property: Property) -> PropertyAccessResult {
+        match key {
+            "vertex_indices" | "vertex_index" => {
+                self.indices = match property {
+                    Property::ListChar(v) => v.into_iter().map(i64::from).collect(),
+                    Property::ListUChar(v) => v.into_iter().map(i64::from).collect(),
+                    Property::ListShort(v) => v.into_iter().map(i64::from).collect(),
+                    Property::ListUShort(v) => v.into_iter().map(i64::from).collect(),
+                    Property::ListInt(v) => v.into_iter().map(i64::from).collect(),
+                    Property::ListUInt(v) => v.into_iter().map(i64::from).collect(),
+                    _ => vec![-1],
+                };
+            }
+            "label" => self.label = scalar_u64(&property).map(|v| v.min(255) as u8),
+            "fragment" => self.fragment = scalar_u64(&property).map(|v| v.min(u16::MAX as u64) as u16),
+            _ => return PropertyAccessResult::Ignored,
+        }
+        PropertyAccessResult::Set
+    }
+    fn get_list_int(&self, key: &str) -> Option<&[i32]> {
+        (key == "vertex_indices").then_some(&self.idx32[..])
+    }
+    fn get_uchar(&self, key: &str) -> Option<u8> {
+        (key == "label").then_some(self.label.unwrap_or(0))
+    }
+    fn get_ushort(&self, key: &str) -> Option<u16> {
+        (key == "fragment").then_some(self.fragment.unwrap_or(0))
+    }
+}
+
+fn scalar_u64(p: &Property) -> Option<u64> {
+    Some(match *p {
+        Property::Char(v) => v.max(0) as u64,
+        Property::UChar(v) => v as u64,
+        Property::Short(v) => v.max(0) as u64,
+        Property::UShort(v) => v as u64,
+        Property::Int(v) => v.max(0) as u64,
+        Property::UInt(v) => v as u64,
+        _ => return None,
+    })
+}
+
+fn read_ply(bytes: &[u8], path: &Path) -> Result<Mesh, MeshIoError> {
+    let mut reader = ply_rs_bw::parser::Reader::new(BufReader::new(bytes));
+    let vparser = ply_rs_bw::parser::Parser::<PlyVertex>::new();
+    let fparser = ply_rs_bw::parser::Parser::<PlyFace>::new();
+    let header = vparser
+        .read_header(&mut reader)
+        .map_err(|e| parse_err(path, e.line(), format!("bad PLY header: {e}")))?;
+    let mut verts = Vec::new();
+    let mut faces = Vec::new();
+    let mut saw_faces = false;
+    for element in header.elements.values() {
+        let res = match element.name.as_str() {
+            "vertex" => vparser.read_payload_for_element(&mut reader, element, &header).map(|v| verts = v),
+            "face" => {
+                saw_faces = true;
+                fparser.read_payload_for_element(&mut reader, element, &header).map(|f| faces = f)
+            }
+            _ => {
+                // Skip other elements by reading them generically.
+                ply_rs_bw::parser::Parser::<ply::DefaultElement>::new()
+                    .read_payload_for_element(&mut reader, element, &header)
+                    .map(|_| ())
+            }
+        };
+        res.map_err(|e| parse_err(path, e.line(), format!("bad PLY data in element '{}': {e}", element.name)))?;
+    }
+    if !saw_faces {
+        return Err(parse_err(path, None, "no 'face' element: a point cloud, not a mesh"));
+    }
+    let positions: Vec<DVec3> = verts.iter().map(|v| DVec3::from_array(v.p)).collect();
+    let n = positions.len() as i64;
+    let mut mesh = Mesh {
+        positions,
+        ..Mesh::default()
+    };
+    for (fi, f) in faces.iter().enumerate() {
+        if f.indices.len() < 3 {
+            return Err(parse_err(path, None, format!("face {fi} has {} vertex indices (at least 3 needed)", f.indices.len())));
+        }
+        if let Some(bad) = f.indices.iter().find(|&&i| i < 0 || i >= n) {
+            return Err(parse_err(path, None, format!("face {fi} refers to vertex {bad}, but there are {n} vertices")));
+        }
+        let label = match f.label {
+            None => Label::Unlabelled,
+            Some(c) => Label::from_code(c)
+                .ok_or_else(|| parse_err(path, None, format!("face {fi} has label {c}; known labels are 0..=3")))?,
+        };
+        // Fan-triangulate polygons.
+        for k in 1..f.indices.len() - 1 {
+            mesh.triangles.push([f.indices[0] as u32, f.indices[k] as u32, f.indices[k + 1] as u32]);
+            mesh.labels.push(label);
+            mesh.fragments.push(f.fragment.unwrap_or(0));
+        }
+    }
+    Ok(mesh)
+}
+
+/// Encode a mesh as binary little-endian PLY: float x, y, z per vertex;
+/// `vertex_indices` (uchar count, int indices), uchar `label` and ushort
+/// `fragment` per face.
+pub fn ply_bytes(mesh: &Mesh, comments: &[String]) -> Vec<u8> {
+    use ply::{Addable, ElementDef, Encoding, PropertyDef, PropertyType, ScalarType};
+    let mut out: ply::Ply<PlyVertex> = ply::Ply::new();
+    out.header.encoding = Encoding::BinaryLittleEndian;
+    out.header.comments.extend(comments.iter().cloned());
+    let mut vdef = ElementDef::new("vertex".to_string());
+    for k in ["x", "y", "z"] {
+        vdef.properties.add(PropertyDef::new(k.to_string(), PropertyType::Scalar(ScalarType::Float)));
+    }
+    vdef.count = mesh.positions.len();
+    let mut fdef = ElementDef::new("face".to_string());
+    fdef.properties.add(PropertyDef::new(
+        "vertex_indices".to_string(),
+        PropertyType::List(ScalarType::UChar, ScalarType::Int),
+    ));
+    fdef.properties.add(PropertyDef::new("label".to_string(), PropertyType::Scalar(ScalarType::UChar)));
+    fdef.properties.add(PropertyDef::new("fragment".to_string(), PropertyType::Scalar(ScalarType::UShort)));
+    fdef.count = mesh.triangles.len();
+    out.header.elements.add(vdef.clone());
+    out.header.elements.add(fdef.clone());
+
+    let writer = ply_rs_bw::writer::Writer::<PlyVertex>::new();
+    let fwriter = ply_rs_bw::writer::Writer::<PlyFace>::new();
+    let mut buf = Vec::with_capacity(64 + mesh.positions.len() * 12 + mesh.triangles.len() * 16);
+    let verts: Vec<PlyVertex> = mesh.positions.iter().map(|p| PlyVertex { p: p.to_array() }).collect();
+    let faces: Vec<PlyFace> = (0..mesh.triangles.len())
+        .map(|f| {
+            let t = mesh.triangles[f];
+            PlyFace {
+                indices: Vec::new(),
+                idx32: [t[0] as i32, t[1] as i32, t[2] as i32],
+                label: Some(mesh.labels[f].code()),
+                fragment: Some(mesh.fragments[f]),
+            }
+        })
+        .collect();
+    // Writing to a Vec cannot fail.
+    writer.write_header(&mut buf, &out.header).expect("write to memory");
+    writer
+        .write_payload_of_element(&mut buf, &verts, &vdef, &out.header)
+        .expect("write to memory");
+    fwriter
+        .write_payload_of_element(&mut buf, &faces, &fdef, &out.header)
+        .expect("write to memory");
+    buf
+}
+
+/// Encode a mesh as OBJ text; faces are grouped by label (`g outer_cortex`, …).
+pub fn obj_bytes(mesh: &Mesh) -> Vec<u8> {
+    let mut s = Vec::with_capacity(mesh.positions.len() * 40 + mesh.triangles.len() * 24);
+    let _ = writeln!(s, "# bonefrac {}", env!("CARGO_PKG_VERSION"));
+    for p in &mesh.positions {
+        let p = p.as_vec3();
+        let _ = writeln!(s, "v {} {} {}", p.x, p.y, p.z);
+    }
+    for label in Label::ALL {
+        let faces: Vec<usize> = (0..mesh.triangles.len()).filter(|&f| mesh.labels[f] == label).collect();
+        if faces.is_empty() {
+            continue;
+        }
+        let _ = writeln!(s, "g {}", label.name());
+        for f in faces {
+            let t = mesh.triangles[f];
+            let _ = writeln!(s, "f {} {} {}", t[0] + 1, t[1] + 1, t[2] + 1);
+        }
+    }
+    s
+}
+
+/// Encode a mesh as binary STL (geometry only; labels are lost).
+pub fn stl_bytes(mesh: &Mesh) -> Vec<u8> {
+    let tris: Vec<stl_io::Triangle> = (0..mesh.triangles.len())
+        .map(|f| {
+            let [a, b, c] = mesh.corners(f);
+            let n = (b - a).cross(c - a).normalize_or_zero().as_vec3();
+            stl_io::Triangle {
+                normal: stl_io::Normal::new(n.to_array()),
+                vertices: [a, b, c].map(|p| stl_io::Vertex::new(p.as_vec3().to_array())),
+            }
+        })
+        .collect();
+    let mut buf = Vec::new();
+    stl_io::write_stl(&mut buf, tris.iter()).expect("write to memory");
+    buf
+}
+
+/// Encode a mesh in `format`.
+pub fn mesh_bytes(mesh: &Mesh, format: Format) -> Vec<u8> {
+    match format {
+        Format::Ply => ply_bytes(mesh, &[]),
+        Format::Obj => obj_bytes(mesh),
+        Format::Stl => stl_bytes(mesh),
+    }
+}
+
+/// Write a mesh atomically, choosing the format by extension.
+pub fn write_mesh(mesh: &Mesh, path: &Path) -> Result<(), MeshIoError> {
+    let format = Format::from_path(path).ok_or_else(|| MeshIoError::UnknownFormat {
+        path: path.to_path_buf(),
+    })?;
+    write_atomic(path, &mesh_bytes(mesh, format)).map_err(|source| MeshIoError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
+}

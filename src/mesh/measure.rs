@@ -1,0 +1,109 @@
+//! Measures of a mesh: volume, area, connected components.
+
+use super::Mesh;
+use glam::DVec3;
+
+/// Area of a triangle in mm².
+pub fn triangle_area(a: DVec3, b: DVec3, c: DVec3) -> f64 {
+    0.5 * (b - a).cross(c - a).length()
+}
+
+/// Signed volume enclosed by the mesh in mm³ (divergence theorem).
+/// Positive for a closed, outward-oriented solid; a cavity's faces subtract.
+pub fn signed_volume(mesh: &Mesh) -> f64 {
+    signed_volume_of(mesh, 0..mesh.triangles.len())
+}
+
+/// Signed volume contributed by the faces in `faces`, in mm³.
+pub(crate) fn signed_volume_of(mesh: &Mesh, faces: impl Iterator<Item = usize>) -> f64 {
+    // Sum relative to a reference point near the mesh, for accuracy far from the origin.
+    let origin = mesh.positions.first().copied().unwrap_or(DVec3::ZERO);
+    let mut sum = 0.0;
+    for f in faces {
+        let [a, b, c] = mesh.corners(f);
+        sum += (a - origin).dot((b - origin).cross(c - origin));
+    }
+    sum / 6.0
+}
+
+/// Total area per label, in mm², indexed by `Label::code()`.
+pub fn area_by_label(mesh: &Mesh) -> [f64; 4] {
+    let mut out = [0.0; 4];
+    for f in 0..mesh.triangles.len() {
+        let [a, b, c] = mesh.corners(f);
+        out[mesh.labels[f].code() as usize] += triangle_area(a, b, c);
+    }
+    out
+}
+
+/// Connected components of faces (faces sharing a vertex are connected).
+/// Returns the component index of each face and the number of components.
+/// Components are numbered in order of their lowest face index.
+pub fn connected_components(mesh: &Mesh) -> (Vec<u32>, usize) {
+    let nv = mesh.positions.len();
+    let mut parent: Vec<u32> = (0..nv as u32).collect();
+    fn find(parent: &mut [u32], mut x: u32) -> u32 {
+        while parent[x as usize] != x {
+            let p = parent[parent[x as usize] as usize];
+            parent[x as usize] = p;
+            x = p;
+        }
+        x
+    }
+    for t in &mesh.triangles {
+        let a = find(&mut parent, t[0]);
+        for &v in &t[1..] {
+            let b = find(&mut parent, v);
+            if a != b {
+                let (lo, hi) = if a < b { (a, b) } else { (b, a) };
+                parent[hi as usize] = lo;
+            }
+            let _ = find(&mut parent, a);
+        }
+    }
+    let mut comp_of_root = vec![u32::MAX; nv];
+    let mut count = 0usize;
+    let mut out = Vec::with_capacity(mesh.triangles.len());
+    for t in &mesh.triangles {
+        let r = find(&mut parent, t[0]) as usize;
+        if comp_of_root[r] == u32::MAX {
+            comp_of_root[r] = count as u32;
+            count += 1;
+        }
+        out.push(comp_of_root[r]);
+    }
+    (out, count)
+}
+
+/// Whether `p` lies inside the closed surface formed by `faces` of `mesh`
+/// (ray parity along a fixed, slightly skewed direction).
+pub(crate) fn point_inside(mesh: &Mesh, faces: &[usize], p: DVec3) -> bool {
+    let dir = DVec3::new(0.5773, 0.5774, 0.5775).normalize();
+    let mut crossings = 0u32;
+    for &f in faces {
+        let [a, b, c] = mesh.corners(f);
+        // Möller–Trumbore.
+        let e1 = b - a;
+        let e2 = c - a;
+        let h = dir.cross(e2);
+        let det = e1.dot(h);
+        if det.abs() < 1e-18 {
+            continue;
+        }
+        let inv = 1.0 / det;
+        let s = p - a;
+        let u = s.dot(h) * inv;
+        if !(0.0..=1.0).contains(&u) {
+            continue;
+        }
+        let q = s.cross(e1);
+        let v = dir.dot(q) * inv;
+        if v < 0.0 || u + v > 1.0 {
+            continue;
+        }
+        if e2.dot(q) * inv > 0.0 {
+            crossings += 1;
+        }
+    }
+    crossings % 2 == 1
+}

@@ -1,0 +1,125 @@
+//! An SVG drawing of a pattern: both layers on the unwrapped cylinder,
+//! fragments shaded and named, axes in mm for a given R.
+
+use super::{Layer, Pattern, wrap01};
+use std::fmt::Write;
+
+const COLOURS: [&str; 8] = ["#cfe3f5", "#f7d9c4", "#d7efc9", "#f3e5ab", "#e3d0f2", "#f5c6cf", "#c9eee9", "#e6e6e6"];
+
+/// Draw `pattern` for a bone of generalized radius `radius_mm`.
+pub fn pattern_svg(pattern: &Pattern, radius_mm: f64) -> String {
+    let (ylo, yhi) = pattern.y_range();
+    let pad = 0.6;
+    let (ylo, yhi) = (ylo - pad, yhi + pad);
+    let circ = std::f64::consts::TAU * radius_mm; // mm across
+    let height = (yhi - ylo) * radius_mm; // mm tall
+    let scale = 700.0 / circ.max(1e-9); // px per mm
+    let (w, h) = (circ * scale, height * scale);
+    let (ml, mt, panel_gap) = (60.0, 30.0, 50.0);
+    let total_h = mt + 2.0 * h + panel_gap + 50.0;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{:.0}" height="{:.0}" viewBox="0 0 {:.0} {:.0}" font-family="sans-serif" font-size="12">"#,
+        w + ml + 20.0,
+        total_h,
+        w + ml + 20.0,
+        total_h
+    );
+    let _ = writeln!(s, r#"<rect width="100%" height="100%" fill="white"/>"#);
+    for (k, layer) in [Layer::Outer, Layer::Inner].into_iter().enumerate() {
+        let top = mt + k as f64 * (h + panel_gap);
+        let px = |x: f64| ml + wrap01(x) * w;
+        let py = |y: f64| top + (y - ylo) / (yhi - ylo) * h;
+        let _ = writeln!(
+            s,
+            r#"<text x="{ml}" y="{:.1}" font-weight="bold">{} layer — AO/OTA {} (R = {radius_mm:.1} mm)</text>"#,
+            top - 8.0,
+            if layer == Layer::Outer { "Outer (periosteal)" } else { "Inner (endosteal)" },
+            pattern.ao_type.code()
+        );
+        // Shade regions on a grid of cells.
+        let (nx, ny) = (120usize, 60usize);
+        let mut sums = vec![(0.0, 0.0, 0usize); pattern.regions.len()];
+        for i in 0..nx {
+            for j in 0..ny {
+                let x = (i as f64 + 0.5) / nx as f64;
+                let y = ylo + (j as f64 + 0.5) / ny as f64 * (yhi - ylo);
+                let r = pattern.region_at(layer, x, y) as usize;
+                let _ = writeln!(
+                    s,
+                    r#"<rect x="{:.2}" y="{:.2}" width="{:.2}" height="{:.2}" fill="{}"/>"#,
+                    ml + i as f64 / nx as f64 * w,
+                    top + j as f64 / ny as f64 * h,
+                    w / nx as f64 + 0.3,
+                    h / ny as f64 + 0.3,
+                    COLOURS[r % COLOURS.len()]
+                );
+                if let Some(acc) = sums.get_mut(r) {
+                    acc.0 += px(x);
+                    acc.1 += py(y);
+                    acc.2 += 1;
+                }
+            }
+        }
+        for e in &pattern.edges {
+            // Split the polyline where it crosses the seam.
+            let mut d = String::new();
+            let line = e.line(layer);
+            for (i, p) in line.iter().enumerate() {
+                let jump = i > 0 && (wrap01(p[0]) - wrap01(line[i - 1][0])).abs() > 0.5;
+                if i > 0 && jump {
+                    // Draw to the seam on both sides.
+                    let q = line[i - 1];
+                    let seam = if p[0].floor() != q[0].floor() { p[0].floor().max(q[0].floor()) } else { p[0].round() };
+                    let t = (seam - q[0]) / (p[0] - q[0]);
+                    let ys = q[1] + t * (p[1] - q[1]);
+                    let (xa, xb) = if p[0] > q[0] { (ml + w, ml) } else { (ml, ml + w) };
+                    let _ = write!(d, "L{xa:.2},{:.2} M{xb:.2},{:.2} ", py(ys), py(ys));
+                }
+                let _ = write!(d, "{}{:.2},{:.2} ", if i == 0 { "M" } else { "L" }, px(p[0]), py(p[1]));
+            }
+            let _ = writeln!(s, r##"<path d="{d}" fill="none" stroke="#222" stroke-width="1.5"/>"##);
+        }
+        for (r, acc) in sums.iter().enumerate() {
+            if acc.2 > 0 {
+                let _ = writeln!(
+                    s,
+                    r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">{r}: {}</text>"#,
+                    acc.0 / acc.2 as f64,
+                    acc.1 / acc.2 as f64,
+                    pattern.regions[r].role.name()
+                );
+            }
+        }
+        let _ = writeln!(s, r##"<rect x="{ml}" y="{top:.1}" width="{w:.1}" height="{h:.1}" fill="none" stroke="#888"/>"##);
+        // Axes in mm.
+        let step = nice_step(circ / 8.0);
+        let mut mm = 0.0;
+        while mm <= circ + 1e-9 {
+            let x = ml + mm * scale;
+            let _ = writeln!(s, r##"<line x1="{x:.1}" y1="{:.1}" x2="{x:.1}" y2="{:.1}" stroke="#888"/><text x="{x:.1}" y="{:.1}" text-anchor="middle" font-size="10">{mm:.0}</text>"##, top + h, top + h + 4.0, top + h + 15.0);
+            mm += step;
+        }
+        let ystep = nice_step(height / 6.0);
+        let mut ymm = (ylo * radius_mm / ystep).ceil() * ystep;
+        while ymm <= yhi * radius_mm {
+            let y = py(ymm / radius_mm);
+            let _ = writeln!(s, r##"<line x1="{:.1}" y1="{y:.1}" x2="{ml}" y2="{y:.1}" stroke="#888"/><text x="{:.1}" y="{:.1}" text-anchor="end" font-size="10">{ymm:.0}</text>"##, ml - 4.0, ml - 6.0, y + 3.0);
+            ymm += ystep;
+        }
+    }
+    let _ = writeln!(
+        s,
+        r#"<text x="{ml}" y="{:.1}" font-size="11">x: around the shaft (mm of outer circumference, φ = 0 anterior); y: along the shaft (mm, distal down)</text>"#,
+        total_h - 12.0
+    );
+    s.push_str("</svg>\n");
+    s
+}
+
+fn nice_step(raw: f64) -> f64 {
+    let e = 10f64.powf(raw.max(1e-9).log10().floor());
+    let m = raw / e;
+    e * if m < 1.5 { 1.0 } else if m < 3.5 { 2.0 } else if m < 7.5 { 5.0 } else { 10.0 }
+}
