@@ -74,7 +74,11 @@ pub struct PatternConfig {
 
 impl Default for PatternConfig {
     fn default() -> Self {
-        PatternConfig { types: vec!["A3".into()], transverse: TransverseParams::default(), centre_range: [0.2, 0.8] }
+        PatternConfig {
+            types: vec!["A3".into()],
+            transverse: TransverseParams::default(),
+            centre_range: [0.2, 0.8],
+        }
     }
 }
 
@@ -90,7 +94,10 @@ pub struct OutputConfig {
 
 impl Default for OutputConfig {
     fn default() -> Self {
-        OutputConfig { formats: vec![Format::Ply], intact: false }
+        OutputConfig {
+            formats: vec![Format::Ply],
+            intact: false,
+        }
     }
 }
 
@@ -132,7 +139,10 @@ pub enum ConfigError {
 impl Config {
     /// Read and validate a config file.
     pub fn load(path: &Path) -> Result<Config, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io { path: path.to_path_buf(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
         Config::parse(&text, path)
     }
 
@@ -148,17 +158,33 @@ impl Config {
                     (line, column)
                 })
                 .unwrap_or((1, 1));
-            ConfigError::Parse { path: path.to_path_buf(), line, column, message: e.message().to_string() }
+            ConfigError::Parse {
+                path: path.to_path_buf(),
+                line,
+                column,
+                message: e.message().to_string(),
+            }
         })?;
         cfg.validate(path)?;
         Ok(cfg)
     }
 
     fn validate(&self, path: &Path) -> Result<(), ConfigError> {
-        let bad = |field: &str, message: String| ConfigError::Invalid { path: path.to_path_buf(), field: field.into(), message };
+        let bad = |field: &str, message: String| ConfigError::Invalid {
+            path: path.to_path_buf(),
+            field: field.into(),
+            message,
+        };
         let name = &self.dataset.name;
-        if name.is_empty() || !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-') {
-            return Err(bad("dataset.name", format!("'{name}' must be non-empty letters, digits, '_' or '-'")));
+        if name.is_empty()
+            || !name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+        {
+            return Err(bad(
+                "dataset.name",
+                format!("'{name}' must be non-empty letters, digits, '_' or '-'"),
+            ));
         }
         if self.dataset.cases == 0 {
             return Err(bad("dataset.cases", "must be at least 1".into()));
@@ -167,7 +193,10 @@ impl Config {
             return Err(bad("dataset.max_attempts", "must be at least 1".into()));
         }
         if self.patterns.types.is_empty() {
-            return Err(bad("patterns.types", "list at least one AO/OTA type".into()));
+            return Err(bad(
+                "patterns.types",
+                "list at least one AO/OTA type".into(),
+            ));
         }
         for t in &self.patterns.types {
             match AoType::parse(t) {
@@ -175,43 +204,88 @@ impl Config {
                 Some(other) => {
                     return Err(bad(
                         "patterns.types",
-                        format!("type {} is not available in this version (A3 only)", other.code()),
-                    ))
+                        format!(
+                            "type {} is not available in this version (A3 only)",
+                            other.code()
+                        ),
+                    ));
                 }
-                None => return Err(bad("patterns.types", format!("'{t}' is not an AO/OTA diaphyseal type (A1..C3)"))),
+                None => {
+                    return Err(bad(
+                        "patterns.types",
+                        format!("'{t}' is not an AO/OTA diaphyseal type (A1..C3)"),
+                    ));
+                }
             }
         }
         let [a, b] = self.patterns.centre_range;
         if !(0.0..=1.0).contains(&a) || !(0.0..=1.0).contains(&b) || a > b {
-            return Err(bad("patterns.centre_range", format!("[{a}, {b}] must be within [0, 1] and increasing")));
+            return Err(bad(
+                "patterns.centre_range",
+                format!("[{a}, {b}] must be within [0, 1] and increasing"),
+            ));
         }
         let t = &self.patterns.transverse;
         if !(t.max_angle_deg > 0.0 && t.max_angle_deg < 30.0) {
-            return Err(bad("patterns.transverse.max_angle_deg", format!("{} must be in (0, 30) degrees for A3", t.max_angle_deg)));
+            return Err(bad(
+                "patterns.transverse.max_angle_deg",
+                format!("{} must be in (0, 30) degrees for A3", t.max_angle_deg),
+            ));
         }
         if !(t.inner_radius_ratio > 0.0 && t.inner_radius_ratio < 1.0) {
-            return Err(bad("patterns.transverse.inner_radius_ratio", format!("{} must be in (0, 1)", t.inner_radius_ratio)));
+            return Err(bad(
+                "patterns.transverse.inner_radius_ratio",
+                format!("{} must be in (0, 1)", t.inner_radius_ratio),
+            ));
         }
-        for (f, v) in [("waviness_sd", t.waviness_sd), ("jag_sd", t.jag_sd), ("max_bevel", t.max_bevel)] {
+        for (f, v) in [
+            ("waviness_sd", t.waviness_sd),
+            ("jag_sd", t.jag_sd),
+            ("max_bevel", t.max_bevel),
+        ] {
             if !(v.is_finite() && (0.0..=2.0).contains(&v)) {
-                return Err(bad(&format!("patterns.transverse.{f}"), format!("{v} must be in [0, 2] R")));
+                return Err(bad(
+                    &format!("patterns.transverse.{f}"),
+                    format!("{v} must be in [0, 2] R"),
+                ));
             }
         }
         if !(8..=100_000).contains(&t.points) {
-            return Err(bad("patterns.transverse.points", format!("{} must be in 8..=100000", t.points)));
+            return Err(bad(
+                "patterns.transverse.points",
+                format!("{} must be in 8..=100000", t.points),
+            ));
         }
         let p = &self.fracture.perturbation;
-        if !(p.amplitude_mm.iter().all(|a| a.is_finite() && *a >= 0.0 && *a <= 5.0)) {
-            return Err(bad("fracture.perturbation.amplitude_mm", format!("{:?} must be within [0, 5] mm", p.amplitude_mm)));
+        if !(p
+            .amplitude_mm
+            .iter()
+            .all(|a| a.is_finite() && *a >= 0.0 && *a <= 5.0))
+        {
+            return Err(bad(
+                "fracture.perturbation.amplitude_mm",
+                format!("{:?} must be within [0, 5] mm", p.amplitude_mm),
+            ));
         }
         if !(p.feature_mm.is_finite() && p.feature_mm > 0.0) {
-            return Err(bad("fracture.perturbation.feature_mm", format!("{} must be positive", p.feature_mm)));
+            return Err(bad(
+                "fracture.perturbation.feature_mm",
+                format!("{} must be positive", p.feature_mm),
+            ));
         }
-        if !(self.fracture.surface_spacing_mm.is_finite() && self.fracture.surface_spacing_mm >= 0.0) {
-            return Err(bad("fracture.surface_spacing_mm", "must be 0 (automatic) or positive".into()));
+        if !(self.fracture.surface_spacing_mm.is_finite()
+            && self.fracture.surface_spacing_mm >= 0.0)
+        {
+            return Err(bad(
+                "fracture.surface_spacing_mm",
+                "must be 0 (automatic) or positive".into(),
+            ));
         }
         if self.output.formats.is_empty() {
-            return Err(bad("output.formats", "list at least one of \"ply\", \"obj\", \"stl\"".into()));
+            return Err(bad(
+                "output.formats",
+                "list at least one of \"ply\", \"obj\", \"stl\"".into(),
+            ));
         }
         crate::bone::shaft_bone_check(&self.bone).map_err(|e| bad("bone", e.to_string()))?;
         Ok(())
@@ -219,6 +293,9 @@ impl Config {
 
     /// The output folder: `dataset.output`, or `outputs/<name>`.
     pub fn output_dir(&self) -> PathBuf {
-        self.dataset.output.clone().unwrap_or_else(|| PathBuf::from("outputs").join(&self.dataset.name))
+        self.dataset
+            .output
+            .clone()
+            .unwrap_or_else(|| PathBuf::from("outputs").join(&self.dataset.name))
     }
 }

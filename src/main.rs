@@ -74,7 +74,10 @@ impl Progress for CliProgress {
                     bar.println(format!("case {index} failed after {attempts} attempts"));
                 }
             }
-            None => eprintln!("{}", serde_json::json!({"event": "case", "case": index, "ok": ok, "attempts": attempts})),
+            None => eprintln!(
+                "{}",
+                serde_json::json!({"event": "case", "case": index, "ok": ok, "attempts": attempts})
+            ),
         }
     }
 }
@@ -82,20 +85,30 @@ impl Progress for CliProgress {
 fn load_config(path: Option<&Path>) -> Result<Config> {
     Ok(match path {
         Some(p) => Config::load(p)?,
-        None => Config::parse(EMBEDDED_DEFAULT, Path::new("<embedded configs/quickstart.toml>"))?,
+        None => Config::parse(
+            EMBEDDED_DEFAULT,
+            Path::new("<embedded configs/quickstart.toml>"),
+        )?,
     })
 }
 
 fn run(cli: Cli) -> Result<ExitCode> {
     match cli.command {
-        Command::Generate { config, out, threads } => {
+        Command::Generate {
+            config,
+            out,
+            threads,
+        } => {
             let cfg = load_config(config.as_deref())?;
             let out = out.unwrap_or_else(|| cfg.output_dir());
             if let Some(n) = threads {
                 if n == 0 {
                     bail!("--threads must be at least 1");
                 }
-                rayon::ThreadPoolBuilder::new().num_threads(n).build_global().context("setting up the thread pool")?;
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(n)
+                    .build_global()
+                    .context("setting up the thread pool")?;
             }
             let tty = std::io::stderr().is_terminal();
             let bar = tty.then(|| {
@@ -107,7 +120,8 @@ fn run(cli: Cli) -> Result<ExitCode> {
                 b
             });
             let progress = CliProgress { bar };
-            let summary = generate(&cfg, &out, &progress).with_context(|| format!("generating dataset '{}'", cfg.dataset.name))?;
+            let summary = generate(&cfg, &out, &progress)
+                .with_context(|| format!("generating dataset '{}'", cfg.dataset.name))?;
             if let Some(b) = &progress.bar {
                 b.finish_and_clear();
             }
@@ -123,22 +137,44 @@ fn run(cli: Cli) -> Result<ExitCode> {
                     summary.total_ms / 1e3
                 );
             } else {
-                eprintln!("{}", serde_json::json!({"event": "summary", "summary": summary}));
+                eprintln!(
+                    "{}",
+                    serde_json::json!({"event": "summary", "summary": summary})
+                );
             }
-            Ok(if summary.failed > 0 { ExitCode::from(2) } else { ExitCode::SUCCESS })
+            Ok(if summary.failed > 0 {
+                ExitCode::from(2)
+            } else {
+                ExitCode::SUCCESS
+            })
         }
-        Command::Config { command: ConfigCommand::Check { file } } => {
+        Command::Config {
+            command: ConfigCommand::Check { file },
+        } => {
             let cfg = Config::load(&file)?;
-            println!("{}", toml::to_string_pretty(&cfg).context("printing the config")?);
+            println!(
+                "{}",
+                toml::to_string_pretty(&cfg).context("printing the config")?
+            );
             eprintln!("{}: ok", file.display());
             Ok(ExitCode::SUCCESS)
         }
-        Command::Mesh { command: MeshCommand::Check { file } } => {
+        Command::Mesh {
+            command: MeshCommand::Check { file },
+        } => {
             let mesh = read_mesh(&file)?;
             let report = check_mesh(&mesh, &CheckOptions::default());
-            println!("{}", serde_json::to_string_pretty(&report).context("printing the report")?);
+            println!(
+                "{}",
+                serde_json::to_string_pretty(&report).context("printing the report")?
+            );
             if report.is_valid() {
-                eprintln!("{}: a valid solid ({} faces, volume {:.3} mm³)", file.display(), report.faces, report.volume);
+                eprintln!(
+                    "{}: a valid solid ({} faces, volume {:.3} mm³)",
+                    file.display(),
+                    report.faces,
+                    report.volume
+                );
                 Ok(ExitCode::SUCCESS)
             } else {
                 for p in &report.problems {

@@ -7,8 +7,8 @@ use crate::config::Config;
 use crate::export::{CaseRow, FragmentRow, write_cases_parquet, write_fragments_parquet};
 use crate::fracture::{FractureError, Fractured, Placement, fracture};
 use crate::fsutil::write_atomic;
-use crate::mesh::io::{Format, mesh_bytes, ply_bytes};
 use crate::mesh::Label;
+use crate::mesh::io::{Format, mesh_bytes, ply_bytes};
 use crate::pattern::{Pattern, pattern_svg, sample_transverse};
 use rand::{RngExt, SeedableRng};
 use rayon::prelude::*;
@@ -18,7 +18,10 @@ use std::time::Instant;
 
 /// The seed of case `index` in a run seeded `run_seed` (SplitMix64 of both).
 pub fn case_seed(run_seed: u64, index: u64) -> u64 {
-    let mut z = run_seed ^ index.wrapping_mul(0x9E37_79B9_7F4A_7C15).wrapping_add(0x6A09_E667_F3BC_C909);
+    let mut z = run_seed
+        ^ index
+            .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+            .wrapping_add(0x6A09_E667_F3BC_C909);
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
     z ^ (z >> 31)
@@ -41,7 +44,10 @@ pub enum RunError {
 }
 
 fn werr(path: &Path, e: impl std::fmt::Display) -> RunError {
-    RunError::Write { path: path.to_path_buf(), message: e.to_string() }
+    RunError::Write {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    }
 }
 
 /// What a run did.
@@ -94,12 +100,28 @@ fn run_case(cfg: &Config, bone: &Bone, index: u32) -> CaseOutcome {
         };
         match fracture(bone, &pattern, &placement, &cfg.fracture, rng.random()) {
             Ok(f) => {
-                return CaseOutcome { index, seed, attempts, last_rejection, result: Some((pattern, placement, f)), ms: t0.elapsed().as_secs_f64() * 1e3 };
+                return CaseOutcome {
+                    index,
+                    seed,
+                    attempts,
+                    last_rejection,
+                    result: Some((pattern, placement, f)),
+                    ms: t0.elapsed().as_secs_f64() * 1e3,
+                };
             }
-            Err(e @ FractureError::Rejected(_)) | Err(e @ FractureError::Invariant(_)) => last_rejection = e.to_string(),
+            Err(e @ FractureError::Rejected(_)) | Err(e @ FractureError::Invariant(_)) => {
+                last_rejection = e.to_string()
+            }
         }
     }
-    CaseOutcome { index, seed, attempts, last_rejection, result: None, ms: t0.elapsed().as_secs_f64() * 1e3 }
+    CaseOutcome {
+        index,
+        seed,
+        attempts,
+        last_rejection,
+        result: None,
+        ms: t0.elapsed().as_secs_f64() * 1e3,
+    }
 }
 
 /// Hex digest of bytes (FNV-1a 64), for config and table hashes.
@@ -122,9 +144,15 @@ pub trait Progress: Sync {
 pub fn generate(cfg: &Config, out: &Path, progress: &dyn Progress) -> Result<RunSummary, RunError> {
     let t0 = Instant::now();
     let bone = shaft_bone(&cfg.bone).map_err(|e| RunError::Bone(e.to_string()))?;
-    let parent = out.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let parent = out
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
     std::fs::create_dir_all(parent).map_err(|e| werr(parent, e))?;
-    let name = out.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "dataset".into());
+    let name = out
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "dataset".into());
     let stage = parent.join(format!(".{name}.staging-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&stage);
     std::fs::create_dir_all(stage.join("cases")).map_err(|e| werr(&stage, e))?;
@@ -148,7 +176,13 @@ pub fn generate(cfg: &Config, out: &Path, progress: &dyn Progress) -> Result<Run
     }
 }
 
-fn generate_into(cfg: &Config, bone: &Bone, root: &Path, progress: &dyn Progress, t0: Instant) -> Result<RunSummary, RunError> {
+fn generate_into(
+    cfg: &Config,
+    bone: &Bone,
+    root: &Path,
+    progress: &dyn Progress,
+    t0: Instant,
+) -> Result<RunSummary, RunError> {
     let config_text = toml::to_string(cfg).unwrap_or_default();
     let config_hash = hash_hex(config_text.as_bytes());
     let version = env!("CARGO_PKG_VERSION").to_string();
@@ -173,7 +207,14 @@ fn generate_into(cfg: &Config, bone: &Bone, root: &Path, progress: &dyn Progress
     }
     if cfg.output.intact {
         let p = root.join("intact_bone.ply");
-        write_atomic(&p, &ply_bytes(&bone.mesh, &[format!("bonefrac intact bone {}", bone.meta.id)])).map_err(|e| werr(&p, e))?;
+        write_atomic(
+            &p,
+            &ply_bytes(
+                &bone.mesh,
+                &[format!("bonefrac intact bone {}", bone.meta.id)],
+            ),
+        )
+        .map_err(|e| werr(&p, e))?;
     }
     let cp = root.join("cases.parquet");
     write_cases_parquet(&cases, &cp).map_err(|e| werr(&cp, e))?;
@@ -184,12 +225,21 @@ fn generate_into(cfg: &Config, bone: &Bone, root: &Path, progress: &dyn Progress
         cases: cfg.dataset.cases,
         ok: cases.iter().filter(|c| c.status == "ok").count() as u32,
         failed: cases.iter().filter(|c| c.status != "ok").count() as u32,
-        rejections: outcomes.iter().map(|o| o.attempts - o.result.is_some() as u32).sum(),
+        rejections: outcomes
+            .iter()
+            .map(|o| o.attempts - o.result.is_some() as u32)
+            .sum(),
         fragments: frags.len() as u32,
         total_ms: t0.elapsed().as_secs_f64() * 1e3,
     };
     let rp = root.join("run.json");
-    write_atomic(&rp, serde_json::to_string_pretty(&summary).unwrap_or_default().as_bytes()).map_err(|e| werr(&rp, e))?;
+    write_atomic(
+        &rp,
+        serde_json::to_string_pretty(&summary)
+            .unwrap_or_default()
+            .as_bytes(),
+    )
+    .map_err(|e| werr(&rp, e))?;
     Ok(summary)
 }
 
@@ -221,7 +271,14 @@ struct FragmentJson {
     files: Vec<String>,
 }
 
-fn write_case(cfg: &Config, bone: &Bone, root: &Path, o: &CaseOutcome, config_hash: &str, version: &str) -> Result<(CaseRow, Vec<FragmentRow>), RunError> {
+fn write_case(
+    cfg: &Config,
+    bone: &Bone,
+    root: &Path,
+    o: &CaseOutcome,
+    config_hash: &str,
+    version: &str,
+) -> Result<(CaseRow, Vec<FragmentRow>), RunError> {
     let rel = format!("cases/case_{:06}", o.index);
     let dir = root.join(&rel);
     std::fs::create_dir_all(&dir).map_err(|e| werr(&dir, e))?;
@@ -230,7 +287,11 @@ fn write_case(cfg: &Config, bone: &Bone, root: &Path, o: &CaseOutcome, config_ha
     let mut row = CaseRow {
         case_id: o.index,
         seed: o.seed,
-        status: if o.result.is_some() { "ok".into() } else { "failed".into() },
+        status: if o.result.is_some() {
+            "ok".into()
+        } else {
+            "failed".into()
+        },
         ao_code: String::new(),
         ao_type: String::new(),
         bone_id: bone.meta.id.clone(),
@@ -265,9 +326,16 @@ fn write_case(cfg: &Config, bone: &Bone, root: &Path, o: &CaseOutcome, config_ha
         row.quality_mean_after = fr.quality.mean_after;
         row.quality_min_after = fr.quality.min_after;
         let pj = dir.join("pattern.json");
-        write_atomic(&pj, serde_json::to_string_pretty(pattern).unwrap_or_default().as_bytes()).map_err(|e| werr(&pj, e))?;
+        write_atomic(
+            &pj,
+            serde_json::to_string_pretty(pattern)
+                .unwrap_or_default()
+                .as_bytes(),
+        )
+        .map_err(|e| werr(&pj, e))?;
         let ps = dir.join("pattern.svg");
-        write_atomic(&ps, pattern_svg(pattern, placement.radius).as_bytes()).map_err(|e| werr(&ps, e))?;
+        write_atomic(&ps, pattern_svg(pattern, placement.radius).as_bytes())
+            .map_err(|e| werr(&ps, e))?;
         for frag in &fr.fragments {
             let stem = format!("fragment_{:02}_{}", frag.region, frag.role.name());
             let mut files = Vec::new();
@@ -275,7 +343,18 @@ fn write_case(cfg: &Config, bone: &Bone, root: &Path, o: &CaseOutcome, config_ha
                 let file = format!("{stem}.{}", fmt.extension());
                 let p = dir.join(&file);
                 let bytes = match fmt {
-                    Format::Ply => ply_bytes(&frag.mesh, &[format!("bonefrac {version} case {} fragment {} {}", o.index, frag.region, frag.role.name()), "face label: 1 outer cortex, 2 canal, 3 fracture surface".into()]),
+                    Format::Ply => ply_bytes(
+                        &frag.mesh,
+                        &[
+                            format!(
+                                "bonefrac {version} case {} fragment {} {}",
+                                o.index,
+                                frag.region,
+                                frag.role.name()
+                            ),
+                            "face label: 1 outer cortex, 2 canal, 3 fracture surface".into(),
+                        ],
+                    ),
                     other => mesh_bytes(&frag.mesh, other),
                 };
                 write_atomic(&p, &bytes).map_err(|e| werr(&p, e))?;
@@ -323,6 +402,12 @@ fn write_case(cfg: &Config, bone: &Bone, root: &Path, o: &CaseOutcome, config_ha
         tool_version: version,
     };
     let p = dir.join("case.json");
-    write_atomic(&p, serde_json::to_string_pretty(&cj).unwrap_or_default().as_bytes()).map_err(|e| werr(&p, e))?;
+    write_atomic(
+        &p,
+        serde_json::to_string_pretty(&cj)
+            .unwrap_or_default()
+            .as_bytes(),
+    )
+    .map_err(|e| werr(&p, e))?;
     Ok((row, frag_rows))
 }

@@ -53,7 +53,10 @@ impl Centerline {
             arc.push(arc.last().unwrap() + d);
         }
         let n = points.len();
-        let seg: Vec<DVec3> = points.windows(2).map(|w| (w[1] - w[0]).normalize()).collect();
+        let seg: Vec<DVec3> = points
+            .windows(2)
+            .map(|w| (w[1] - w[0]).normalize())
+            .collect();
         let tangents: Vec<DVec3> = (0..n)
             .map(|i| {
                 let a = seg[i.saturating_sub(1).min(n - 2)];
@@ -71,7 +74,11 @@ impl Centerline {
             let t_l = tangents[i] - v1 * (2.0 / c1 * v1.dot(tangents[i]));
             let v2 = tangents[i + 1] - t_l;
             let c2 = v2.dot(v2);
-            let next = if c2 > 1e-30 { r_l - v2 * (2.0 / c2 * v2.dot(r_l)) } else { r_l };
+            let next = if c2 > 1e-30 {
+                r_l - v2 * (2.0 / c2 * v2.dot(r_l))
+            } else {
+                r_l
+            };
             let next = (next - tangents[i + 1] * next.dot(tangents[i + 1])).normalize();
             anterior.push(next);
         }

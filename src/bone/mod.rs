@@ -59,7 +59,9 @@ impl BoneKind {
 
     /// Parse a lower-case name.
     pub fn parse(s: &str) -> Option<BoneKind> {
-        BoneKind::ALL.into_iter().find(|b| b.name() == s.to_ascii_lowercase())
+        BoneKind::ALL
+            .into_iter()
+            .find(|b| b.name() == s.to_ascii_lowercase())
     }
 
     /// AO/OTA diaphyseal segment code (`32` for the femur shaft, …).
@@ -151,10 +153,17 @@ impl Bone {
             return ProfileSample { v, ..p[0] };
         }
         if i >= p.len() {
-            return ProfileSample { v, ..p[p.len() - 1] };
+            return ProfileSample {
+                v,
+                ..p[p.len() - 1]
+            };
         }
         let (a, b) = (p[i - 1], p[i]);
-        let s = if b.v > a.v { (v - a.v) / (b.v - a.v) } else { 0.0 };
+        let s = if b.v > a.v {
+            (v - a.v) / (b.v - a.v)
+        } else {
+            0.0
+        };
         ProfileSample {
             v,
             radius: a.radius + s * (b.radius - a.radius),

@@ -58,7 +58,9 @@ impl ShaftParams {
             if v.is_finite() && v > 0.0 {
                 Ok(())
             } else {
-                Err(ShaftError(format!("{name} must be a positive number of mm, got {v}")))
+                Err(ShaftError(format!(
+                    "{name} must be a positive number of mm, got {v}"
+                )))
             }
         };
         pos("length", self.length)?;
@@ -73,7 +75,10 @@ impl ShaftParams {
             )));
         }
         if !(self.end_flare >= 1.0 && self.end_flare <= 4.0) {
-            return Err(ShaftError(format!("end_flare must be in [1, 4], got {}", self.end_flare)));
+            return Err(ShaftError(format!(
+                "end_flare must be in [1, 4], got {}",
+                self.end_flare
+            )));
         }
         if !(self.diaphysis_fraction > 0.1 && self.diaphysis_fraction < 0.9) {
             return Err(ShaftError(format!(
@@ -118,7 +123,11 @@ fn capped_rings(v0: f64, v1: f64, cap: f64, h: f64, axes: &dyn Fn(f64) -> (f64, 
     let (a0, b0) = axes(v0);
     for k in 1..=n_cap {
         let al = k as f64 / n_cap as f64 * std::f64::consts::FRAC_PI_2;
-        rings.push(Ring { v: v0 - cap * al.cos(), a: a0 * al.sin(), b: b0 * al.sin() });
+        rings.push(Ring {
+            v: v0 - cap * al.cos(),
+            a: a0 * al.sin(),
+            b: b0 * al.sin(),
+        });
     }
     let n_body = (((v1 - v0) / h).ceil() as usize).max(1);
     for k in 1..n_body {
@@ -129,14 +138,25 @@ fn capped_rings(v0: f64, v1: f64, cap: f64, h: f64, axes: &dyn Fn(f64) -> (f64, 
     let (a1, b1) = axes(v1);
     for k in (1..=n_cap).rev() {
         let al = k as f64 / n_cap as f64 * std::f64::consts::FRAC_PI_2;
-        rings.push(Ring { v: v1 + cap * al.cos(), a: a1 * al.sin(), b: b1 * al.sin() });
+        rings.push(Ring {
+            v: v1 + cap * al.cos(),
+            a: a1 * al.sin(),
+            b: b1 * al.sin(),
+        });
     }
     rings
 }
 
 /// Sweep rings around the centerline into a closed, outward-oriented mesh
 /// with a pole vertex at each end.
-fn sweep(cl: &Centerline, rings: &[Ring], first_pole: f64, last_pole: f64, n_seg: usize, label: Label) -> Mesh {
+fn sweep(
+    cl: &Centerline,
+    rings: &[Ring],
+    first_pole: f64,
+    last_pole: f64,
+    n_seg: usize,
+    label: Label,
+) -> Mesh {
     let mut pos = Vec::with_capacity(rings.len() * n_seg + 2);
     pos.push(cl.point(first_pole, 0.0, 0.0));
     for r in rings {
@@ -155,7 +175,12 @@ fn sweep(cl: &Centerline, rings: &[Ring], first_pole: f64, last_pole: f64, n_seg
     }
     for i in 0..rings.len() - 1 {
         for j in 0..n_seg {
-            let (a, b, c, d) = (ring(i, j), ring(i, j + 1), ring(i + 1, j + 1), ring(i + 1, j));
+            let (a, b, c, d) = (
+                ring(i, j),
+                ring(i, j + 1),
+                ring(i + 1, j + 1),
+                ring(i + 1, j),
+            );
             if (i + j) % 2 == 0 {
                 tri.push([a, b, c]);
                 tri.push([a, c, d]);
@@ -181,7 +206,10 @@ pub fn shaft_bone(p: &ShaftParams) -> Result<Bone, ShaftError> {
     let (a0, b0) = (0.5 * p.ap_diameter, 0.5 * p.ml_diameter);
     let r0 = 0.5 * (a0 + b0);
     let cap = r0 * p.end_flare;
-    let dia = [0.5 * l * (1.0 - p.diaphysis_fraction), 0.5 * l * (1.0 + p.diaphysis_fraction)];
+    let dia = [
+        0.5 * l * (1.0 - p.diaphysis_fraction),
+        0.5 * l * (1.0 + p.diaphysis_fraction),
+    ];
     let n_pts = 65;
     let points: Vec<DVec3> = (0..n_pts)
         .map(|i| DVec3::new(0.0, 0.0, 0.5 * l - l * i as f64 / (n_pts - 1) as f64))
@@ -200,14 +228,25 @@ pub fn shaft_bone(p: &ShaftParams) -> Result<Bone, ShaftError> {
 
     let len_o = (l - 2.0 * cap) + std::f64::consts::PI * cap;
     let len_c = (canal[1] - canal[0]) + std::f64::consts::PI * rc;
-    let n_seg = ((p.target_triangles as f64 * std::f64::consts::PI * r0 / (len_o + len_c * rc / r0)).sqrt().round() as usize).max(12);
+    // faces ≈ 2·n_seg·(rings_outer + rings_canal), rings = length / (2π·radius / n_seg).
+    let n_seg = ((p.target_triangles as f64 * std::f64::consts::PI / (len_o / r0 + len_c / rc))
+        .sqrt()
+        .round() as usize)
+        .max(12);
     let h = std::f64::consts::TAU * r0 / n_seg as f64;
 
     let outer_rings = capped_rings(cap, l - cap, cap, h, &outer_axes);
     let mut mesh = sweep(&cl, &outer_rings, 0.0, l, n_seg, Label::OuterCortex);
     let hc = std::f64::consts::TAU * rc / n_seg as f64;
     let canal_rings = capped_rings(canal[0], canal[1], rc, hc, &canal_axes);
-    let mut canal_mesh = sweep(&cl, &canal_rings, canal[0] - rc, canal[1] + rc, n_seg, Label::Canal);
+    let mut canal_mesh = sweep(
+        &cl,
+        &canal_rings,
+        canal[0] - rc,
+        canal[1] + rc,
+        n_seg,
+        Label::Canal,
+    );
     canal_mesh.flip();
     mesh.append(&canal_mesh);
 
@@ -217,7 +256,11 @@ pub fn shaft_bone(p: &ShaftParams) -> Result<Bone, ShaftError> {
             let (a, b) = outer_axes(v);
             let radius = 0.5 * (a + b);
             let inside = v >= canal[0] && v <= canal[1];
-            ProfileSample { v, radius, thickness: if inside { radius - rc } else { 0.0 } }
+            ProfileSample {
+                v,
+                radius,
+                thickness: if inside { radius - rc } else { 0.0 },
+            }
         })
         .collect();
     Ok(Bone {

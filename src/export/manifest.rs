@@ -90,7 +90,9 @@ fn write_df(df: &mut DataFrame, path: &Path) -> PolarsResult<()> {
     let tmp = crate::fsutil::temp_path(path);
     let res = (|| {
         let f = std::fs::File::create(&tmp)?;
-        ParquetWriter::new(f).with_compression(ParquetCompression::Zstd(None)).finish(df)?;
+        ParquetWriter::new(f)
+            .with_compression(ParquetCompression::Zstd(None))
+            .finish(df)?;
         std::fs::rename(&tmp, path)?;
         Ok(())
     })();

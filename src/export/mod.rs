@@ -3,4 +3,6 @@
 
 mod manifest;
 
-pub use manifest::{CaseRow, FragmentRow, read_parquet_rows, write_cases_parquet, write_fragments_parquet};
+pub use manifest::{
+    CaseRow, FragmentRow, read_parquet_rows, write_cases_parquet, write_fragments_parquet,
+};

@@ -23,7 +23,11 @@ pub struct Perturbation {
 
 impl Default for Perturbation {
     fn default() -> Self {
-        Perturbation { enabled: true, amplitude_mm: [0.1, 1.0], feature_mm: 2.5 }
+        Perturbation {
+            enabled: true,
+            amplitude_mm: [0.1, 1.0],
+            feature_mm: 2.5,
+        }
     }
 }
 
@@ -38,9 +42,22 @@ pub(crate) struct Field {
 impl Field {
     pub fn new<R: rand::Rng + ?Sized>(p: &Perturbation, rng: &mut R) -> Field {
         let seed: u32 = rng.random();
-        let (lo, hi) = (p.amplitude_mm[0].min(p.amplitude_mm[1]), p.amplitude_mm[0].max(p.amplitude_mm[1]));
-        let amplitude = if !p.enabled || hi <= 0.0 { 0.0 } else if hi > lo { rng.random_range(lo..hi) } else { lo };
-        Field { perlin: Perlin::new(seed), amplitude, inv_feature: 1.0 / p.feature_mm.max(1e-3) }
+        let (lo, hi) = (
+            p.amplitude_mm[0].min(p.amplitude_mm[1]),
+            p.amplitude_mm[0].max(p.amplitude_mm[1]),
+        );
+        let amplitude = if !p.enabled || hi <= 0.0 {
+            0.0
+        } else if hi > lo {
+            rng.random_range(lo..hi)
+        } else {
+            lo
+        };
+        Field {
+            perlin: Perlin::new(seed),
+            amplitude,
+            inv_feature: 1.0 / p.feature_mm.max(1e-3),
+        }
     }
     pub fn amplitude(&self) -> f64 {
         self.amplitude
@@ -77,10 +94,17 @@ impl Arc {
     }
     fn at(&self, s: f64) -> (DVec3, DVec3) {
         let d = s.clamp(0.0, 1.0) * self.len();
-        let i = self.cum.partition_point(|&c| c <= d).clamp(1, self.pts.len() - 1);
+        let i = self
+            .cum
+            .partition_point(|&c| c <= d)
+            .clamp(1, self.pts.len() - 1);
         let (a, b) = (self.pts[i - 1], self.pts[i]);
         let seg = self.cum[i] - self.cum[i - 1];
-        let t = if seg > 0.0 { (d - self.cum[i - 1]) / seg } else { 0.0 };
+        let t = if seg > 0.0 {
+            (d - self.cum[i - 1]) / seg
+        } else {
+            0.0
+        };
         (a.lerp(b, t), (b - a) / seg.max(1e-300))
     }
 }
@@ -120,10 +144,15 @@ pub(crate) fn build_band<R: rand::Rng + ?Sized>(
     let o = Arc::new(outer.iter().map(|&v| positions[v as usize]).collect());
     let i = Arc::new(inner.iter().map(|&v| positions[v as usize]).collect());
     if !(o.len() > 0.0 && i.len() > 0.0) {
-        return Err(FractureError::Rejected("a fracture line has zero length".into()));
+        return Err(FractureError::Rejected(
+            "a fracture line has zero length".into(),
+        ));
     }
     let l = 0.5 * (o.len() + i.len());
-    let thick: f64 = (0..=16).map(|k| o.at(k as f64 / 16.0).0.distance(i.at(k as f64 / 16.0).0)).sum::<f64>() / 17.0;
+    let thick: f64 = (0..=16)
+        .map(|k| o.at(k as f64 / 16.0).0.distance(i.at(k as f64 / 16.0).0))
+        .sum::<f64>()
+        / 17.0;
     let t = thick.max(1e-6);
     let mut pts: Vec<SplitPoint> = Vec::new();
     let mut boundary = Vec::new();
@@ -131,19 +160,34 @@ pub(crate) fn build_band<R: rand::Rng + ?Sized>(
         if on_boundary {
             boundary.push(pts.len());
         }
-        pts.push(SplitPoint { id, pos: DVec2::new(u, w) });
+        pts.push(SplitPoint {
+            id,
+            pos: DVec2::new(u, w),
+        });
     };
     for k in 0..outer.len() {
         push(&mut pts, outer[k], o.fraction(k) * l, 0.0, true);
     }
     for k in 1..end.len() - 1 {
-        push(&mut pts, end[k], l, k as f64 / (end.len() - 1) as f64 * t, true);
+        push(
+            &mut pts,
+            end[k],
+            l,
+            k as f64 / (end.len() - 1) as f64 * t,
+            true,
+        );
     }
     for k in (0..inner.len()).rev() {
         push(&mut pts, inner[k], i.fraction(k) * l, t, true);
     }
     for k in (1..start.len() - 1).rev() {
-        push(&mut pts, start[k], 0.0, k as f64 / (start.len() - 1) as f64 * t, true);
+        push(
+            &mut pts,
+            start[k],
+            0.0,
+            k as f64 / (start.len() - 1) as f64 * t,
+            true,
+        );
     }
     // Interior points on a jittered grid, lifted and displaced.
     let nu = ((l / h).round() as usize).max(1);
@@ -167,6 +211,8 @@ pub(crate) fn build_band<R: rand::Rng + ?Sized>(
         }
     }
     triangulate_polygon(&pts, &boundary, &[]).ok_or_else(|| {
-        FractureError::Rejected("cannot triangulate a fracture-surface band (coincident cut points)".into())
+        FractureError::Rejected(
+            "cannot triangulate a fracture-surface band (coincident cut points)".into(),
+        )
     })
 }

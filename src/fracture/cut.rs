@@ -60,7 +60,11 @@ fn orient(a: DVec2, b: DVec2, c: DVec2) -> f64 {
 /// Side of `p` relative to the directed mesh edge i→j, with ties broken the
 /// same way for both faces of the edge: +1 left, −1 right.
 fn side(ids: (u32, u32), pi: DVec2, pj: DVec2, p: DVec2) -> i32 {
-    let (lo, hi, flip) = if ids.0 < ids.1 { (pi, pj, 1) } else { (pj, pi, -1) };
+    let (lo, hi, flip) = if ids.0 < ids.1 {
+        (pi, pj, 1)
+    } else {
+        (pj, pi, -1)
+    };
     let o = orient(lo, hi, p);
     flip * if o < 0.0 { -1 } else { 1 }
 }
@@ -81,7 +85,9 @@ impl Grid {
         let iy1 = (((yhi - self.y0) / self.dy).floor() as i64).clamp(0, self.ny as i64 - 1);
         let nx = self.nx as i64;
         let ix1 = ix1.min(ix0 + nx - 1);
-        (iy0..=iy1).flat_map(move |iy| (ix0..=ix1).map(move |ix| (iy as usize) * self.nx + ix.rem_euclid(nx) as usize))
+        (iy0..=iy1).flat_map(move |iy| {
+            (ix0..=ix1).map(move |ix| (iy as usize) * self.nx + ix.rem_euclid(nx) as usize)
+        })
     }
 }
 
@@ -118,7 +124,12 @@ pub(crate) fn cut_layer(
         Layer::Inner => "canal",
     };
     let reject = |m: String| FractureError::Rejected(format!("{lname} shell: {m}"));
-    let zf: Vec<usize> = faces.iter().zip(zone).filter(|(_, z)| **z).map(|(f, _)| *f).collect();
+    let zf: Vec<usize> = faces
+        .iter()
+        .zip(zone)
+        .filter(|(_, z)| **z)
+        .map(|(f, _)| *f)
+        .collect();
     if zf.is_empty() {
         return Err(reject("no faces in the fracture zone".into()));
     }
@@ -164,7 +175,13 @@ pub(crate) fn cut_layer(
     let aspect = (yhi - ylo).max(1e-9);
     let nx = ((n as f64 / aspect).sqrt().ceil() as usize).clamp(1, 4096);
     let ny = ((n as f64 * aspect).sqrt().ceil() as usize).clamp(1, 4096);
-    let mut grid = Grid { nx, ny, y0: ylo, dy: aspect / ny as f64 * (1.0 + 1e-12), cells: vec![Vec::new(); nx * ny] };
+    let mut grid = Grid {
+        nx,
+        ny,
+        y0: ylo,
+        dy: aspect / ny as f64 * (1.0 + 1e-12),
+        cells: vec![Vec::new(); nx * ny],
+    };
     for (k, c) in charts.iter().enumerate() {
         let xl = c.iter().map(|p| p.x).fold(f64::INFINITY, f64::min);
         let xh = c.iter().map(|p| p.x).fold(f64::NEG_INFINITY, f64::max);
@@ -181,7 +198,10 @@ pub(crate) fn cut_layer(
         let t = mesh.triangles[f];
         for i in 0..3 {
             let (a, b) = (t[i], t[(i + 1) % 3]);
-            edge_faces.entry((a.min(b), a.max(b))).or_default().push(k as u32);
+            edge_faces
+                .entry((a.min(b), a.max(b)))
+                .or_default()
+                .push(k as u32);
         }
     }
 
@@ -218,9 +238,23 @@ pub(crate) fn cut_layer(
         let line = e.line(layer);
         let closed = e.start.is_none();
         let mut events: Vec<Event> = Vec::new();
-        let mut point_event = |i: usize, p: DVec2, positions: &mut Vec<DVec3>, node_vid: &mut HashMap<u32, u32>| -> Result<Event, FractureError> {
-            let k = locate(p).ok_or_else(|| reject(format!("pattern edge {ei} point {i} lies outside the charted fracture zone")))?;
-            let node = if i == 0 { e.start } else if i == line.len() - 1 { e.end } else { None };
+        let mut point_event = |i: usize,
+                               p: DVec2,
+                               positions: &mut Vec<DVec3>,
+                               node_vid: &mut HashMap<u32, u32>|
+         -> Result<Event, FractureError> {
+            let k = locate(p).ok_or_else(|| {
+                reject(format!(
+                    "pattern edge {ei} point {i} lies outside the charted fracture zone"
+                ))
+            })?;
+            let node = if i == 0 {
+                e.start
+            } else if i == line.len() - 1 {
+                e.end
+            } else {
+                None
+            };
             if let Some(nd) = node {
                 if let Some(&vid) = node_vid.get(&nd) {
                     return Ok(Event::Point { zf: k, vid });
@@ -230,7 +264,11 @@ pub(crate) fn cut_layer(
             let shift = (crate::pattern::wrap01(p.x) - c[0].x).round();
             let q = DVec2::new(crate::pattern::wrap01(p.x) - shift, p.y);
             let area = orient(c[0], c[1], c[2]);
-            let bary = [orient(c[1], c[2], q) / area, orient(c[2], c[0], q) / area, orient(c[0], c[1], q) / area];
+            let bary = [
+                orient(c[1], c[2], q) / area,
+                orient(c[2], c[0], q) / area,
+                orient(c[0], c[1], q) / area,
+            ];
             let [a, b, cc] = mesh.corners(zf[k as usize]);
             let vid = positions.len() as u32;
             positions.push(a * bary[0] + b * bary[1] + cc * bary[2]);
@@ -244,7 +282,11 @@ pub(crate) fn cut_layer(
         for i in 0..last {
             let p = DVec2::new(line[i][0], line[i][1]);
             events.push(point_event(i, p, positions, &mut node_vid)?);
-            let q = if i + 1 < line.len() { DVec2::new(line[i + 1][0], line[i + 1][1]) } else { break };
+            let q = if i + 1 < line.len() {
+                DVec2::new(line[i + 1][0], line[i + 1][1])
+            } else {
+                break;
+            };
             // Crossings of segment p→q with mesh edges of the faces its box touches.
             let (xl, xh) = (p.x.min(q.x), p.x.max(q.x));
             let base = xl.floor();
@@ -319,7 +361,10 @@ pub(crate) fn cut_layer(
             if w[0].vid() == w[1].vid() {
                 return Err(reject(format!("pattern edge {ei}: repeated cut point")));
             }
-            constraints.entry(common[0]).or_default().push([w[0].vid(), w[1].vid()]);
+            constraints
+                .entry(common[0])
+                .or_default()
+                .push([w[0].vid(), w[1].vid()]);
             sides.push((w[0].vid(), w[1].vid(), e.left, e.right));
         }
         let vids: Vec<u32> = events.iter().map(|e| e.vid()).collect();
@@ -332,14 +377,21 @@ pub(crate) fn cut_layer(
     let mut zone_out: Vec<bool> = Vec::with_capacity(out_faces.capacity());
     let mut quality_before = Vec::new();
     let mut quality_after = Vec::new();
-    let zf_index: HashMap<usize, u32> = zf.iter().enumerate().map(|(k, &f)| (f, k as u32)).collect();
+    let zf_index: HashMap<usize, u32> =
+        zf.iter().enumerate().map(|(k, &f)| (f, k as u32)).collect();
     for (fi, &f) in faces.iter().enumerate() {
         let t = mesh.triangles[f];
-        let k = if zone[fi] { zf_index.get(&f).copied() } else { None };
+        let k = if zone[fi] {
+            zf_index.get(&f).copied()
+        } else {
+            None
+        };
         let touched = k.is_some_and(|k| {
             constraints.contains_key(&k)
                 || interior.contains_key(&k)
-                || (0..3).any(|i| crossings.contains_key(&(t[i].min(t[(i + 1) % 3]), t[i].max(t[(i + 1) % 3]))))
+                || (0..3).any(|i| {
+                    crossings.contains_key(&(t[i].min(t[(i + 1) % 3]), t[i].max(t[(i + 1) % 3])))
+                })
         });
         if !touched {
             out_faces.push(t);
@@ -357,40 +409,65 @@ pub(crate) fn cut_layer(
             let j = (i + 1) % 3;
             local.insert(t[i], pts.len());
             boundary.push(pts.len());
-            pts.push(SplitPoint { id: t[i], pos: e2[i] });
+            pts.push(SplitPoint {
+                id: t[i],
+                pos: e2[i],
+            });
             let key = (t[i].min(t[j]), t[i].max(t[j]));
             if let Some(list) = crossings.get(&key) {
-                let mut along: Vec<(f64, u32)> = list.iter().map(|&(te, vid)| (if t[i] == key.0 { te } else { 1.0 - te }, vid)).collect();
+                let mut along: Vec<(f64, u32)> = list
+                    .iter()
+                    .map(|&(te, vid)| (if t[i] == key.0 { te } else { 1.0 - te }, vid))
+                    .collect();
                 along.sort_by(|x, y| x.0.total_cmp(&y.0));
                 for (s, vid) in along {
                     local.insert(vid, pts.len());
                     boundary.push(pts.len());
-                    pts.push(SplitPoint { id: vid, pos: e2[i].lerp(e2[j], s) });
+                    pts.push(SplitPoint {
+                        id: vid,
+                        pos: e2[i].lerp(e2[j], s),
+                    });
                 }
             }
         }
         if let Some(list) = interior.get(&k) {
             for &(vid, bary) in list {
                 local.insert(vid, pts.len());
-                pts.push(SplitPoint { id: vid, pos: e2[0] * bary[0] + e2[1] * bary[1] + e2[2] * bary[2] });
+                pts.push(SplitPoint {
+                    id: vid,
+                    pos: e2[0] * bary[0] + e2[1] * bary[1] + e2[2] * bary[2],
+                });
             }
         }
         let cons: Vec<[usize; 2]> = constraints
             .get(&k)
             .map(|v| v.iter().map(|s| [local[&s[0]], local[&s[1]]]).collect())
             .unwrap_or_default();
-        let tris = triangulate_polygon(&pts, &boundary, &cons)
-            .ok_or_else(|| reject(format!("cannot re-triangulate face {f}: cut points coincide or cross")))?;
+        let tris = triangulate_polygon(&pts, &boundary, &cons).ok_or_else(|| {
+            reject(format!(
+                "cannot re-triangulate face {f}: cut points coincide or cross"
+            ))
+        })?;
         let area0 = (b - a).cross(c - a).length();
         let area1: f64 = tris
             .iter()
-            .map(|t| (positions[t[1] as usize] - positions[t[0] as usize]).cross(positions[t[2] as usize] - positions[t[0] as usize]).length())
+            .map(|t| {
+                (positions[t[1] as usize] - positions[t[0] as usize])
+                    .cross(positions[t[2] as usize] - positions[t[0] as usize])
+                    .length()
+            })
             .sum();
         if (area1 - area0).abs() > 1e-6 * area0.max(1e-12) {
-            return Err(reject(format!("re-triangulation of face {f} does not cover it (area {area1} vs {area0})")));
+            return Err(reject(format!(
+                "re-triangulation of face {f} does not cover it (area {area1} vs {area0})"
+            )));
         }
         for st in tris {
-            quality_after.push(quality(positions[st[0] as usize], positions[st[1] as usize], positions[st[2] as usize]));
+            quality_after.push(quality(
+                positions[st[0] as usize],
+                positions[st[1] as usize],
+                positions[st[2] as usize],
+            ));
             out_faces.push(st);
             zone_out.push(true);
         }
@@ -410,18 +487,25 @@ pub(crate) fn cut_layer(
         }
         x
     }
-    let mut edge_use: HashMap<(u32, u32), Vec<(usize, bool)>> = HashMap::with_capacity(zone_idx.len() * 2);
+    let mut edge_use: HashMap<(u32, u32), Vec<(usize, bool)>> =
+        HashMap::with_capacity(zone_idx.len() * 2);
     for (zi, &oi) in zone_idx.iter().enumerate() {
         let t = out_faces[oi];
         for i in 0..3 {
             let (a, b) = (t[i], t[(i + 1) % 3]);
-            edge_use.entry((a.min(b), a.max(b))).or_default().push((zi, a < b));
+            edge_use
+                .entry((a.min(b), a.max(b)))
+                .or_default()
+                .push((zi, a < b));
         }
     }
     // Region requirements per face: (zone index, region).
     let mut wants: Vec<(usize, u32)> = Vec::new();
     for (key, uses) in &edge_use {
-        let cut = is_cut.get(key).map(|&(l, r)| (key.0, l, r)).or_else(|| is_cut.get(&(key.1, key.0)).map(|&(l, r)| (key.1, l, r)));
+        let cut = is_cut
+            .get(key)
+            .map(|&(l, r)| (key.0, l, r))
+            .or_else(|| is_cut.get(&(key.1, key.0)).map(|&(l, r)| (key.1, l, r)));
         match (cut, uses.len()) {
             (Some((from, l, r)), 2) => {
                 for &(zi, lo_to_hi) in uses {
@@ -445,7 +529,10 @@ pub(crate) fn cut_layer(
             (Some(_), m) => return Err(reject(format!("a cut edge is used by {m} faces"))),
             (None, m) => {
                 let fs: Vec<[u32; 3]> = uses.iter().map(|u| out_faces[zone_idx[u.0]]).collect();
-                return Err(reject(format!("a mesh edge {key:?} in the fracture zone is used by {m} faces: not manifold {fs:?} nv0={}", mesh.positions.len())));
+                return Err(reject(format!(
+                    "a mesh edge {key:?} in the fracture zone is used by {m} faces: not manifold {fs:?} nv0={}",
+                    mesh.positions.len()
+                )));
             }
         }
     }
@@ -472,9 +559,15 @@ pub(crate) fn cut_layer(
                 let t = out_faces[oi];
                 // An island touching no cut and no border: place it by its first vertex's chart.
                 let v = t[0] as usize;
-                let (x, y) = if v < chart.x.len() { (chart.x[v], chart.y[v]) } else { (f64::NAN, f64::NAN) };
+                let (x, y) = if v < chart.x.len() {
+                    (chart.x[v], chart.y[v])
+                } else {
+                    (f64::NAN, f64::NAN)
+                };
                 if !x.is_finite() {
-                    return Err(reject("an isolated island of faces in the zone cannot be placed".into()));
+                    return Err(reject(
+                        "an isolated island of faces in the zone cannot be placed".into(),
+                    ));
                 }
                 let r = pattern.region_at(layer, x, y);
                 comp_region.insert(root, r);
@@ -487,12 +580,19 @@ pub(crate) fn cut_layer(
     let mut present = vec![false; pattern.regions.len()];
     for (oi, t) in out_faces.iter().enumerate() {
         // Faces beyond the zone are proximal or distal by which end they lie beyond.
-        let r = if zone_out[oi] { region_of_out[oi] } else { outside_region(*t) };
+        let r = if zone_out[oi] {
+            region_of_out[oi]
+        } else {
+            outside_region(*t)
+        };
         out.push((*t, r));
         present[r as usize] = true;
     }
     if let Some(r) = present.iter().position(|p| !p) {
-        return Err(reject(format!("pattern region {r} ({}) has no triangles after cutting", pattern.regions[r].role.name())));
+        return Err(reject(format!(
+            "pattern region {r} ({}) has no triangles after cutting",
+            pattern.regions[r].role.name()
+        )));
     }
     // Band orientation reference: which region's face runs along the first cut segment forwards.
     for (ei, vids) in lines.iter().enumerate() {
@@ -505,7 +605,17 @@ pub(crate) fn cut_layer(
                 found = Some(region_of_out[zone_idx[zi]]);
             }
         }
-        forward_region[ei] = found.ok_or_else(|| reject(format!("pattern edge {ei}: no face runs along its first cut segment")))?;
+        forward_region[ei] = found.ok_or_else(|| {
+            reject(format!(
+                "pattern edge {ei}: no face runs along its first cut segment"
+            ))
+        })?;
     }
-    Ok(LayerCut { faces: out, lines, forward_region, quality_before, quality_after })
+    Ok(LayerCut {
+        faces: out,
+        lines,
+        forward_region,
+        quality_before,
+        quality_after,
+    })
 }

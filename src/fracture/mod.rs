@@ -132,10 +132,14 @@ pub fn fracture(
     opts: &FractureOptions,
     seed: u64,
 ) -> Result<Fractured, FractureError> {
-    pattern.check_structure().map_err(|e| FractureError::Rejected(e.to_string()))?;
+    pattern
+        .check_structure()
+        .map_err(|e| FractureError::Rejected(e.to_string()))?;
     let r = placement.radius;
     if !(r.is_finite() && r > 0.0) {
-        return Err(FractureError::Rejected(format!("generalized radius {r} mm is not positive")));
+        return Err(FractureError::Rejected(format!(
+            "generalized radius {r} mm is not positive"
+        )));
     }
     let (ylo, yhi) = pattern.y_range();
     let m = opts.zone_margin_r.max(0.05);
@@ -150,7 +154,9 @@ pub fn fracture(
     for k in 0..=8 {
         let v = v_lo + (v_hi - v_lo) * k as f64 / 8.0;
         if bone.profile_at(v).thickness <= 0.0 {
-            return Err(FractureError::Rejected(format!("no medullary canal at v = {v:.1} mm")));
+            return Err(FractureError::Rejected(format!(
+                "no medullary canal at v = {v:.1} mm"
+            )));
         }
     }
 
@@ -158,10 +164,17 @@ pub fn fracture(
     let cl = &bone.centerline;
     let (c_lo, t_lo, _, _) = cl.frame_at(v_lo);
     let (c_hi, t_hi, _, _) = cl.frame_at(v_hi);
-    let mirror = if bone.meta.side == crate::bone::Side::Left { -1.0 } else { 1.0 };
+    let mirror = if bone.meta.side == crate::bone::Side::Left {
+        -1.0
+    } else {
+        1.0
+    };
     let nv = bone.mesh.positions.len();
     let mut class = vec![Class::Proximal; nv];
-    let mut chart = cut::Chart { x: vec![f64::NAN; nv], y: vec![f64::NAN; nv] };
+    let mut chart = cut::Chart {
+        x: vec![f64::NAN; nv],
+        y: vec![f64::NAN; nv],
+    };
     for (i, p) in bone.mesh.positions.iter().enumerate() {
         if (*p - c_lo).dot(t_lo) < 0.0 {
             class[i] = Class::Proximal;
@@ -179,28 +192,56 @@ pub fn fracture(
                 chart.x[i] = wrap01((mirror * a.phi - placement.phi0) / std::f64::consts::TAU);
                 chart.y[i] = (a.v - placement.v_center) / r;
             }
-            None => return Err(FractureError::Rejected(format!("vertex {i} cannot be placed on the centerline"))),
+            None => {
+                return Err(FractureError::Rejected(format!(
+                    "vertex {i} cannot be placed on the centerline"
+                )));
+            }
         }
     }
     let mut positions = bone.mesh.positions.clone();
     let outside_region = |t: [u32; 3]| -> u32 {
-        if t.iter().any(|&v| class[v as usize] == Class::Proximal) { 0 } else { 1 }
+        if t.iter().any(|&v| class[v as usize] == Class::Proximal) {
+            0
+        } else {
+            1
+        }
     };
     let mut cuts = Vec::with_capacity(2);
-    for (label, layer) in [(Label::OuterCortex, Layer::Outer), (Label::Canal, Layer::Inner)] {
-        let faces: Vec<usize> = (0..bone.mesh.triangles.len()).filter(|&f| bone.mesh.labels[f] == label).collect();
+    for (label, layer) in [
+        (Label::OuterCortex, Layer::Outer),
+        (Label::Canal, Layer::Inner),
+    ] {
+        let faces: Vec<usize> = (0..bone.mesh.triangles.len())
+            .filter(|&f| bone.mesh.labels[f] == label)
+            .collect();
         let zone: Vec<bool> = faces
             .iter()
-            .map(|&f| bone.mesh.triangles[f].iter().all(|&v| class[v as usize] == Class::Zone))
+            .map(|&f| {
+                bone.mesh.triangles[f]
+                    .iter()
+                    .all(|&v| class[v as usize] == Class::Zone)
+            })
             .collect();
         for &f in &faces {
             let t = bone.mesh.triangles[f];
             let has = |c: Class| t.iter().any(|&v| class[v as usize] == c);
             if has(Class::Proximal) && has(Class::Distal) {
-                return Err(FractureError::Rejected("the fracture zone is thinner than a mesh edge: mesh too coarse".into()));
+                return Err(FractureError::Rejected(
+                    "the fracture zone is thinner than a mesh edge: mesh too coarse".into(),
+                ));
             }
         }
-        cuts.push(cut::cut_layer(&bone.mesh, &faces, &zone, &chart, pattern, layer, &mut positions, &outside_region)?);
+        cuts.push(cut::cut_layer(
+            &bone.mesh,
+            &faces,
+            &zone,
+            &chart,
+            pattern,
+            layer,
+            &mut positions,
+            &outside_region,
+        )?);
     }
     let (outer, inner) = (&cuts[0], &cuts[1]);
 
@@ -211,10 +252,16 @@ pub fn fracture(
         let mut lens: Vec<f64> = outer
             .lines
             .iter()
-            .flat_map(|l| l.windows(2).map(|w| positions[w[0] as usize].distance(positions[w[1] as usize])))
+            .flat_map(|l| {
+                l.windows(2)
+                    .map(|w| positions[w[0] as usize].distance(positions[w[1] as usize]))
+            })
             .collect();
         lens.sort_by(f64::total_cmp);
-        lens.get(lens.len() / 2).copied().unwrap_or(1.0).clamp(0.4, 3.0)
+        lens.get(lens.len() / 2)
+            .copied()
+            .unwrap_or(1.0)
+            .clamp(0.4, 3.0)
     };
 
     // Node segments, shared by every band meeting at the node.
@@ -228,7 +275,10 @@ pub fn fracture(
                     let (o, i) = if k == 0 {
                         (outer.lines[ei][0], inner.lines[ei][0])
                     } else {
-                        (*outer.lines[ei].last().unwrap(), *inner.lines[ei].last().unwrap())
+                        (
+                            *outer.lines[ei].last().unwrap(),
+                            *inner.lines[ei].last().unwrap(),
+                        )
                     };
                     let seg = close::node_segment(&mut positions, o, i, h);
                     node_seg.insert(n, seg);
@@ -249,8 +299,14 @@ pub fn fracture(
         };
         let tris = close::build_band(&mut positions, o, i, &start, &end, h, &field, &mut rng)?;
         let fwd = outer.forward_region[ei];
-        let other = if fwd == e.left { e.right } else if fwd == e.right { e.left } else {
-            return Err(FractureError::Invariant(format!("edge {ei}: region {fwd} along the cut is neither side")));
+        let other = if fwd == e.left {
+            e.right
+        } else if fwd == e.right {
+            e.left
+        } else {
+            return Err(FractureError::Invariant(format!(
+                "edge {ei}: region {fwd} along the cut is neither side"
+            )));
         };
         bands.push((fwd, other, tris));
     }
@@ -301,24 +357,50 @@ pub fn fracture(
         }
         let volume = mesh::signed_volume(&fm);
         let areas = mesh::area_by_label(&fm);
-        fragments.push(Fragment { region: ri, role: region.role, mesh: fm, volume, areas });
+        fragments.push(Fragment {
+            region: ri,
+            role: region.role,
+            mesh: fm,
+            volume,
+            areas,
+        });
     }
 
     let q = |v: &[f64]| {
         if v.is_empty() {
             (0.0, 0.0)
         } else {
-            (v.iter().sum::<f64>() / v.len() as f64, v.iter().copied().fold(f64::INFINITY, f64::min))
+            (
+                v.iter().sum::<f64>() / v.len() as f64,
+                v.iter().copied().fold(f64::INFINITY, f64::min),
+            )
         }
     };
-    let before: Vec<f64> = outer.quality_before.iter().chain(&inner.quality_before).copied().collect();
-    let after: Vec<f64> = outer.quality_after.iter().chain(&inner.quality_after).copied().collect();
+    let before: Vec<f64> = outer
+        .quality_before
+        .iter()
+        .chain(&inner.quality_before)
+        .copied()
+        .collect();
+    let after: Vec<f64> = outer
+        .quality_after
+        .iter()
+        .chain(&inner.quality_after)
+        .copied()
+        .collect();
     let (mb, nb) = q(&before);
     let (ma, na) = q(&after);
     let result = Fractured {
         fragments,
         intact_volume,
-        quality: Quality { crossed_faces: before.len(), mean_before: mb, min_before: nb, split_faces: after.len(), mean_after: ma, min_after: na },
+        quality: Quality {
+            crossed_faces: before.len(),
+            mean_before: mb,
+            min_before: nb,
+            split_faces: after.len(),
+            mean_after: ma,
+            min_after: na,
+        },
         perturbation_amplitude_mm: field.amplitude(),
     };
     if opts.check {
@@ -332,7 +414,11 @@ pub fn fracture(
 pub fn check_fractured(f: &Fractured, tolerance: f64) -> Result<(), FractureError> {
     for frag in &f.fragments {
         mesh::check_solid(&frag.mesh).map_err(|e| {
-            FractureError::Invariant(format!("fragment {} ({}): {e}", frag.region, frag.role.name()))
+            FractureError::Invariant(format!(
+                "fragment {} ({}): {e}",
+                frag.region,
+                frag.role.name()
+            ))
         })?;
     }
     let total: f64 = f.fragments.iter().map(|g| g.volume).sum();

@@ -20,7 +20,11 @@ pub(crate) fn embed(a: DVec3, b: DVec3, c: DVec3) -> [DVec2; 3] {
     let ex = ab.normalize();
     let n = ab.cross(ac);
     let ey = n.cross(ab).normalize();
-    [DVec2::ZERO, DVec2::new(ab.length(), 0.0), DVec2::new(ac.dot(ex), ac.dot(ey))]
+    [
+        DVec2::ZERO,
+        DVec2::new(ab.length(), 0.0),
+        DVec2::new(ac.dot(ex), ac.dot(ey)),
+    ]
 }
 
 /// Triangulate the polygon bounded by `boundary` (indices into `points`,
@@ -33,13 +37,15 @@ pub(crate) fn triangulate_polygon(
     boundary: &[usize],
     constraints: &[[usize; 2]],
 ) -> Option<Vec<[u32; 3]>> {
-    let mut cdt: ConstrainedDelaunayTriangulation<Point2<f64>> = ConstrainedDelaunayTriangulation::new();
+    let mut cdt: ConstrainedDelaunayTriangulation<Point2<f64>> =
+        ConstrainedDelaunayTriangulation::new();
     let mut handles = Vec::with_capacity(points.len());
     for p in points {
         let h = cdt.insert(Point2::new(p.pos.x, p.pos.y)).ok()?;
         handles.push(h);
     }
-    if cdt.num_vertices() != points.len() || handles.iter().enumerate().any(|(k, h)| h.index() != k) {
+    if cdt.num_vertices() != points.len() || handles.iter().enumerate().any(|(k, h)| h.index() != k)
+    {
         return None; // two points coincide
     }
     let mut add = |a: usize, b: usize| -> Option<()> {

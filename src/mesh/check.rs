@@ -5,8 +5,8 @@
 //! list into an error. Both are usable from tests, from `--check` and after
 //! every stage.
 
-use super::measure::{connected_components, point_inside, signed_volume_of, triangle_area};
 use super::Mesh;
+use super::measure::{connected_components, point_inside, signed_volume_of, triangle_area};
 use serde::Serialize;
 
 /// Tolerances of the mesh checks.
@@ -87,21 +87,36 @@ impl std::fmt::Display for Problem {
             Problem::BadBuffers { detail } => write!(f, "bad buffers: {detail}"),
             Problem::Empty => write!(f, "the mesh has no faces"),
             Problem::OpenEdges { count, example } => {
-                write!(f, "{count} open edge(s) used by one face only, e.g. vertices {example:?}: the surface has holes")
+                write!(
+                    f,
+                    "{count} open edge(s) used by one face only, e.g. vertices {example:?}: the surface has holes"
+                )
             }
             Problem::NonManifoldEdges { count, example } => {
-                write!(f, "{count} non-manifold edge(s) used by more than two faces, e.g. vertices {example:?}")
+                write!(
+                    f,
+                    "{count} non-manifold edge(s) used by more than two faces, e.g. vertices {example:?}"
+                )
             }
             Problem::InconsistentWinding { count, example } => {
-                write!(f, "{count} edge(s) with inconsistent winding (both faces run the same way), e.g. vertices {example:?}")
+                write!(
+                    f,
+                    "{count} edge(s) with inconsistent winding (both faces run the same way), e.g. vertices {example:?}"
+                )
             }
             Problem::DegenerateFaces { count, example } => {
-                write!(f, "{count} degenerate face(s) of zero area, e.g. face {example}")
+                write!(
+                    f,
+                    "{count} degenerate face(s) of zero area, e.g. face {example}"
+                )
             }
             Problem::DuplicateFaces { count, example } => {
                 write!(f, "{count} duplicate face(s), e.g. face {example}")
             }
-            Problem::InwardOrientation { count, example_volume } => write!(
+            Problem::InwardOrientation {
+                count,
+                example_volume,
+            } => write!(
                 f,
                 "{count} component(s) oriented inwards (signed volume {example_volume:.3} mm³ and not a cavity inside another component)"
             ),
@@ -197,13 +212,22 @@ pub fn check_mesh(mesh: &Mesh, opts: &CheckOptions) -> MeshReport {
         i = j;
     }
     if open.0 > 0 {
-        problems.push(Problem::OpenEdges { count: open.0, example: open.1 });
+        problems.push(Problem::OpenEdges {
+            count: open.0,
+            example: open.1,
+        });
     }
     if nonman.0 > 0 {
-        problems.push(Problem::NonManifoldEdges { count: nonman.0, example: nonman.1 });
+        problems.push(Problem::NonManifoldEdges {
+            count: nonman.0,
+            example: nonman.1,
+        });
     }
     if wind.0 > 0 {
-        problems.push(Problem::InconsistentWinding { count: wind.0, example: wind.1 });
+        problems.push(Problem::InconsistentWinding {
+            count: wind.0,
+            example: wind.1,
+        });
     }
 
     // Degenerate faces.
@@ -224,7 +248,10 @@ pub fn check_mesh(mesh: &Mesh, opts: &CheckOptions) -> MeshReport {
         }
     }
     if degenerate.0 > 0 {
-        problems.push(Problem::DegenerateFaces { count: degenerate.0, example: degenerate.1 });
+        problems.push(Problem::DegenerateFaces {
+            count: degenerate.0,
+            example: degenerate.1,
+        });
     }
 
     // Duplicate faces (same vertex set).
@@ -249,7 +276,10 @@ pub fn check_mesh(mesh: &Mesh, opts: &CheckOptions) -> MeshReport {
         }
     }
     if dup.0 > 0 {
-        problems.push(Problem::DuplicateFaces { count: dup.0, example: dup.1 });
+        problems.push(Problem::DuplicateFaces {
+            count: dup.0,
+            example: dup.1,
+        });
     }
 
     // Orientation per component: negative components must be cavities.
@@ -273,7 +303,11 @@ pub fn check_mesh(mesh: &Mesh, opts: &CheckOptions) -> MeshReport {
             let probe = mesh.positions[mesh.triangles[faces_of[c][0]][0] as usize];
             // A cavity: inside an odd number of positive components that contain it.
             let depth = (0..ncomp)
-                .filter(|&o| o != c && vols[o].abs() > vols[c].abs() && point_inside(mesh, &faces_of[o], probe))
+                .filter(|&o| {
+                    o != c
+                        && vols[o].abs() > vols[c].abs()
+                        && point_inside(mesh, &faces_of[o], probe)
+                })
                 .count();
             if depth % 2 == 0 {
                 inward.0 += 1;
@@ -281,7 +315,10 @@ pub fn check_mesh(mesh: &Mesh, opts: &CheckOptions) -> MeshReport {
             }
         }
         if inward.0 > 0 {
-            problems.push(Problem::InwardOrientation { count: inward.0, example_volume: inward.1 });
+            problems.push(Problem::InwardOrientation {
+                count: inward.0,
+                example_volume: inward.1,
+            });
         }
     }
     report.problems = problems;
@@ -294,6 +331,8 @@ pub fn check_solid(mesh: &Mesh) -> Result<MeshReport, MeshCheckError> {
     if report.is_valid() {
         Ok(report)
     } else {
-        Err(MeshCheckError { problems: report.problems })
+        Err(MeshCheckError {
+            problems: report.problems,
+        })
     }
 }

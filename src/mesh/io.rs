@@ -95,7 +95,8 @@ pub fn read_mesh(path: &Path) -> Result<Mesh, MeshIoError> {
         source,
     })?;
     let mesh = read_mesh_bytes(&bytes, format, path)?;
-    mesh.validate_buffers().map_err(|d| parse_err(path, None, d))?;
+    mesh.validate_buffers()
+        .map_err(|d| parse_err(path, None, d))?;
     if mesh.triangles.is_empty() {
         return Err(parse_err(path, None, "the file holds no faces"));
     }
@@ -113,7 +114,8 @@ pub fn read_mesh_bytes(bytes: &[u8], format: Format, path: &Path) -> Result<Mesh
 
 fn read_stl(bytes: &[u8], path: &Path) -> Result<Mesh, MeshIoError> {
     let mut cur = Cursor::new(bytes);
-    let indexed = stl_io::read_stl(&mut cur).map_err(|e| parse_err(path, None, format!("not a valid STL file: {e}")))?;
+    let indexed = stl_io::read_stl(&mut cur)
+        .map_err(|e| parse_err(path, None, format!("not a valid STL file: {e}")))?;
     let positions = indexed
         .vertices
         .iter()
@@ -122,7 +124,13 @@ fn read_stl(bytes: &[u8], path: &Path) -> Result<Mesh, MeshIoError> {
     let triangles = indexed
         .faces
         .iter()
-        .map(|f| [f.vertices[0] as u32, f.vertices[1] as u32, f.vertices[2] as u32])
+        .map(|f| {
+            [
+                f.vertices[0] as u32,
+                f.vertices[1] as u32,
+                f.vertices[2] as u32,
+            ]
+        })
         .collect();
     Ok(Mesh::new(positions, triangles, Label::Unlabelled))
 }
@@ -134,8 +142,16 @@ fn read_obj(bytes: &[u8], path: &Path) -> Result<Mesh, MeshIoError> {
         ..Default::default()
     };
     let mut reader = BufReader::new(bytes);
-    let (models, _) = tobj::load_obj_buf(&mut reader, &opts, |_| Err(tobj::LoadError::OpenFileFailed))
-        .map_err(|e| parse_err(path, obj_error_line(bytes, &e), format!("not a valid OBJ file: {e}")))?;
+    let (models, _) =
+        tobj::load_obj_buf(&mut reader, &opts, |_| Err(tobj::LoadError::OpenFileFailed)).map_err(
+            |e| {
+                parse_err(
+                    path,
+                    obj_error_line(bytes, &e),
+                    format!("not a valid OBJ file: {e}"),
+                )
+            },
+        )?;
     let mut mesh = Mesh::default();
     for m in &models {
         let off = mesh.positions.len() as u32;
@@ -161,7 +177,9 @@ fn obj_error_line(bytes: &[u8], err: &tobj::LoadError) -> Option<usize> {
     let text = std::str::from_utf8(bytes).ok()?;
     let prefix = match err {
         tobj::LoadError::PositionParseError => "v ",
-        tobj::LoadError::FaceParseError | tobj::LoadError::FaceVertexOutOfBounds | tobj::LoadError::InvalidPolygon => "f ",
+        tobj::LoadError::FaceParseError
+        | tobj::LoadError::FaceVertexOutOfBounds
+        | tobj::LoadError::InvalidPolygon => "f ",
         _ => return None,
     };
     let mut nv = 0usize;
@@ -169,7 +187,14 @@ fn obj_error_line(bytes: &[u8], err: &tobj::LoadError) -> Option<usize> {
         let l = line.trim_start();
         if l.starts_with("v ") {
             nv += 1;
-            if prefix == "v " && l.split_whitespace().skip(1).take(3).filter(|s| s.parse::<f64>().is_ok()).count() < 3 {
+            if prefix == "v "
+                && l.split_whitespace()
+                    .skip(1)
+                    .take(3)
+                    .filter(|s| s.parse::<f64>().is_ok())
+                    .count()
+                    < 3
+            {
                 return Some(i + 1);
             }
         } else if l.starts_with("f ") && prefix == "f " {
@@ -178,7 +203,11 @@ fn obj_error_line(bytes: &[u8], err: &tobj::LoadError) -> Option<usize> {
                 .skip(1)
                 .map(|s| s.split('/').next().and_then(|x| x.parse::<i64>().ok()))
                 .collect();
-            if idx.len() < 3 || idx.iter().any(|x| x.is_none_or(|v| v == 0 || v.unsigned_abs() as usize > nv)) {
+            if idx.len() < 3
+                || idx
+                    .iter()
+                    .any(|x| x.is_none_or(|v| v == 0 || v.unsigned_abs() as usize > nv))
+            {
                 return Some(i + 1);
             }
         }
@@ -279,7 +308,9 @@ impl ply::PropertyAccess for PlyFace {
                 };
             }
             "label" => self.label = scalar_u64(&property).map(|v| v.min(255) as u8),
-            "fragment" => self.fragment = scalar_u64(&property).map(|v| v.min(u16::MAX as u64) as u16),
+            "fragment" => {
+                self.fragment = scalar_u64(&property).map(|v| v.min(u16::MAX as u64) as u16)
+            }
             _ => return PropertyAccessResult::Ignored,
         }
         PropertyAccessResult::Set
@@ -319,10 +350,14 @@ fn read_ply(bytes: &[u8], path: &Path) -> Result<Mesh, MeshIoError> {
     let mut saw_faces = false;
     for element in header.elements.values() {
         let res = match element.name.as_str() {
-            "vertex" => vparser.read_payload_for_element(&mut reader, element, &header).map(|v| verts = v),
+            "vertex" => vparser
+                .read_payload_for_element(&mut reader, element, &header)
+                .map(|v| verts = v),
             "face" => {
                 saw_faces = true;
-                fparser.read_payload_for_element(&mut reader, element, &header).map(|f| faces = f)
+                fparser
+                    .read_payload_for_element(&mut reader, element, &header)
+                    .map(|f| faces = f)
             }
             _ => {
                 // Skip other elements by reading them generically.
@@ -331,10 +366,20 @@ fn read_ply(bytes: &[u8], path: &Path) -> Result<Mesh, MeshIoError> {
                     .map(|_| ())
             }
         };
-        res.map_err(|e| parse_err(path, e.line(), format!("bad PLY data in element '{}': {e}", element.name)))?;
+        res.map_err(|e| {
+            parse_err(
+                path,
+                e.line(),
+                format!("bad PLY data in element '{}': {e}", element.name),
+            )
+        })?;
     }
     if !saw_faces {
-        return Err(parse_err(path, None, "no 'face' element: a point cloud, not a mesh"));
+        return Err(parse_err(
+            path,
+            None,
+            "no 'face' element: a point cloud, not a mesh",
+        ));
     }
     let positions: Vec<DVec3> = verts.iter().map(|v| DVec3::from_array(v.p)).collect();
     let n = positions.len() as i64;
@@ -344,19 +389,39 @@ fn read_ply(bytes: &[u8], path: &Path) -> Result<Mesh, MeshIoError> {
     };
     for (fi, f) in faces.iter().enumerate() {
         if f.indices.len() < 3 {
-            return Err(parse_err(path, None, format!("face {fi} has {} vertex indices (at least 3 needed)", f.indices.len())));
+            return Err(parse_err(
+                path,
+                None,
+                format!(
+                    "face {fi} has {} vertex indices (at least 3 needed)",
+                    f.indices.len()
+                ),
+            ));
         }
         if let Some(bad) = f.indices.iter().find(|&&i| i < 0 || i >= n) {
-            return Err(parse_err(path, None, format!("face {fi} refers to vertex {bad}, but there are {n} vertices")));
+            return Err(parse_err(
+                path,
+                None,
+                format!("face {fi} refers to vertex {bad}, but there are {n} vertices"),
+            ));
         }
         let label = match f.label {
             None => Label::Unlabelled,
-            Some(c) => Label::from_code(c)
-                .ok_or_else(|| parse_err(path, None, format!("face {fi} has label {c}; known labels are 0..=3")))?,
+            Some(c) => Label::from_code(c).ok_or_else(|| {
+                parse_err(
+                    path,
+                    None,
+                    format!("face {fi} has label {c}; known labels are 0..=3"),
+                )
+            })?,
         };
         // Fan-triangulate polygons.
         for k in 1..f.indices.len() - 1 {
-            mesh.triangles.push([f.indices[0] as u32, f.indices[k] as u32, f.indices[k + 1] as u32]);
+            mesh.triangles.push([
+                f.indices[0] as u32,
+                f.indices[k] as u32,
+                f.indices[k + 1] as u32,
+            ]);
             mesh.labels.push(label);
             mesh.fragments.push(f.fragment.unwrap_or(0));
         }
@@ -374,7 +439,10 @@ pub fn ply_bytes(mesh: &Mesh, comments: &[String]) -> Vec<u8> {
     out.header.comments.extend(comments.iter().cloned());
     let mut vdef = ElementDef::new("vertex".to_string());
     for k in ["x", "y", "z"] {
-        vdef.properties.add(PropertyDef::new(k.to_string(), PropertyType::Scalar(ScalarType::Float)));
+        vdef.properties.add(PropertyDef::new(
+            k.to_string(),
+            PropertyType::Scalar(ScalarType::Float),
+        ));
     }
     vdef.count = mesh.positions.len();
     let mut fdef = ElementDef::new("face".to_string());
@@ -382,8 +450,14 @@ pub fn ply_bytes(mesh: &Mesh, comments: &[String]) -> Vec<u8> {
         "vertex_indices".to_string(),
         PropertyType::List(ScalarType::UChar, ScalarType::Int),
     ));
-    fdef.properties.add(PropertyDef::new("label".to_string(), PropertyType::Scalar(ScalarType::UChar)));
-    fdef.properties.add(PropertyDef::new("fragment".to_string(), PropertyType::Scalar(ScalarType::UShort)));
+    fdef.properties.add(PropertyDef::new(
+        "label".to_string(),
+        PropertyType::Scalar(ScalarType::UChar),
+    ));
+    fdef.properties.add(PropertyDef::new(
+        "fragment".to_string(),
+        PropertyType::Scalar(ScalarType::UShort),
+    ));
     fdef.count = mesh.triangles.len();
     out.header.elements.add(vdef.clone());
     out.header.elements.add(fdef.clone());
@@ -391,7 +465,11 @@ pub fn ply_bytes(mesh: &Mesh, comments: &[String]) -> Vec<u8> {
     let writer = ply_rs_bw::writer::Writer::<PlyVertex>::new();
     let fwriter = ply_rs_bw::writer::Writer::<PlyFace>::new();
     let mut buf = Vec::with_capacity(64 + mesh.positions.len() * 12 + mesh.triangles.len() * 16);
-    let verts: Vec<PlyVertex> = mesh.positions.iter().map(|p| PlyVertex { p: p.to_array() }).collect();
+    let verts: Vec<PlyVertex> = mesh
+        .positions
+        .iter()
+        .map(|p| PlyVertex { p: p.to_array() })
+        .collect();
     let faces: Vec<PlyFace> = (0..mesh.triangles.len())
         .map(|f| {
             let t = mesh.triangles[f];
@@ -404,7 +482,9 @@ pub fn ply_bytes(mesh: &Mesh, comments: &[String]) -> Vec<u8> {
         })
         .collect();
     // Writing to a Vec cannot fail.
-    writer.write_header(&mut buf, &out.header).expect("write to memory");
+    writer
+        .write_header(&mut buf, &out.header)
+        .expect("write to memory");
     writer
         .write_payload_of_element(&mut buf, &verts, &vdef, &out.header)
         .expect("write to memory");
@@ -423,7 +503,9 @@ pub fn obj_bytes(mesh: &Mesh) -> Vec<u8> {
         let _ = writeln!(s, "v {} {} {}", p.x, p.y, p.z);
     }
     for label in Label::ALL {
-        let faces: Vec<usize> = (0..mesh.triangles.len()).filter(|&f| mesh.labels[f] == label).collect();
+        let faces: Vec<usize> = (0..mesh.triangles.len())
+            .filter(|&f| mesh.labels[f] == label)
+            .collect();
         if faces.is_empty() {
             continue;
         }

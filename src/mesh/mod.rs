@@ -105,8 +105,12 @@ impl Mesh {
     pub fn append(&mut self, other: &Mesh) {
         let off = self.positions.len() as u32;
         self.positions.extend_from_slice(&other.positions);
-        self.triangles
-            .extend(other.triangles.iter().map(|t| [t[0] + off, t[1] + off, t[2] + off]));
+        self.triangles.extend(
+            other
+                .triangles
+                .iter()
+                .map(|t| [t[0] + off, t[1] + off, t[2] + off]),
+        );
         self.labels.extend_from_slice(&other.labels);
         self.fragments.extend_from_slice(&other.fragments);
     }
@@ -131,7 +135,11 @@ impl Mesh {
     /// Axis-aligned bounding box `(min, max)`; `None` for a mesh without vertices.
     pub fn bounding_box(&self) -> Option<(DVec3, DVec3)> {
         let first = *self.positions.first()?;
-        Some(self.positions.iter().fold((first, first), |(lo, hi), p| (lo.min(*p), hi.max(*p))))
+        Some(
+            self.positions
+                .iter()
+                .fold((first, first), |(lo, hi), p| (lo.min(*p), hi.max(*p))),
+        )
     }
 
     /// Drop vertices no face uses, keeping the order of the rest.
@@ -180,11 +188,22 @@ impl Mesh {
             ));
         }
         let nv = self.positions.len() as u32;
-        if let Some((f, t)) = self.triangles.iter().enumerate().find(|(_, t)| t.iter().any(|&i| i >= nv)) {
-            return Err(format!("face {f} refers to vertex {:?}, but there are only {nv} vertices", t));
+        if let Some((f, t)) = self
+            .triangles
+            .iter()
+            .enumerate()
+            .find(|(_, t)| t.iter().any(|&i| i >= nv))
+        {
+            return Err(format!(
+                "face {f} refers to vertex {:?}, but there are only {nv} vertices",
+                t
+            ));
         }
         if let Some(i) = self.positions.iter().position(|p| !p.is_finite()) {
-            return Err(format!("vertex {i} has a non-finite coordinate {:?}", self.positions[i]));
+            return Err(format!(
+                "vertex {i} has a non-finite coordinate {:?}",
+                self.positions[i]
+            ));
         }
         Ok(())
     }

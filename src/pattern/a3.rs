@@ -41,7 +41,9 @@ impl Default for TransverseParams {
 
 /// Sample an A3 transverse pattern. Deterministic for a given `rng` state.
 pub fn sample_transverse<R: Rng + ?Sized>(p: &TransverseParams, rng: &mut R) -> Pattern {
-    let angle = rng.random_range(0.0..p.max_angle_deg.max(1e-6)).to_radians();
+    let angle = rng
+        .random_range(0.0..p.max_angle_deg.max(1e-6))
+        .to_radians();
     let tilt = angle.tan();
     let phase = rng.random_range(0.0..1.0);
     let x0 = rng.random_range(0.0..1.0);
@@ -49,7 +51,13 @@ pub fn sample_transverse<R: Rng + ?Sized>(p: &TransverseParams, rng: &mut R) -> 
     let n = p.points.max(8);
     let wave = Normal::new(0.0, p.waviness_sd.max(0.0)).expect("finite sd");
     let harmonics: Vec<(f64, f64, f64)> = (2..=6)
-        .map(|k| (k as f64, wave.sample(rng) / k as f64, rng.random_range(0.0..1.0)))
+        .map(|k| {
+            (
+                k as f64,
+                wave.sample(rng) / k as f64,
+                rng.random_range(0.0..1.0),
+            )
+        })
         .collect();
     let jag = Normal::new(0.0, p.jag_sd.max(0.0)).expect("finite sd");
     let inner_wobble = Uniform::new(0.7, 1.0).expect("range");
@@ -85,7 +93,14 @@ pub fn sample_transverse<R: Rng + ?Sized>(p: &TransverseParams, rng: &mut R) -> 
             left: 1,
             right: 0,
         }],
-        regions: vec![Region { role: Role::ProximalMain }, Region { role: Role::DistalMain }],
+        regions: vec![
+            Region {
+                role: Role::ProximalMain,
+            },
+            Region {
+                role: Role::DistalMain,
+            },
+        ],
         params: vec![
             ("angle_deg".into(), angle.to_degrees()),
             ("bevel_r".into(), bevel),

@@ -41,7 +41,15 @@ pub enum AoType {
 
 impl AoType {
     /// Every type, in code order.
-    pub const ALL: [AoType; 7] = [AoType::A1, AoType::A2, AoType::A3, AoType::B2, AoType::B3, AoType::C2, AoType::C3];
+    pub const ALL: [AoType; 7] = [
+        AoType::A1,
+        AoType::A2,
+        AoType::A3,
+        AoType::B2,
+        AoType::B3,
+        AoType::C2,
+        AoType::C3,
+    ];
 
     /// The code without the bone segment (`A3`).
     pub fn code(self) -> &'static str {
@@ -193,7 +201,10 @@ impl Pattern {
     pub fn check_structure(&self) -> Result<(), PatternError> {
         let err = |s: String| Err(PatternError(s));
         if self.regions.len() < 2 {
-            return err(format!("{} regions; at least the two main fragments are needed", self.regions.len()));
+            return err(format!(
+                "{} regions; at least the two main fragments are needed",
+                self.regions.len()
+            ));
         }
         if self.regions[0].role != Role::ProximalMain || self.regions[1].role != Role::DistalMain {
             return err("regions 0 and 1 must be the proximal and distal main fragments".into());
@@ -208,28 +219,46 @@ impl Pattern {
         for (i, e) in self.edges.iter().enumerate() {
             for (layer, line) in [(Layer::Outer, &e.outer), (Layer::Inner, &e.inner)] {
                 if line.len() < 2 {
-                    return err(format!("edge {i} has {} points on the {layer:?} layer", line.len()));
+                    return err(format!(
+                        "edge {i} has {} points on the {layer:?} layer",
+                        line.len()
+                    ));
                 }
                 if line.iter().any(|p| !p[0].is_finite() || !p[1].is_finite()) {
-                    return err(format!("edge {i} has a non-finite point on the {layer:?} layer"));
+                    return err(format!(
+                        "edge {i} has a non-finite point on the {layer:?} layer"
+                    ));
                 }
                 if line.windows(2).any(|w| (w[1][0] - w[0][0]).abs() >= 0.5) {
-                    return err(format!("edge {i} has a step of half a turn or more in x on the {layer:?} layer"));
+                    return err(format!(
+                        "edge {i} has a step of half a turn or more in x on the {layer:?} layer"
+                    ));
                 }
                 match (e.start, e.end) {
                     (None, None) => {
                         if !close(line[0], *line.last().unwrap()) {
-                            return err(format!("edge {i} is a loop but its ends differ on the {layer:?} layer"));
+                            return err(format!(
+                                "edge {i} is a loop but its ends differ on the {layer:?} layer"
+                            ));
                         }
                     }
                     (Some(s), Some(t)) => {
                         for (n, p) in [(s, line[0]), (t, *line.last().unwrap())] {
                             let Some(node) = self.nodes.get(n as usize) else {
-                                return err(format!("edge {i} refers to node {n}, but there are {}", self.nodes.len()));
+                                return err(format!(
+                                    "edge {i} refers to node {n}, but there are {}",
+                                    self.nodes.len()
+                                ));
                             };
-                            let np = if layer == Layer::Outer { node.outer } else { node.inner };
+                            let np = if layer == Layer::Outer {
+                                node.outer
+                            } else {
+                                node.inner
+                            };
                             if !close(np, p) {
-                                return err(format!("edge {i} does not end on node {n} on the {layer:?} layer"));
+                                return err(format!(
+                                    "edge {i} does not end on node {n} on the {layer:?} layer"
+                                ));
                             }
                         }
                     }
@@ -238,7 +267,10 @@ impl Pattern {
             }
             for r in [e.left, e.right] {
                 if r as usize >= self.regions.len() {
-                    return err(format!("edge {i} refers to region {r}, but there are {}", self.regions.len()));
+                    return err(format!(
+                        "edge {i} refers to region {r}, but there are {}",
+                        self.regions.len()
+                    ));
                 }
             }
             if e.left == e.right {
@@ -260,7 +292,11 @@ impl Pattern {
                 if p[0] == q[0] {
                     continue;
                 }
-                let (lo, hi) = if p[0] < q[0] { (p[0], q[0]) } else { (q[0], p[0]) };
+                let (lo, hi) = if p[0] < q[0] {
+                    (p[0], q[0])
+                } else {
+                    (q[0], p[0])
+                };
                 // Shift x by whole turns into [lo, hi).
                 let xs = x + (lo - x).ceil();
                 if xs >= hi {

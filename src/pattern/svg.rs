@@ -4,7 +4,9 @@
 use super::{Layer, Pattern, wrap01};
 use std::fmt::Write;
 
-const COLOURS: [&str; 8] = ["#cfe3f5", "#f7d9c4", "#d7efc9", "#f3e5ab", "#e3d0f2", "#f5c6cf", "#c9eee9", "#e6e6e6"];
+const COLOURS: [&str; 8] = [
+    "#cfe3f5", "#f7d9c4", "#d7efc9", "#f3e5ab", "#e3d0f2", "#f5c6cf", "#c9eee9", "#e6e6e6",
+];
 
 /// Draw `pattern` for a bone of generalized radius `radius_mm`.
 pub fn pattern_svg(pattern: &Pattern, radius_mm: f64) -> String {
@@ -35,7 +37,11 @@ pub fn pattern_svg(pattern: &Pattern, radius_mm: f64) -> String {
             s,
             r#"<text x="{ml}" y="{:.1}" font-weight="bold">{} layer — AO/OTA {} (R = {radius_mm:.1} mm)</text>"#,
             top - 8.0,
-            if layer == Layer::Outer { "Outer (periosteal)" } else { "Inner (endosteal)" },
+            if layer == Layer::Outer {
+                "Outer (periosteal)"
+            } else {
+                "Inner (endosteal)"
+            },
             pattern.ao_type.code()
         );
         // Shade regions on a grid of cells.
@@ -71,15 +77,32 @@ pub fn pattern_svg(pattern: &Pattern, radius_mm: f64) -> String {
                 if i > 0 && jump {
                     // Draw to the seam on both sides.
                     let q = line[i - 1];
-                    let seam = if p[0].floor() != q[0].floor() { p[0].floor().max(q[0].floor()) } else { p[0].round() };
+                    let seam = if p[0].floor() != q[0].floor() {
+                        p[0].floor().max(q[0].floor())
+                    } else {
+                        p[0].round()
+                    };
                     let t = (seam - q[0]) / (p[0] - q[0]);
                     let ys = q[1] + t * (p[1] - q[1]);
-                    let (xa, xb) = if p[0] > q[0] { (ml + w, ml) } else { (ml, ml + w) };
+                    let (xa, xb) = if p[0] > q[0] {
+                        (ml + w, ml)
+                    } else {
+                        (ml, ml + w)
+                    };
                     let _ = write!(d, "L{xa:.2},{:.2} M{xb:.2},{:.2} ", py(ys), py(ys));
                 }
-                let _ = write!(d, "{}{:.2},{:.2} ", if i == 0 { "M" } else { "L" }, px(p[0]), py(p[1]));
+                let _ = write!(
+                    d,
+                    "{}{:.2},{:.2} ",
+                    if i == 0 { "M" } else { "L" },
+                    px(p[0]),
+                    py(p[1])
+                );
             }
-            let _ = writeln!(s, r##"<path d="{d}" fill="none" stroke="#222" stroke-width="1.5"/>"##);
+            let _ = writeln!(
+                s,
+                r##"<path d="{d}" fill="none" stroke="#222" stroke-width="1.5"/>"##
+            );
         }
         for (r, acc) in sums.iter().enumerate() {
             if acc.2 > 0 {
@@ -92,20 +115,35 @@ pub fn pattern_svg(pattern: &Pattern, radius_mm: f64) -> String {
                 );
             }
         }
-        let _ = writeln!(s, r##"<rect x="{ml}" y="{top:.1}" width="{w:.1}" height="{h:.1}" fill="none" stroke="#888"/>"##);
+        let _ = writeln!(
+            s,
+            r##"<rect x="{ml}" y="{top:.1}" width="{w:.1}" height="{h:.1}" fill="none" stroke="#888"/>"##
+        );
         // Axes in mm.
         let step = nice_step(circ / 8.0);
         let mut mm = 0.0;
         while mm <= circ + 1e-9 {
             let x = ml + mm * scale;
-            let _ = writeln!(s, r##"<line x1="{x:.1}" y1="{:.1}" x2="{x:.1}" y2="{:.1}" stroke="#888"/><text x="{x:.1}" y="{:.1}" text-anchor="middle" font-size="10">{mm:.0}</text>"##, top + h, top + h + 4.0, top + h + 15.0);
+            let _ = writeln!(
+                s,
+                r##"<line x1="{x:.1}" y1="{:.1}" x2="{x:.1}" y2="{:.1}" stroke="#888"/><text x="{x:.1}" y="{:.1}" text-anchor="middle" font-size="10">{mm:.0}</text>"##,
+                top + h,
+                top + h + 4.0,
+                top + h + 15.0
+            );
             mm += step;
         }
         let ystep = nice_step(height / 6.0);
         let mut ymm = (ylo * radius_mm / ystep).ceil() * ystep;
         while ymm <= yhi * radius_mm {
             let y = py(ymm / radius_mm);
-            let _ = writeln!(s, r##"<line x1="{:.1}" y1="{y:.1}" x2="{ml}" y2="{y:.1}" stroke="#888"/><text x="{:.1}" y="{:.1}" text-anchor="end" font-size="10">{ymm:.0}</text>"##, ml - 4.0, ml - 6.0, y + 3.0);
+            let _ = writeln!(
+                s,
+                r##"<line x1="{:.1}" y1="{y:.1}" x2="{ml}" y2="{y:.1}" stroke="#888"/><text x="{:.1}" y="{:.1}" text-anchor="end" font-size="10">{ymm:.0}</text>"##,
+                ml - 4.0,
+                ml - 6.0,
+                y + 3.0
+            );
             ymm += ystep;
         }
     }
@@ -121,5 +159,13 @@ pub fn pattern_svg(pattern: &Pattern, radius_mm: f64) -> String {
 fn nice_step(raw: f64) -> f64 {
     let e = 10f64.powf(raw.max(1e-9).log10().floor());
     let m = raw / e;
-    e * if m < 1.5 { 1.0 } else if m < 3.5 { 2.0 } else if m < 7.5 { 5.0 } else { 10.0 }
+    e * if m < 1.5 {
+        1.0
+    } else if m < 3.5 {
+        2.0
+    } else if m < 7.5 {
+        5.0
+    } else {
+        10.0
+    }
 }
