@@ -1,0 +1,206 @@
+//! Fracture-engine tests on hand-drawn patterns with nodes (three regions
+//! meeting), seam crossings and several fragments.
+
+use bonefrac::bone::{Bone, ShaftParams, shaft_bone};
+use bonefrac::fracture::{FractureOptions, Placement, fracture};
+use bonefrac::mesh::{Label, check_solid};
+use bonefrac::pattern::{AoType, Edge, Node, P2, Pattern, Region, Role};
+
+fn bone() -> Bone {
+    shaft_bone(&ShaftParams {
+        target_triangles: 30_000,
+        ..ShaftParams::default()
+    })
+    .unwrap()
+}
+
+/// Points from x0 to x1 (unwrapped) with y = f(t), t in [0, 1].
+fn poly(x0: f64, x1: f64, n: usize, f: impl Fn(f64) -> f64) -> Vec<P2> {
+    (0..=n)
+        .map(|i| {
+            let t = i as f64 / n as f64;
+            [x0 + (x1 - x0) * t, f(t)]
+        })
+        .collect()
+}
+
+/// A bending-wedge-like pattern: a main line from node 1 round to node 0,
+/// and two arcs between the nodes enclosing a wedge (region 2).
+fn wedge_pattern(x0: f64, width: f64, height: f64, bevel: f64) -> Pattern {
+    let jag = |t: f64| 0.03 * (37.0 * t).sin() * (std::f64::consts::PI * t).sin();
+    let layer = |scale: f64, dy: f64| {
+        let main = poly(x0 + width, x0 + 1.0, 40, |t| {
+            dy + scale * 0.15 * (std::f64::consts::PI * t).sin() + jag(t)
+        });
+        let up = poly(x0, x0 + width, 16, |t| {
+            dy + scale * height * (std::f64::consts::PI * t).sin()
+                + jag(t) * (std::f64::consts::PI * t).sin()
+        });
+        let down = poly(x0, x0 + width, 16, |t| {
+            dy - scale * height * (std::f64::consts::PI * t).sin()
+        });
+        (main, up, down)
+    };
+    let (mo, uo, d_o) = layer(1.0, 0.0);
+    let (mi, ui, di) = layer(0.55, bevel);
+    Pattern {
+        ao_type: AoType::B2,
+        nodes: vec![
+            Node {
+                outer: [x0, 0.0],
+                inner: [x0, bevel],
+            },
+            Node {
+                outer: [x0 + width, 0.0],
+                inner: [x0 + width, bevel],
+            },
+        ],
+        edges: vec![
+            Edge {
+                start: Some(1),
+                end: Some(0),
+                outer: mo,
+                inner: mi,
+                left: 1,
+                right: 0,
+            },
+            Edge {
+                start: Some(0),
+                end: Some(1),
+                outer: uo,
+                inner: ui,
+                left: 1,
+                right: 2,
+            },
+            Edge {
+                start: Some(0),
+                end: Some(1),
+                outer: d_o,
+                inner: di,
+                left: 2,
+                right: 0,
+            },
+        ],
+        regions: vec![
+            Region {
+                role: Role::ProximalMain,
+            },
+            Region {
+                role: Role::DistalMain,
+            },
+            Region {
+                role: Role::Wedge(0),
+            },
+        ],
+        params: vec![],
+    }
+}
+
+fn place(b: &Bone, share: f64, phi0: f64) -> Placement {
+    let [d0, d1] = b.diaphysis;
+    let v = d0 + share * (d1 - d0);
+    Placement {
+        v_center: v,
+        phi0,
+        radius: b.profile_at(v).radius,
+    }
+}
+
+#[test]
+fn wedge_with_two_nodes_gives_three_closed_fragments() {
+    let b = bone();
+    for (k, x0) in [0.1, 0.85, 0.95].into_iter().enumerate() {
+        // x0 = 0.85 and 0.95 put the wedge across the seam.
+        let p = wedge_pattern(x0, 0.3, 0.8, 0.1);
+        p.check_structure().unwrap();
+        let f = fracture(
+            &b,
+            &p,
+            &place(&b, 0.5, 0.2 * k as f64),
+            &FractureOptions::default(),
+            k as u64,
+        )
+        .unwrap_or_else(|e| panic!("x0 = {x0}: {e}"));
+        assert_eq!(f.fragments.len(), 3);
+        for g in &f.fragments {
+            check_solid(&g.mesh).unwrap();
+            assert!(g.areas[Label::Fracture.code() as usize] > 0.0);
+        }
+        assert_eq!(f.fragments[2].role, Role::Wedge(0));
+        // The wedge touches both main fragments: its fracture area is roughly the sum of two bands.
+        let w = f.fragments[2].areas[Label::Fracture.code() as usize];
+        let p0 = f.fragments[0].areas[Label::Fracture.code() as usize];
+        assert!(w > 0.0 && p0 > 0.0);
+    }
+}
+
+/// A segmental pattern: two closed lines, an intermediate segment between them.
+#[test]
+fn segmental_two_loops_gives_an_intermediate_fragment() {
+    let b = bone();
+    let ring = |y0: f64, scale: f64| {
+        poly(0.2, 1.2, 64, |t| {
+            y0 + scale * 0.2 * (std::f64::consts::TAU * t).sin()
+        })
+    };
+    let p = Pattern {
+        ao_type: AoType::C2,
+        nodes: vec![],
+        edges: vec![
+            Edge {
+                start: None,
+                end: None,
+                outer: ring(-1.5, 1.0),
+                inner: ring(-1.4, 0.55),
+                left: 2,
+                right: 0,
+            },
+            Edge {
+                start: None,
+                end: None,
+                outer: ring(1.5, 1.0),
+                inner: ring(1.6, 0.55),
+                left: 1,
+                right: 2,
+            },
+        ],
+        regions: vec![
+            Region {
+                role: Role::ProximalMain,
+            },
+            Region {
+                role: Role::DistalMain,
+            },
+            Region {
+                role: Role::Intermediate(0),
+            },
+        ],
+        params: vec![],
+    };
+    let f = fracture(&b, &p, &place(&b, 0.5, 1.0), &FractureOptions::default(), 5).unwrap();
+    assert_eq!(f.fragments.len(), 3);
+    for g in &f.fragments {
+        check_solid(&g.mesh).unwrap();
+    }
+    // The intermediate segment is a ring: outer, canal and two fracture surfaces.
+    let mid = &f.fragments[2];
+    assert!(
+        mid.areas[Label::OuterCortex.code() as usize] > 0.0
+            && mid.areas[Label::Canal.code() as usize] > 0.0
+    );
+}
+
+#[test]
+fn pattern_outside_the_diaphysis_is_a_rejection_not_a_panic() {
+    let b = bone();
+    let p = wedge_pattern(0.1, 0.3, 0.8, 0.1);
+    let err = fracture(
+        &b,
+        &p,
+        &place(&b, -0.2, 0.0),
+        &FractureOptions::default(),
+        1,
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("outside the diaphysis"), "{err}");
+}
