@@ -204,3 +204,42 @@ fn pattern_outside_the_diaphysis_is_a_rejection_not_a_panic() {
     .unwrap_err();
     assert!(err.to_string().contains("outside the diaphysis"), "{err}");
 }
+
+#[test]
+fn both_perturbation_methods_keep_fragments_closed_and_volume_conserved() {
+    use bonefrac::fracture::PerturbMethod;
+    use bonefrac::pattern::{TransverseParams, sample_transverse};
+    use rand::SeedableRng;
+    let b = bone();
+    for method in [
+        PerturbMethod::Vertices,
+        PerturbMethod::Centroids,
+        PerturbMethod::Both,
+    ] {
+        let mut opts = FractureOptions::default();
+        opts.perturbation.method = method;
+        opts.perturbation.amplitude_mm = [1.0, 1.0];
+        for seed in 0..8 {
+            let p = sample_transverse(
+                &TransverseParams::default(),
+                &mut rand_pcg::Pcg64::seed_from_u64(seed),
+            );
+            let f = fracture(&b, &p, &place(&b, 0.5, seed as f64), &opts, seed)
+                .unwrap_or_else(|e| panic!("{method:?} {seed}: {e}"));
+            assert!((f.perturbation_amplitude_mm - 1.0).abs() < 1e-12);
+            // The fracture surface is rough: its area exceeds that of the unperturbed surface.
+            let mut flat = opts.clone();
+            flat.perturbation.enabled = false;
+            let g = fracture(&b, &p, &place(&b, 0.5, seed as f64), &flat, seed).unwrap();
+            let a = |x: &bonefrac::fracture::Fractured| {
+                x.fragments[0].areas[Label::Fracture.code() as usize]
+            };
+            assert!(
+                a(&f) > a(&g),
+                "{method:?} seed {seed}: rough {} vs flat {}",
+                a(&f),
+                a(&g)
+            );
+        }
+    }
+}

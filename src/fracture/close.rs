@@ -4,10 +4,23 @@
 //! by a seeded displacement field tapered to zero at the band's borders.
 
 use super::FractureError;
-use super::split::{SplitPoint, triangulate_polygon};
+use super::cut::quality;
+use super::split::{SplitPoint, triangulate_polygon_local};
 use glam::{DVec2, DVec3};
 use noise::{NoiseFn, Perlin};
 use rand::RngExt;
+
+/// Which of the paper's two perturbation methods to apply.
+#[derive(Clone, Copy, Debug, serde::Serialize, serde::Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum PerturbMethod {
+    /// (a) Displace the band's interior vertices along the band normal before triangulation.
+    Vertices,
+    /// (b) After triangulation, add a point at each triangle's centre, displaced along the triangle normal.
+    Centroids,
+    /// Both (a) and (b).
+    Both,
+}
 
 /// Roughness of the fracture surface.
 #[derive(Clone, Debug, serde::Serialize, serde::Deserialize, PartialEq)]
@@ -15,6 +28,8 @@ use rand::RngExt;
 pub struct Perturbation {
     /// Whether to roughen at all. Default value: true.
     pub enabled: bool,
+    /// Which method. Default value: `vertices`.
+    pub method: PerturbMethod,
     /// Range the per-case amplitude is drawn from, mm. Default value: [0.1, 1.0].
     pub amplitude_mm: [f64; 2],
     /// Feature size of the displacement field, mm. Default value: 2.5.
@@ -25,6 +40,7 @@ impl Default for Perturbation {
     fn default() -> Self {
         Perturbation {
             enabled: true,
+            method: PerturbMethod::Vertices,
             amplitude_mm: [0.1, 1.0],
             feature_mm: 2.5,
         }
@@ -34,6 +50,7 @@ impl Default for Perturbation {
 /// A seeded displacement field: a function of position only, so a point
 /// shared by two bands moves identically in both.
 pub(crate) struct Field {
+    method: PerturbMethod,
     perlin: Perlin,
     amplitude: f64,
     inv_feature: f64,
@@ -54,6 +71,7 @@ impl Field {
             lo
         };
         Field {
+            method: p.method,
             perlin: Perlin::new(seed),
             amplitude,
             inv_feature: 1.0 / p.feature_mm.max(1e-3),
@@ -130,7 +148,8 @@ pub(crate) fn node_segment(positions: &mut Vec<DVec3>, outer: u32, inner: u32, h
 
 /// Build one band. `outer`/`inner`: cut vertices along the edge; `start`/`end`:
 /// node segments (outer to inner) at the edge's two ends. Returns triangles
-/// counter-clockwise in (u, w), i.e. running along `outer` forwards.
+/// counter-clockwise in (u, w), i.e. running along `outer` forwards, and the
+/// worst triangle quality of the band.
 pub(crate) fn build_band<R: rand::Rng + ?Sized>(
     positions: &mut Vec<DVec3>,
     outer: &[u32],
@@ -140,7 +159,7 @@ pub(crate) fn build_band<R: rand::Rng + ?Sized>(
     h: f64,
     field: &Field,
     rng: &mut R,
-) -> Result<Vec<[u32; 3]>, FractureError> {
+) -> Result<(Vec<[u32; 3]>, f64), FractureError> {
     let o = Arc::new(outer.iter().map(|&v| positions[v as usize]).collect());
     let i = Arc::new(inner.iter().map(|&v| positions[v as usize]).collect());
     if !(o.len() > 0.0 && i.len() > 0.0) {
@@ -193,6 +212,9 @@ pub(crate) fn build_band<R: rand::Rng + ?Sized>(
     let nu = ((l / h).round() as usize).max(1);
     let nw = ((t / h).round() as usize).max(1);
     let ramp_u = (2.0 * h).min(0.25 * l);
+    let taper =
+        |u: f64, w: f64| smoothstep(u.min(l - u) / ramp_u) * smoothstep(w.min(t - w) / (0.5 * t));
+    let displace_vertices = matches!(field.method, PerturbMethod::Vertices | PerturbMethod::Both);
     for a in 1..nu {
         for b in 1..nw {
             let u = (a as f64 + rng.random_range(-0.25..0.25)) * l / nu as f64;
@@ -204,15 +226,63 @@ pub(crate) fn build_band<R: rand::Rng + ?Sized>(
             let du = to.lerp(ti, w / t);
             let dw = pi - po;
             let n = du.cross(dw).normalize_or_zero();
-            let taper = smoothstep(u.min(l - u) / ramp_u) * smoothstep(w.min(t - w) / (0.5 * t));
+            let d = if displace_vertices {
+                field.at(p) * taper(u, w)
+            } else {
+                0.0
+            };
             let id = positions.len() as u32;
-            positions.push(p + n * (field.at(p) * taper));
+            positions.push(p + n * d);
             push(&mut pts, id, u, w, false);
         }
     }
-    triangulate_polygon(&pts, &boundary, &[]).ok_or_else(|| {
+    let local = triangulate_polygon_local(&pts, &boundary, &[]).ok_or_else(|| {
         FractureError::Rejected(
             "cannot triangulate a fracture-surface band (coincident cut points)".into(),
         )
-    })
+    })?;
+    let mut tris = Vec::with_capacity(local.len() * 3);
+    let centroids = field.amplitude > 0.0
+        && matches!(field.method, PerturbMethod::Centroids | PerturbMethod::Both);
+    for lt in local {
+        let ids = lt.map(|k| pts[k].id);
+        if !centroids {
+            tris.push(ids);
+            continue;
+        }
+        // Method (b): a displaced point at the centre of each triangle.
+        let (a, b, c) = (
+            positions[ids[0] as usize],
+            positions[ids[1] as usize],
+            positions[ids[2] as usize],
+        );
+        let centre = (a + b + c) / 3.0;
+        let uv = (pts[lt[0]].pos + pts[lt[1]].pos + pts[lt[2]].pos) / 3.0;
+        let n = (b - a).cross(c - a).normalize_or_zero();
+        // Keep the new point over the triangle: at most a third of its shortest height.
+        let area2 = (b - a).cross(c - a).length();
+        let longest = a
+            .distance(b)
+            .max(b.distance(c))
+            .max(c.distance(a))
+            .max(1e-300);
+        let limit = area2 / longest / 3.0;
+        let d = (field.at(centre) * taper(uv.x, uv.y)).clamp(-limit, limit);
+        let id = positions.len() as u32;
+        positions.push(centre + n * d);
+        tris.push([ids[0], ids[1], id]);
+        tris.push([ids[1], ids[2], id]);
+        tris.push([ids[2], ids[0], id]);
+    }
+    let worst = tris
+        .iter()
+        .map(|t| {
+            quality(
+                positions[t[0] as usize],
+                positions[t[1] as usize],
+                positions[t[2] as usize],
+            )
+        })
+        .fold(1.0, f64::min);
+    Ok((tris, worst))
 }

@@ -10,7 +10,7 @@ mod close;
 mod cut;
 mod split;
 
-pub use close::Perturbation;
+pub use close::{PerturbMethod, Perturbation};
 
 use crate::bone::Bone;
 use crate::mesh::{self, Label, Mesh};
@@ -42,6 +42,9 @@ pub struct FractureOptions {
     pub surface_spacing_mm: f64,
     /// Roughness of the fracture surface.
     pub perturbation: Perturbation,
+    /// Smallest allowed quality (2·inradius/circumradius) of a fracture-surface
+    /// triangle; a worse band rejects the case. 0 disables. Default value: 0.
+    pub min_surface_quality: f64,
     /// Check every fragment (closed, manifold, oriented, no degenerate faces) and the volume sum. Default value: true.
     pub check: bool,
     /// Largest allowed relative difference between the fragments' total volume and the intact volume. Default value: 1e-6.
@@ -53,6 +56,7 @@ impl Default for FractureOptions {
         FractureOptions {
             zone_margin_r: 0.6,
             surface_spacing_mm: 0.0,
+            min_surface_quality: 0.0,
             perturbation: Perturbation::default(),
             check: true,
             volume_tolerance: 1e-6,
@@ -101,6 +105,10 @@ pub struct Quality {
     pub mean_after: f64,
     /// Worst quality of the split faces.
     pub min_after: f64,
+    /// Fracture-surface triangles.
+    pub surface_faces: usize,
+    /// Worst quality of a fracture-surface triangle.
+    pub min_surface: f64,
 }
 
 /// The fractured bone.
@@ -288,6 +296,8 @@ pub fn fracture(
     }
     // Bands, each built once and given to both of its fragments.
     let mut bands: Vec<(u32, u32, Vec<[u32; 3]>)> = Vec::new(); // (region of forward winding, other, tris)
+    let mut surface_faces = 0usize;
+    let mut min_surface = 1.0f64;
     for (ei, e) in pattern.edges.iter().enumerate() {
         let (o, i) = (&outer.lines[ei], &inner.lines[ei]);
         let (start, end) = match (e.start, e.end) {
@@ -297,7 +307,16 @@ pub fn fracture(
                 (seg.clone(), seg)
             }
         };
-        let tris = close::build_band(&mut positions, o, i, &start, &end, h, &field, &mut rng)?;
+        let (tris, worst) =
+            close::build_band(&mut positions, o, i, &start, &end, h, &field, &mut rng)?;
+        if worst < opts.min_surface_quality {
+            return Err(FractureError::Rejected(format!(
+                "edge {ei}: a fracture-surface triangle has quality {worst:.4}, below the bound {}",
+                opts.min_surface_quality
+            )));
+        }
+        surface_faces += tris.len();
+        min_surface = min_surface.min(worst);
         let fwd = outer.forward_region[ei];
         let other = if fwd == e.left {
             e.right
@@ -400,6 +419,8 @@ pub fn fracture(
             split_faces: after.len(),
             mean_after: ma,
             min_after: na,
+            surface_faces,
+            min_surface,
         },
         perturbation_amplitude_mm: field.amplitude(),
     };

@@ -37,6 +37,16 @@ pub(crate) fn triangulate_polygon(
     boundary: &[usize],
     constraints: &[[usize; 2]],
 ) -> Option<Vec<[u32; 3]>> {
+    let local = triangulate_polygon_local(points, boundary, constraints)?;
+    Some(local.into_iter().map(|t| t.map(|k| points[k].id)).collect())
+}
+
+/// As [`triangulate_polygon`], with triangles as indices into `points`.
+pub(crate) fn triangulate_polygon_local(
+    points: &[SplitPoint],
+    boundary: &[usize],
+    constraints: &[[usize; 2]],
+) -> Option<Vec<[usize; 3]>> {
     let mut cdt: ConstrainedDelaunayTriangulation<Point2<f64>> =
         ConstrainedDelaunayTriangulation::new();
     let mut handles = Vec::with_capacity(points.len());
@@ -104,9 +114,9 @@ pub(crate) fn triangulate_polygon(
         }
         let v = face.vertices();
         out.push([
-            points[index_of(v[0].fix())].id,
-            points[index_of(v[1].fix())].id,
-            points[index_of(v[2].fix())].id,
+            index_of(v[0].fix()),
+            index_of(v[1].fix()),
+            index_of(v[2].fix()),
         ]);
     }
     Some(out)
