@@ -16,6 +16,7 @@ pub mod config;
 pub mod export;
 pub mod fracture;
 pub mod fsutil;
+pub mod manual;
 pub mod mesh;
 pub mod pattern;
 pub mod pipeline;

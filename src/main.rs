@@ -31,6 +31,30 @@ enum Command {
         #[arg(long)]
         threads: Option<usize>,
     },
+    /// Fracture one bone with one pattern file (the manual route).
+    Fracture {
+        /// The bone: a bone kind (`femur`, `tibia`, …) built as a procedural shaft.
+        #[arg(long, default_value = "femur")]
+        bone: String,
+        /// Pattern JSON (as `generate` writes it, or drawn by hand).
+        #[arg(long)]
+        pattern: PathBuf,
+        /// Output folder.
+        #[arg(long)]
+        out: PathBuf,
+        /// Fracture centre as a share of the diaphysis, 0 = proximal end, 1 = distal end.
+        #[arg(long, default_value_t = 0.5)]
+        at: f64,
+        /// Rotation of the pattern about the axis, degrees from anterior.
+        #[arg(long, default_value_t = 0.0)]
+        rotation_deg: f64,
+        /// Seed of the roughness field.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Shaft resolution, triangles (both shells).
+        #[arg(long, default_value_t = 60_000)]
+        triangles: usize,
+    },
     /// Configuration tools.
     Config {
         #[command(subcommand)]
@@ -147,6 +171,57 @@ fn run(cli: Cli) -> Result<ExitCode> {
             } else {
                 ExitCode::SUCCESS
             })
+        }
+        Command::Fracture {
+            bone,
+            pattern,
+            out,
+            at,
+            rotation_deg,
+            seed,
+            triangles,
+        } => {
+            let kind = bonefrac::bone::BoneKind::parse(&bone).with_context(|| {
+                format!(
+                    "--bone '{bone}': expected one of femur, tibia, fibula, humerus, radius, ulna"
+                )
+            })?;
+            if !(0.0..=1.0).contains(&at) {
+                bail!("--at {at}: expected a share of the diaphysis in [0, 1]");
+            }
+            let params = bonefrac::bone::ShaftParams {
+                kind,
+                target_triangles: triangles,
+                ..Default::default()
+            };
+            let bone = bonefrac::bone::shaft_bone(&params)?;
+            let pattern = bonefrac::manual::read_pattern(&pattern)?;
+            match bonefrac::manual::fracture_at(
+                &bone,
+                &pattern,
+                at,
+                rotation_deg,
+                &Default::default(),
+                seed,
+            ) {
+                Ok((placement, fractured)) => {
+                    let files = bonefrac::manual::write_result(
+                        &out, &bone, &pattern, &placement, &fractured,
+                    )
+                    .with_context(|| format!("writing {}", out.display()))?;
+                    eprintln!(
+                        "{}: {} fragments, {} files",
+                        out.display(),
+                        fractured.fragments.len(),
+                        files.len()
+                    );
+                    Ok(ExitCode::SUCCESS)
+                }
+                Err(e) => {
+                    eprintln!("{e}");
+                    Ok(ExitCode::from(2))
+                }
+            }
         }
         Command::Config {
             command: ConfigCommand::Check { file },
