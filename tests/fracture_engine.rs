@@ -243,3 +243,46 @@ fn both_perturbation_methods_keep_fragments_closed_and_volume_conserved() {
         }
     }
 }
+
+#[test]
+fn every_cut_strategy_gives_valid_fragments_and_snapping_improves_quality() {
+    use bonefrac::fracture::CutStrategy;
+    use bonefrac::pattern::{TransverseParams, sample_transverse};
+    use rand::SeedableRng;
+    let b = bone();
+    let mut worst = Vec::new();
+    for strategy in [
+        CutStrategy::Subdivision,
+        CutStrategy::Hybrid,
+        CutStrategy::Approximation,
+    ] {
+        let mut opts = FractureOptions::default();
+        opts.strategy = strategy;
+        let mut min_q = 1.0f64;
+        let mut mean_q = 0.0;
+        let mut fallbacks = 0;
+        for seed in 0..12 {
+            let p = sample_transverse(
+                &TransverseParams::default(),
+                &mut rand_pcg::Pcg64::seed_from_u64(seed),
+            );
+            let f = fracture(&b, &p, &place(&b, 0.4, seed as f64), &opts, seed)
+                .unwrap_or_else(|e| panic!("{strategy:?} {seed}: {e}"));
+            min_q = min_q.min(f.quality.min_after);
+            mean_q += f.quality.mean_after / 12.0;
+            fallbacks += f.quality.subdivision_fallbacks;
+        }
+        let w = wedge_pattern(0.9, 0.3, 0.8, 0.1);
+        let f = fracture(&b, &w, &place(&b, 0.5, 0.0), &opts, 1)
+            .unwrap_or_else(|e| panic!("{strategy:?} wedge: {e}"));
+        assert_eq!(f.fragments.len(), 3);
+        println!(
+            "{strategy:?}: worst split-face quality {min_q:.2e}, mean {mean_q:.3}, fallbacks {fallbacks}"
+        );
+        worst.push(min_q);
+    }
+    assert!(
+        worst[1] > worst[0],
+        "hybrid snapping removes the worst slivers: {worst:?}"
+    );
+}

@@ -91,21 +91,6 @@ impl Grid {
     }
 }
 
-/// A point of the cut line: a pattern vertex inside a face, or a crossing of a mesh edge.
-#[derive(Clone, Copy)]
-enum Event {
-    Point { zf: u32, vid: u32 },
-    Cross { edge: (u32, u32), vid: u32 },
-}
-
-impl Event {
-    fn vid(&self) -> u32 {
-        match *self {
-            Event::Point { vid, .. } | Event::Cross { vid, .. } => vid,
-        }
-    }
-}
-
 /// Cut the shell formed by `faces` (indices into `mesh.triangles`; `zone[k]`
 /// tells whether face `faces[k]` is in the charted fracture zone).
 #[allow(clippy::too_many_arguments)]
@@ -118,6 +103,7 @@ pub(crate) fn cut_layer(
     layer: Layer,
     positions: &mut Vec<DVec3>,
     outside_region: &dyn Fn([u32; 3]) -> u32,
+    threshold: f64,
 ) -> Result<LayerCut, FractureError> {
     let lname = match layer {
         Layer::Outer => "outer",
@@ -205,6 +191,12 @@ pub(crate) fn cut_layer(
         }
     }
 
+    let mut vertex_faces: HashMap<u32, Vec<u32>> = HashMap::with_capacity(n);
+    for (k, &f) in zf.iter().enumerate() {
+        for v in mesh.triangles[f] {
+            vertex_faces.entry(v).or_default().push(k as u32);
+        }
+    }
     let locate = |p: DVec2| -> Option<u32> {
         let x = crate::pattern::wrap01(p.x);
         for cell in grid.cells_of(x, x, p.y, p.y) {
@@ -232,17 +224,17 @@ pub(crate) fn cut_layer(
     let mut lines = Vec::with_capacity(pattern.edges.len());
     let mut forward_region = Vec::with_capacity(pattern.edges.len());
     let mut node_vid: HashMap<u32, u32> = HashMap::new();
-    let mut sides: Vec<(u32, u32, u32, u32)> = Vec::new(); // (a, b, left, right) per constraint
+    let mut sides: Vec<(u32, u32, u32, u32)> = Vec::new(); // (a, b, left, right) per cut segment
+    let mut used_vertices: std::collections::HashSet<u32> = std::collections::HashSet::new();
 
     for (ei, e) in pattern.edges.iter().enumerate() {
         let line = e.line(layer);
         let closed = e.start.is_none();
-        let mut events: Vec<Event> = Vec::new();
-        let mut point_event = |i: usize,
-                               p: DVec2,
-                               positions: &mut Vec<DVec3>,
-                               node_vid: &mut HashMap<u32, u32>|
-         -> Result<Event, FractureError> {
+        // 1. The cut line as located events, before any vertex is created.
+        let mut protos: Vec<Proto> = Vec::new();
+        let last = if closed { line.len() - 1 } else { line.len() };
+        for i in 0..last {
+            let p = DVec2::new(line[i][0], line[i][1]);
             let k = locate(p).ok_or_else(|| {
                 reject(format!(
                     "pattern edge {ei} point {i} lies outside the charted fracture zone"
@@ -255,11 +247,6 @@ pub(crate) fn cut_layer(
             } else {
                 None
             };
-            if let Some(nd) = node {
-                if let Some(&vid) = node_vid.get(&nd) {
-                    return Ok(Event::Point { zf: k, vid });
-                }
-            }
             let c = charts[k as usize];
             let shift = (crate::pattern::wrap01(p.x) - c[0].x).round();
             let q = DVec2::new(crate::pattern::wrap01(p.x) - shift, p.y);
@@ -269,22 +256,8 @@ pub(crate) fn cut_layer(
                 orient(c[2], c[0], q) / area,
                 orient(c[0], c[1], q) / area,
             ];
-            let [a, b, cc] = mesh.corners(zf[k as usize]);
-            let vid = positions.len() as u32;
-            positions.push(a * bary[0] + b * bary[1] + cc * bary[2]);
-            interior.entry(k).or_default().push((vid, bary));
-            if let Some(nd) = node {
-                node_vid.insert(nd, vid);
-            }
-            Ok(Event::Point { zf: k, vid })
-        };
-        let last = if closed { line.len() - 1 } else { line.len() };
-        for i in 0..last {
-            let p = DVec2::new(line[i][0], line[i][1]);
-            events.push(point_event(i, p, positions, &mut node_vid)?);
-            let q = if i + 1 < line.len() {
-                DVec2::new(line[i + 1][0], line[i + 1][1])
-            } else {
+            protos.push(Proto::Point { zf: k, bary, node });
+            let Some(q) = line.get(i + 1).map(|q| DVec2::new(q[0], q[1])) else {
                 break;
             };
             // Crossings of segment p→q with mesh edges of the faces its box touches.
@@ -310,9 +283,7 @@ pub(crate) fn cut_layer(
                             let (pp, qq) = (DVec2::new(p.x + s, p.y), DVec2::new(q.x + s, q.y));
                             let o1 = orient(pp, qq, pa);
                             let o2 = orient(pp, qq, pb);
-                            let s1 = o1 >= 0.0;
-                            let s2 = o2 >= 0.0;
-                            if s1 == s2 {
+                            if (o1 >= 0.0) == (o2 >= 0.0) {
                                 continue;
                             }
                             let o3 = orient(pa, pb, pp);
@@ -320,54 +291,100 @@ pub(crate) fn cut_layer(
                             if (o3 >= 0.0) == (o4 >= 0.0) {
                                 continue;
                             }
-                            let tau = o3 / (o3 - o4);
-                            let te = o1 / (o1 - o2);
-                            hits.push((tau, key, te));
+                            hits.push((o3 / (o3 - o4), key, o1 / (o1 - o2)));
                         }
                     }
                 }
             }
             hits.sort_by(|a, b| a.0.total_cmp(&b.0));
-            for (_, key, te) in hits {
-                let vid = positions.len() as u32;
-                positions.push(positions[key.0 as usize].lerp(positions[key.1 as usize], te));
-                crossings.entry(key).or_default().push((te, vid));
-                events.push(Event::Cross { edge: key, vid });
-            }
+            protos.extend(
+                hits.into_iter()
+                    .map(|(_, edge, te)| Proto::Cross { edge, te }),
+            );
         }
         if closed {
-            let first = events[0];
-            events.push(first);
-        } else {
-            // The last point was pushed in the loop (i = len - 1).
+            let first = protos[0];
+            protos.push(first);
         }
-        // Chain consecutive events through the face they share.
-        let faces_of = |ev: &Event| -> Vec<u32> {
-            match *ev {
-                Event::Point { zf, .. } => vec![zf],
-                Event::Cross { edge, .. } => edge_faces.get(&edge).cloned().unwrap_or_default(),
+        // 2. Snap (approximation / hybrid) where it keeps a valid chain; pin
+        //    the points around an invalid link and retry; else subdivide.
+        let mut chain = protos.clone();
+        if threshold > 0.0 {
+            let mut pinned = std::collections::HashSet::new();
+            for _ in 0..64 {
+                let snapped = snap(
+                    &protos,
+                    threshold,
+                    &mesh.triangles,
+                    &zf,
+                    &used_vertices,
+                    &pinned,
+                );
+                let items: Vec<Proto> = snapped.iter().map(|x| x.0).collect();
+                match first_bad_link(&items, &edge_faces, &vertex_faces) {
+                    None => {
+                        chain = items;
+                        break;
+                    }
+                    Some(k) => {
+                        let (a, b) = (snapped[k].1, snapped[k + 1].1);
+                        for i in a.saturating_sub(1)..=(b + 1).min(protos.len() - 1) {
+                            pinned.insert(i);
+                        }
+                    }
+                }
             }
+        }
+        let Some(links) = chain_faces(&chain, &edge_faces, &vertex_faces) else {
+            return Err(reject(format!(
+                "pattern edge {ei}: consecutive cut points do not share a face: degenerate geometry or the line leaves the zone"
+            )));
         };
-        for w in events.windows(2) {
-            let fa = faces_of(&w[0]);
-            let fb = faces_of(&w[1]);
-            let common: Vec<u32> = fa.iter().copied().filter(|f| fb.contains(f)).collect();
-            if common.len() != 1 {
-                return Err(reject(format!(
-                    "pattern edge {ei}: consecutive cut points share {} faces (expected one): degenerate geometry or the line leaves the zone",
-                    common.len()
-                )));
+        // 3. Create the cut vertices.
+        let mut vids: Vec<u32> = Vec::with_capacity(chain.len());
+        for (n, pr) in chain.iter().enumerate() {
+            if closed && n == chain.len() - 1 {
+                vids.push(vids[0]);
+                continue;
             }
-            if w[0].vid() == w[1].vid() {
+            let vid = match *pr {
+                Proto::Vertex { w } => w,
+                Proto::Cross { edge, te } => {
+                    let vid = positions.len() as u32;
+                    positions.push(positions[edge.0 as usize].lerp(positions[edge.1 as usize], te));
+                    crossings.entry(edge).or_default().push((te, vid));
+                    vid
+                }
+                Proto::Point { zf: k, bary, node } => {
+                    if let Some(&vid) = node.and_then(|nd| node_vid.get(&nd)) {
+                        vid
+                    } else {
+                        let [a, b, c] = mesh.corners(zf[k as usize]);
+                        let vid = positions.len() as u32;
+                        positions.push(a * bary[0] + b * bary[1] + c * bary[2]);
+                        interior.entry(k).or_default().push((vid, bary));
+                        if let Some(nd) = node {
+                            node_vid.insert(nd, vid);
+                        }
+                        vid
+                    }
+                }
+            };
+            if let Proto::Vertex { w } = *pr {
+                used_vertices.insert(w);
+            }
+            vids.push(vid);
+        }
+        for (n, link) in links.iter().enumerate() {
+            let (a, b) = (vids[n], vids[n + 1]);
+            if a == b {
                 return Err(reject(format!("pattern edge {ei}: repeated cut point")));
             }
-            constraints
-                .entry(common[0])
-                .or_default()
-                .push([w[0].vid(), w[1].vid()]);
-            sides.push((w[0].vid(), w[1].vid(), e.left, e.right));
+            if let Some(face) = link {
+                constraints.entry(*face).or_default().push([a, b]);
+            }
+            sides.push((a, b, e.left, e.right));
         }
-        let vids: Vec<u32> = events.iter().map(|e| e.vid()).collect();
         lines.push(vids);
         forward_region.push(u32::MAX);
     }
@@ -461,6 +478,35 @@ pub(crate) fn cut_layer(
             return Err(reject(format!(
                 "re-triangulation of face {f} does not cover it (area {area1} vs {area0})"
             )));
+        }
+        if std::env::var_os("BONEFRAC_DEBUG_QUALITY").is_some() {
+            for st in &tris {
+                let q = quality(
+                    positions[st[0] as usize],
+                    positions[st[1] as usize],
+                    positions[st[2] as usize],
+                );
+                if q < 1e-3 {
+                    let info: Vec<String> = (0..3)
+                        .map(|i| {
+                            let j = (i + 1) % 3;
+                            let key = (t[i].min(t[j]), t[i].max(t[j]));
+                            format!(
+                                "{:?}",
+                                crossings
+                                    .get(&key)
+                                    .map(|v| v.iter().map(|x| x.0).collect::<Vec<_>>())
+                            )
+                        })
+                        .collect();
+                    eprintln!(
+                        "{lname} sliver q={q:.2e} face {f}: edges {info:?} interior {:?} threshold {threshold}",
+                        interior
+                            .get(&k)
+                            .map(|v| v.iter().map(|x| x.1).collect::<Vec<_>>())
+                    );
+                }
+            }
         }
         for st in tris {
             quality_after.push(quality(
@@ -618,4 +664,148 @@ pub(crate) fn cut_layer(
         quality_before,
         quality_after,
     })
+}
+
+/// A cut point before its vertex exists.
+#[derive(Clone, Copy, Debug)]
+enum Proto {
+    /// A pattern vertex inside zone face `zf`, with barycentric coordinates; `node` when it is a junction.
+    Point {
+        zf: u32,
+        bary: [f64; 3],
+        node: Option<u32>,
+    },
+    /// A crossing of mesh edge `edge` (lo, hi) at `te` along lo→hi.
+    Cross { edge: (u32, u32), te: f64 },
+    /// An existing mesh vertex the cut was snapped to.
+    Vertex { w: u32 },
+}
+
+/// Snap crossings within `threshold` (a fraction of the edge length) of an
+/// edge end, and pattern points as close to a corner, onto that mesh vertex;
+/// junctions and vertices already on a cut are never snapped. Crossings of
+/// edges at a snapped vertex next to it are absorbed.
+fn snap(
+    protos: &[Proto],
+    threshold: f64,
+    tris: &[[u32; 3]],
+    zf: &[usize],
+    used: &std::collections::HashSet<u32>,
+    pinned: &std::collections::HashSet<usize>,
+) -> Vec<(Proto, usize)> {
+    let mut out: Vec<(Proto, usize)> = Vec::with_capacity(protos.len());
+    let mut mine: std::collections::HashSet<u32> = std::collections::HashSet::new();
+    let incident = |p: &Proto, w: u32| match *p {
+        Proto::Cross { edge, .. } => edge.0 == w || edge.1 == w,
+        _ => false,
+    };
+    for (n, p) in protos.iter().enumerate() {
+        let last = n == protos.len() - 1;
+        if pinned.contains(&n) {
+            out.push((*p, n));
+            continue;
+        }
+        let cand = match *p {
+            Proto::Cross { edge, te } if te < threshold => Some(edge.0),
+            Proto::Cross { edge, te } if te > 1.0 - threshold => Some(edge.1),
+            Proto::Point {
+                zf: k,
+                bary,
+                node: None,
+            } if !last && n > 0 => {
+                let (i, b) = bary.iter().enumerate().fold((0, f64::MIN), |acc, (i, &b)| {
+                    if b > acc.1 { (i, b) } else { acc }
+                });
+                if b <= 1.0 - threshold && bary.iter().any(|&x| x < threshold) {
+                    // Close to an edge but not a corner: drop the point, the
+                    // cut runs straight between its neighbours in this face.
+                    continue;
+                }
+                (b > 1.0 - threshold).then(|| tris[zf[k as usize]][i])
+            }
+            _ => None,
+        };
+        let prev_is = |w: u32, out: &[(Proto, usize)]| matches!(out.last(), Some((Proto::Vertex { w: v }, _)) if *v == w);
+        match cand {
+            Some(w) if !used.contains(&w) && (!mine.contains(&w) || prev_is(w, &out)) => {
+                if prev_is(w, &out) {
+                    continue; // the same vertex again
+                }
+                // Absorb crossings of edges at w just before it.
+                while out
+                    .last()
+                    .is_some_and(|q| incident(&q.0, w) && !pinned.contains(&q.1))
+                {
+                    out.pop();
+                }
+                mine.insert(w);
+                out.push((Proto::Vertex { w }, n));
+            }
+            _ => {
+                if let Some((Proto::Vertex { w }, _)) = out.last() {
+                    if incident(p, *w) {
+                        continue; // absorbed by the vertex before it
+                    }
+                }
+                out.push((*p, n));
+            }
+        }
+    }
+    out
+}
+
+/// Index of the first consecutive pair that shares no face, if any.
+fn first_bad_link(
+    chain: &[Proto],
+    edge_faces: &HashMap<(u32, u32), Vec<u32>>,
+    vertex_faces: &HashMap<u32, Vec<u32>>,
+) -> Option<usize> {
+    (0..chain.len().saturating_sub(1))
+        .find(|&k| chain_faces(&chain[k..k + 2], edge_faces, vertex_faces).is_none())
+}
+
+/// For each consecutive pair of cut points, the zone face holding the
+/// segment between them, or `None` when the segment is an existing mesh edge.
+/// `None` overall when some pair shares no face (an invalid chain).
+fn chain_faces(
+    chain: &[Proto],
+    edge_faces: &HashMap<(u32, u32), Vec<u32>>,
+    vertex_faces: &HashMap<u32, Vec<u32>>,
+) -> Option<Vec<Option<u32>>> {
+    let faces_of = |p: &Proto| -> Vec<u32> {
+        match *p {
+            Proto::Point { zf, .. } => vec![zf],
+            Proto::Cross { edge, .. } => edge_faces.get(&edge).cloned().unwrap_or_default(),
+            Proto::Vertex { w } => vertex_faces.get(&w).cloned().unwrap_or_default(),
+        }
+    };
+    let mut out = Vec::with_capacity(chain.len());
+    for w in chain.windows(2) {
+        if let (Proto::Vertex { w: a }, Proto::Vertex { w: b }) = (w[0], w[1]) {
+            if a == b {
+                return None;
+            }
+            edge_faces
+                .get(&(a.min(b), a.max(b)))
+                .filter(|f| f.len() == 2)?;
+            out.push(None);
+            continue;
+        }
+        // A segment from a snapped vertex along one of its own edges is degenerate.
+        for (v, o) in [(w[0], w[1]), (w[1], w[0])] {
+            if let (Proto::Vertex { w: a }, Proto::Cross { edge, .. }) = (v, o) {
+                if edge.0 == a || edge.1 == a {
+                    return None;
+                }
+            }
+        }
+        let fa = faces_of(&w[0]);
+        let fb = faces_of(&w[1]);
+        let common: Vec<u32> = fa.iter().copied().filter(|f| fb.contains(f)).collect();
+        if common.len() != 1 {
+            return None;
+        }
+        out.push(Some(common[0]));
+    }
+    Some(out)
 }

@@ -30,11 +30,38 @@ pub struct Placement {
     pub radius: f64,
 }
 
+/// How cut points are inserted into the mesh (the paper's three strategies).
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum CutStrategy {
+    /// Snap every cut point to the nearer end of its mesh edge where the chain stays valid.
+    Approximation,
+    /// Keep every exact cut point (new vertices on the crossed edges).
+    Subdivision,
+    /// Snap cut points within the approximation threshold of a vertex; subdivide the rest.
+    Hybrid,
+}
+
+impl CutStrategy {
+    /// The snapping threshold as a fraction of the edge length.
+    pub fn threshold(self, hybrid_threshold: f64) -> f64 {
+        match self {
+            CutStrategy::Approximation => 0.5,
+            CutStrategy::Subdivision => 0.0,
+            CutStrategy::Hybrid => hybrid_threshold.clamp(0.0, 0.5),
+        }
+    }
+}
+
 /// Options of the fracture engine.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 #[non_exhaustive]
 pub struct FractureOptions {
+    /// Cut strategy. Default value: `hybrid`.
+    pub strategy: CutStrategy,
+    /// Hybrid snapping threshold, a fraction of the crossed edge's length. Default value: 0.1.
+    pub approximation_threshold: f64,
     /// Extra height charted above and below the pattern, in units of R. Default value: 0.6.
     pub zone_margin_r: f64,
     /// Spacing of interior points of the fracture surface, mm; 0 = the median
@@ -54,6 +81,8 @@ pub struct FractureOptions {
 impl Default for FractureOptions {
     fn default() -> Self {
         FractureOptions {
+            strategy: CutStrategy::Hybrid,
+            approximation_threshold: 0.1,
             zone_margin_r: 0.6,
             surface_spacing_mm: 0.0,
             min_surface_quality: 0.0,
@@ -109,6 +138,8 @@ pub struct Quality {
     pub surface_faces: usize,
     /// Worst quality of a fracture-surface triangle.
     pub min_surface: f64,
+    /// Shells where snapping had to fall back to subdivision.
+    pub subdivision_fallbacks: u32,
 }
 
 /// The fractured bone.
@@ -216,6 +247,7 @@ pub fn fracture(
         }
     };
     let mut cuts = Vec::with_capacity(2);
+    let mut fallbacks = 0u32;
     for (label, layer) in [
         (Label::OuterCortex, Layer::Outer),
         (Label::Canal, Layer::Inner),
@@ -240,7 +272,9 @@ pub fn fracture(
                 ));
             }
         }
-        cuts.push(cut::cut_layer(
+        let threshold = opts.strategy.threshold(opts.approximation_threshold);
+        let n0 = positions.len();
+        let cut = match cut::cut_layer(
             &bone.mesh,
             &faces,
             &zone,
@@ -249,7 +283,27 @@ pub fn fracture(
             layer,
             &mut positions,
             &outside_region,
-        )?);
+            threshold,
+        ) {
+            Err(_) if threshold > 0.0 => {
+                // Snapping made the cut invalid here: fall back to exact subdivision.
+                positions.truncate(n0);
+                fallbacks += 1;
+                cut::cut_layer(
+                    &bone.mesh,
+                    &faces,
+                    &zone,
+                    &chart,
+                    pattern,
+                    layer,
+                    &mut positions,
+                    &outside_region,
+                    0.0,
+                )?
+            }
+            other => other?,
+        };
+        cuts.push(cut);
     }
     let (outer, inner) = (&cuts[0], &cuts[1]);
 
@@ -421,6 +475,7 @@ pub fn fracture(
             min_after: na,
             surface_faces,
             min_surface,
+            subdivision_fallbacks: fallbacks,
         },
         perturbation_amplitude_mm: field.amplitude(),
     };
