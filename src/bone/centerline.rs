@@ -127,53 +127,57 @@ impl Centerline {
     /// contains the point.
     pub fn locate(&self, p: DVec3, v_lo: f64, v_hi: f64) -> Option<AxialCoord> {
         let n = self.arc.len();
+        // f(v) = (p − C(v))·T(v) decreases through zero where the normal plane holds p.
+        // At the points it is a dot product; inside a segment C and T are interpolated.
+        let i0 = self.arc.partition_point(|&a| a < v_lo).saturating_sub(1);
         let mut best: Option<(f64, f64)> = None; // (distance², v)
-        let f = |v: f64| {
-            let (c, t, _, _) = self.frame_at(v);
-            (p - c).dot(t)
-        };
-        for i in 0..n - 1 {
-            if self.arc[i + 1] < v_lo || self.arc[i] > v_hi {
+        let mut fa = (p - self.points[i0]).dot(self.tangents[i0]);
+        for i in i0..n - 1 {
+            if self.arc[i] > v_hi {
+                break;
+            }
+            let fb = (p - self.points[i + 1]).dot(self.tangents[i + 1]);
+            let f_here = fa;
+            fa = fb;
+            if !(f_here >= 0.0 && fb <= 0.0) {
                 continue;
             }
-            let (mut a, mut b) = (self.arc[i], self.arc[i + 1]);
-            let (mut fa, fb) = (f(a), f(b));
-            if fa == 0.0 {
-                b = a;
-            } else if fa * fb > 0.0 {
-                continue;
-            } else {
-                // Illinois regula falsi: f is nearly linear in v.
-                let mut fb = fb;
-                let mut side = 0i8;
-                for _ in 0..50 {
-                    let m = (a * fb - b * fa) / (fb - fa);
-                    let fm = f(m);
-                    if fm == 0.0 || (b - a).abs() < 1e-9 || fm.abs() < 1e-10 {
-                        a = m;
-                        b = m;
-                        break;
+            let (pa, pb) = (self.points[i], self.points[i + 1]);
+            let (ta, tb) = (self.tangents[i], self.tangents[i + 1]);
+            let f = |s: f64| (p - pa.lerp(pb, s)).dot(ta.lerp(tb, s).normalize());
+            // Illinois regula falsi on s in [0, 1]; exact in one step when the tangents agree.
+            let (mut a, mut b, mut ya, mut yb) = (0.0f64, 1.0f64, f_here, fb);
+            let mut s = 0.0;
+            let mut side = 0i8;
+            for _ in 0..40 {
+                if ya == yb {
+                    s = a;
+                    break;
+                }
+                s = (a * yb - b * ya) / (yb - ya);
+                let ys = f(s);
+                if ys.abs() < 1e-10 || (b - a) < 1e-12 {
+                    break;
+                }
+                if (ys > 0.0) == (ya > 0.0) {
+                    a = s;
+                    ya = ys;
+                    if side == 1 {
+                        yb *= 0.5;
                     }
-                    if (fm < 0.0) == (fb < 0.0) {
-                        b = m;
-                        fb = fm;
-                        if side == -1 {
-                            fa *= 0.5;
-                        }
-                        side = -1;
-                    } else {
-                        a = m;
-                        fa = fm;
-                        if side == 1 {
-                            fb *= 0.5;
-                        }
-                        side = 1;
+                    side = 1;
+                } else {
+                    b = s;
+                    yb = ys;
+                    if side == -1 {
+                        ya *= 0.5;
                     }
+                    side = -1;
                 }
             }
-            let v = 0.5 * (a + b);
-            let (c, _, _, _) = self.frame_at(v);
+            let c = pa.lerp(pb, s);
             let d2 = (p - c).length_squared();
+            let v = self.arc[i] + s * (self.arc[i + 1] - self.arc[i]);
             if best.is_none_or(|(bd, _)| d2 < bd) {
                 best = Some((d2, v));
             }

@@ -22,7 +22,7 @@ pub(crate) struct Chart {
 
 /// The result of cutting one shell.
 pub(crate) struct LayerCut {
-    /// Faces of this shell after cutting (global vertex ids) and their region.
+    /// Faces of this shell's zone after cutting (global vertex ids) and their region.
     pub faces: Vec<([u32; 3], u32)>,
     /// For each pattern edge, the cut vertices along it in pattern order
     /// (for a closed loop the first vertex is repeated at the end).
@@ -91,18 +91,17 @@ impl Grid {
     }
 }
 
-/// Cut the shell formed by `faces` (indices into `mesh.triangles`; `zone[k]`
-/// tells whether face `faces[k]` is in the charted fracture zone).
+/// Cut the faces `zf` (indices into `mesh.triangles`) of one shell's charted
+/// fracture zone. Faces beyond the zone are the caller's: they belong to the
+/// main fragment on their side.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn cut_layer(
     mesh: &Mesh,
-    faces: &[usize],
-    zone: &[bool],
+    zf: &[usize],
     chart: &Chart,
     pattern: &Pattern,
     layer: Layer,
     positions: &mut Vec<DVec3>,
-    outside_region: &dyn Fn([u32; 3]) -> u32,
     threshold: f64,
 ) -> Result<LayerCut, FractureError> {
     let lname = match layer {
@@ -110,12 +109,6 @@ pub(crate) fn cut_layer(
         Layer::Inner => "canal",
     };
     let reject = |m: String| FractureError::Rejected(format!("{lname} shell: {m}"));
-    let zf: Vec<usize> = faces
-        .iter()
-        .zip(zone)
-        .filter(|(_, z)| **z)
-        .map(|(f, _)| *f)
-        .collect();
     if zf.is_empty() {
         return Err(reject("no faces in the fracture zone".into()));
     }
@@ -390,32 +383,23 @@ pub(crate) fn cut_layer(
     }
 
     // Split every zone face that the cut touches.
-    let mut out_faces: Vec<[u32; 3]> = Vec::with_capacity(faces.len() + 4 * constraints.len());
+    let mut out_faces: Vec<[u32; 3]> = Vec::with_capacity(zf.len() + 4 * constraints.len());
     let mut zone_out: Vec<bool> = Vec::with_capacity(out_faces.capacity());
     let mut quality_before = Vec::new();
     let mut quality_after = Vec::new();
-    let zf_index: HashMap<usize, u32> =
-        zf.iter().enumerate().map(|(k, &f)| (f, k as u32)).collect();
-    for (fi, &f) in faces.iter().enumerate() {
+    for (k, &f) in zf.iter().enumerate() {
         let t = mesh.triangles[f];
-        let k = if zone[fi] {
-            zf_index.get(&f).copied()
-        } else {
-            None
-        };
-        let touched = k.is_some_and(|k| {
-            constraints.contains_key(&k)
-                || interior.contains_key(&k)
-                || (0..3).any(|i| {
-                    crossings.contains_key(&(t[i].min(t[(i + 1) % 3]), t[i].max(t[(i + 1) % 3])))
-                })
-        });
+        let k = k as u32;
+        let touched = constraints.contains_key(&k)
+            || interior.contains_key(&k)
+            || (0..3).any(|i| {
+                crossings.contains_key(&(t[i].min(t[(i + 1) % 3]), t[i].max(t[(i + 1) % 3])))
+            });
         if !touched {
             out_faces.push(t);
-            zone_out.push(k.is_some());
+            zone_out.push(true);
             continue;
         }
-        let k = k.unwrap();
         let [a, b, c] = mesh.corners(f);
         quality_before.push(quality(a, b, c));
         let e2 = embed(a, b, c);
@@ -623,14 +607,12 @@ pub(crate) fn cut_layer(
         region_of_out[oi] = r;
     }
     let mut out = Vec::with_capacity(out_faces.len());
+    // The main fragments also own every face beyond the zone.
     let mut present = vec![false; pattern.regions.len()];
+    present[0] = true;
+    present[1] = true;
     for (oi, t) in out_faces.iter().enumerate() {
-        // Faces beyond the zone are proximal or distal by which end they lie beyond.
-        let r = if zone_out[oi] {
-            region_of_out[oi]
-        } else {
-            outside_region(*t)
-        };
+        let r = region_of_out[oi];
         out.push((*t, r));
         present[r as usize] = true;
     }

@@ -199,6 +199,14 @@ pub fn fracture(
         }
     }
 
+    let timing = std::env::var_os("BONEFRAC_DEBUG_TIMING").is_some();
+    let t0 = std::time::Instant::now();
+    let mut marks: Vec<(&str, f64)> = Vec::new();
+    let mut mark = |name: &'static str| {
+        if timing {
+            marks.push((name, t0.elapsed().as_secs_f64() * 1e3));
+        }
+    };
     // Classify and chart the vertices (one linear pass; only zone vertices are located).
     let cl = &bone.centerline;
     let (c_lo, t_lo, _, _) = cl.frame_at(v_lo);
@@ -238,73 +246,60 @@ pub fn fracture(
             }
         }
     }
+    mark("chart");
     let mut positions = bone.mesh.positions.clone();
-    let outside_region = |t: [u32; 3]| -> u32 {
-        if t.iter().any(|&v| class[v as usize] == Class::Proximal) {
-            0
+    // One pass over the faces: zone faces per shell; the rest go to the main
+    // fragment on their side of the zone.
+    let mut zone_faces: [Vec<usize>; 2] = [Vec::new(), Vec::new()];
+    let mut beyond: Vec<usize> = Vec::with_capacity(bone.mesh.triangles.len());
+    for (f, t) in bone.mesh.triangles.iter().enumerate() {
+        let layer = match bone.mesh.labels[f] {
+            Label::OuterCortex => 0,
+            Label::Canal => 1,
+            other => {
+                return Err(FractureError::Rejected(format!(
+                    "bone face {f} is labelled {other:?}, not a cortical shell"
+                )));
+            }
+        };
+        let c = t.map(|v| class[v as usize]);
+        if c.iter().all(|&k| k == Class::Zone) {
+            zone_faces[layer].push(f);
         } else {
-            1
-        }
-    };
-    let mut cuts = Vec::with_capacity(2);
-    let mut fallbacks = 0u32;
-    for (label, layer) in [
-        (Label::OuterCortex, Layer::Outer),
-        (Label::Canal, Layer::Inner),
-    ] {
-        let faces: Vec<usize> = (0..bone.mesh.triangles.len())
-            .filter(|&f| bone.mesh.labels[f] == label)
-            .collect();
-        let zone: Vec<bool> = faces
-            .iter()
-            .map(|&f| {
-                bone.mesh.triangles[f]
-                    .iter()
-                    .all(|&v| class[v as usize] == Class::Zone)
-            })
-            .collect();
-        for &f in &faces {
-            let t = bone.mesh.triangles[f];
-            let has = |c: Class| t.iter().any(|&v| class[v as usize] == c);
-            if has(Class::Proximal) && has(Class::Distal) {
+            if c.contains(&Class::Proximal) && c.contains(&Class::Distal) {
                 return Err(FractureError::Rejected(
                     "the fracture zone is thinner than a mesh edge: mesh too coarse".into(),
                 ));
             }
+            beyond.push(f);
         }
+    }
+    let mut cuts = Vec::with_capacity(2);
+    let mut fallbacks = 0u32;
+    for (li, layer) in [Layer::Outer, Layer::Inner].into_iter().enumerate() {
         let threshold = opts.strategy.threshold(opts.approximation_threshold);
         let n0 = positions.len();
+        let zf = &zone_faces[li];
         let cut = match cut::cut_layer(
             &bone.mesh,
-            &faces,
-            &zone,
+            zf,
             &chart,
             pattern,
             layer,
             &mut positions,
-            &outside_region,
             threshold,
         ) {
             Err(_) if threshold > 0.0 => {
                 // Snapping made the cut invalid here: fall back to exact subdivision.
                 positions.truncate(n0);
                 fallbacks += 1;
-                cut::cut_layer(
-                    &bone.mesh,
-                    &faces,
-                    &zone,
-                    &chart,
-                    pattern,
-                    layer,
-                    &mut positions,
-                    &outside_region,
-                    0.0,
-                )?
+                cut::cut_layer(&bone.mesh, zf, &chart, pattern, layer, &mut positions, 0.0)?
             }
             other => other?,
         };
         cuts.push(cut);
     }
+    mark("cut");
     let (outer, inner) = (&cuts[0], &cuts[1]);
 
     // Surface spacing: the median cut segment length unless given.
@@ -384,14 +379,42 @@ pub fn fracture(
         bands.push((fwd, other, tris));
     }
 
+    mark("close");
     // Assemble fragments.
     let intact_volume = mesh::signed_volume(&bone.mesh);
     let mut fragments = Vec::with_capacity(pattern.regions.len());
     let mut remap = vec![u32::MAX; positions.len()];
+    // Shell faces bucketed by region once: beyond the zone by side, inside by the cut.
+    let mut by_region: Vec<Vec<([u32; 3], Label)>> = vec![Vec::new(); pattern.regions.len()];
+    for &f in &beyond {
+        let t = bone.mesh.triangles[f];
+        let r = if t.iter().any(|&v| class[v as usize] == Class::Proximal) {
+            0
+        } else {
+            1
+        };
+        by_region[r].push((t, bone.mesh.labels[f]));
+    }
+    for (cut, label) in [(outer, Label::OuterCortex), (inner, Label::Canal)] {
+        for &(t, reg) in &cut.faces {
+            by_region[reg as usize].push((t, label));
+        }
+    }
     for (ri, region) in pattern.regions.iter().enumerate() {
         let ri = ri as u32;
-        let mut fm = Mesh::default();
-        let mut used: Vec<u32> = Vec::new();
+        let n_faces = by_region[ri as usize].len()
+            + bands
+                .iter()
+                .filter(|b| b.0 == ri || b.1 == ri)
+                .map(|b| b.2.len())
+                .sum::<usize>();
+        let mut fm = Mesh {
+            positions: Vec::with_capacity(n_faces / 2 + 16),
+            triangles: Vec::with_capacity(n_faces),
+            labels: Vec::with_capacity(n_faces),
+            fragments: Vec::with_capacity(n_faces),
+        };
+        let mut used: Vec<u32> = Vec::with_capacity(n_faces / 2 + 16);
         let mut add = |fm: &mut Mesh, t: [u32; 3], label: Label| {
             let lt = t.map(|v| {
                 let slot = &mut remap[v as usize];
@@ -406,12 +429,8 @@ pub fn fracture(
             fm.labels.push(label);
             fm.fragments.push(ri as u16);
         };
-        for (cut, label) in [(outer, Label::OuterCortex), (inner, Label::Canal)] {
-            for &(t, reg) in &cut.faces {
-                if reg == ri {
-                    add(&mut fm, t, label);
-                }
-            }
+        for &(t, label) in &by_region[ri as usize] {
+            add(&mut fm, t, label);
         }
         for (fwd, other, tris) in &bands {
             if *fwd == ri {
@@ -439,6 +458,10 @@ pub fn fracture(
         });
     }
 
+    mark("assemble");
+    if timing {
+        eprintln!("fracture timing (ms, cumulative): {marks:?}");
+    }
     let q = |v: &[f64]| {
         if v.is_empty() {
             (0.0, 0.0)

@@ -1,0 +1,43 @@
+//! Run the A3 bench case many times, for a profiler:
+//! `cargo run --release --example profile_fracture -- 335000 50`.
+use bonefrac::bone::{ShaftParams, shaft_bone};
+use bonefrac::fracture::{FractureOptions, Placement, fracture};
+use bonefrac::pattern::{TransverseParams, sample_transverse};
+use rand::SeedableRng;
+
+fn main() {
+    let args: Vec<usize> = std::env::args()
+        .skip(1)
+        .filter_map(|a| a.parse().ok())
+        .collect();
+    let (target, n) = (
+        args.first().copied().unwrap_or(335_000),
+        args.get(1).copied().unwrap_or(50),
+    );
+    let bone = shaft_bone(&ShaftParams {
+        target_triangles: target,
+        ..ShaftParams::default()
+    })
+    .unwrap();
+    let pattern = sample_transverse(
+        &TransverseParams::default(),
+        &mut rand_pcg::Pcg64::seed_from_u64(1),
+    );
+    let v = 0.5 * (bone.diaphysis[0] + bone.diaphysis[1]);
+    let placement = Placement {
+        v_center: v,
+        phi0: 0.4,
+        radius: bone.profile_at(v).radius,
+    };
+    let mut opts = FractureOptions::default();
+    opts.check = false;
+    let t = std::time::Instant::now();
+    for _ in 0..n {
+        std::hint::black_box(fracture(&bone, &pattern, &placement, &opts, 1).unwrap());
+    }
+    println!(
+        "{} triangles: {:.2} ms per case",
+        bone.mesh.face_count(),
+        t.elapsed().as_secs_f64() * 1e3 / n as f64
+    );
+}
