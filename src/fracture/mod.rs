@@ -62,7 +62,8 @@ pub struct FractureOptions {
     pub strategy: CutStrategy,
     /// Hybrid snapping threshold, a fraction of the crossed edge's length. Default value: 0.1.
     pub approximation_threshold: f64,
-    /// Extra height charted above and below the pattern, in units of R. Default value: 0.6.
+    /// Extra height charted above and below the pattern, in units of R (at
+    /// least three long mesh edges are always added). Default value: 0.15.
     pub zone_margin_r: f64,
     /// Spacing of interior points of the fracture surface, mm; 0 = the median
     /// length of the cut segments, clamped to [0.4, 3] mm. Default value: 0.
@@ -83,7 +84,7 @@ impl Default for FractureOptions {
         FractureOptions {
             strategy: CutStrategy::Hybrid,
             approximation_threshold: 0.1,
-            zone_margin_r: 0.6,
+            zone_margin_r: 0.15,
             surface_spacing_mm: 0.0,
             min_surface_quality: 0.0,
             perturbation: Perturbation::default(),
@@ -181,9 +182,10 @@ pub fn fracture(
         )));
     }
     let (ylo, yhi) = pattern.y_range();
-    let m = opts.zone_margin_r.max(0.05);
-    let v_lo = placement.v_center + (ylo - m) * r;
-    let v_hi = placement.v_center + (yhi + m) * r;
+    // Margin: the configured share of R, but at least three long mesh edges.
+    let margin_mm = (opts.zone_margin_r.max(0.0) * r).max(3.0 * long_edge(&bone.mesh));
+    let v_lo = placement.v_center + ylo * r - margin_mm;
+    let v_hi = placement.v_center + yhi * r + margin_mm;
     let [d0, d1] = bone.diaphysis;
     if v_lo < d0 || v_hi > d1 {
         return Err(FractureError::Rejected(format!(
@@ -506,6 +508,27 @@ pub fn fracture(
         check_fractured(&result, opts.volume_tolerance)?;
     }
     Ok(result)
+}
+
+/// A long edge of the mesh, mm: the largest per-shell 95th percentile of the
+/// longest edge of up to 2,000 faces sampled evenly.
+fn long_edge(mesh: &Mesh) -> f64 {
+    let n = mesh.triangles.len();
+    let stride = (n / 2000).max(1);
+    let mut per_label: [Vec<f64>; 4] = Default::default();
+    for f in (0..n).step_by(stride) {
+        let [a, b, c] = mesh.corners(f);
+        let e = a.distance(b).max(b.distance(c)).max(c.distance(a));
+        per_label[mesh.labels[f].code() as usize].push(e);
+    }
+    per_label
+        .iter_mut()
+        .filter(|v| !v.is_empty())
+        .map(|v| {
+            v.sort_by(f64::total_cmp);
+            v[(v.len() * 95 / 100).min(v.len() - 1)]
+        })
+        .fold(0.0, f64::max)
 }
 
 /// Check the invariants of a fractured bone: every fragment a valid solid,
