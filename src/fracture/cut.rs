@@ -6,11 +6,11 @@
 //! every cut.
 
 use super::FractureError;
-use super::split::{SplitPoint, embed, triangulate_polygon};
+use super::split::{SplitPoint, embed, split_by_chord, triangulate_polygon};
 use crate::mesh::Mesh;
 use crate::pattern::{Layer, Pattern};
 use glam::{DVec2, DVec3};
-use std::collections::HashMap;
+use rustc_hash::{FxHashMap as HashMap, FxHashSet as HashSet};
 
 /// Chart coordinates (pattern units) of the vertices in the fracture zone.
 pub(crate) struct Chart {
@@ -172,7 +172,8 @@ pub(crate) fn cut_layer(
         }
     }
     // Zone-face index by mesh face, and the zone faces of each undirected edge.
-    let mut edge_faces: HashMap<(u32, u32), Vec<u32>> = HashMap::with_capacity(n * 2);
+    let mut edge_faces: HashMap<(u32, u32), Vec<u32>> =
+        HashMap::with_capacity_and_hasher(n * 2, Default::default());
     for (k, &f) in zf.iter().enumerate() {
         let t = mesh.triangles[f];
         for i in 0..3 {
@@ -184,7 +185,8 @@ pub(crate) fn cut_layer(
         }
     }
 
-    let mut vertex_faces: HashMap<u32, Vec<u32>> = HashMap::with_capacity(n);
+    let mut vertex_faces: HashMap<u32, Vec<u32>> =
+        HashMap::with_capacity_and_hasher(n, Default::default());
     for (k, &f) in zf.iter().enumerate() {
         for v in mesh.triangles[f] {
             vertex_faces.entry(v).or_default().push(k as u32);
@@ -211,14 +213,14 @@ pub(crate) fn cut_layer(
     };
 
     // Per zone face: crossing points on its edges (by edge key) and interior points.
-    let mut crossings: HashMap<(u32, u32), Vec<(f64, u32)>> = HashMap::new(); // t along lo→hi, vid
-    let mut interior: HashMap<u32, Vec<(u32, [f64; 3])>> = HashMap::new(); // zone face → (vid, bary)
-    let mut constraints: HashMap<u32, Vec<[u32; 2]>> = HashMap::new(); // zone face → segments
+    let mut crossings: HashMap<(u32, u32), Vec<(f64, u32)>> = HashMap::default(); // t along lo→hi, vid
+    let mut interior: HashMap<u32, Vec<(u32, [f64; 3])>> = HashMap::default(); // zone face → (vid, bary)
+    let mut constraints: HashMap<u32, Vec<[u32; 2]>> = HashMap::default(); // zone face → segments
     let mut lines = Vec::with_capacity(pattern.edges.len());
     let mut forward_region = Vec::with_capacity(pattern.edges.len());
-    let mut node_vid: HashMap<u32, u32> = HashMap::new();
+    let mut node_vid: HashMap<u32, u32> = HashMap::default();
     let mut sides: Vec<(u32, u32, u32, u32)> = Vec::new(); // (a, b, left, right) per cut segment
-    let mut used_vertices: std::collections::HashSet<u32> = std::collections::HashSet::new();
+    let mut used_vertices: HashSet<u32> = HashSet::default();
 
     for (ei, e) in pattern.edges.iter().enumerate() {
         let line = e.line(layer);
@@ -303,7 +305,7 @@ pub(crate) fn cut_layer(
         //    the points around an invalid link and retry; else subdivide.
         let mut chain = protos.clone();
         if threshold > 0.0 {
-            let mut pinned = std::collections::HashSet::new();
+            let mut pinned = HashSet::default();
             for _ in 0..64 {
                 let snapped = snap(
                     &protos,
@@ -405,7 +407,7 @@ pub(crate) fn cut_layer(
         let e2 = embed(a, b, c);
         let mut pts: Vec<SplitPoint> = Vec::new();
         let mut boundary = Vec::new();
-        let mut local: HashMap<u32, usize> = HashMap::new();
+        let mut local: HashMap<u32, usize> = HashMap::default();
         for i in 0..3 {
             let j = (i + 1) % 3;
             local.insert(t[i], pts.len());
@@ -444,11 +446,18 @@ pub(crate) fn cut_layer(
             .get(&k)
             .map(|v| v.iter().map(|s| [local[&s[0]], local[&s[1]]]).collect())
             .unwrap_or_default();
-        let tris = triangulate_polygon(&pts, &boundary, &cons).ok_or_else(|| {
-            reject(format!(
-                "cannot re-triangulate face {f}: cut points coincide or cross"
-            ))
-        })?;
+        let simple = if cons.len() == 1 && pts.len() == boundary.len() {
+            split_by_chord(&pts, &boundary, cons[0])
+        } else {
+            None
+        };
+        let tris = simple
+            .or_else(|| triangulate_polygon(&pts, &boundary, &cons))
+            .ok_or_else(|| {
+                reject(format!(
+                    "cannot re-triangulate face {f}: cut points coincide or cross"
+                ))
+            })?;
         let area0 = (b - a).cross(c - a).length();
         let area1: f64 = tris
             .iter()
@@ -504,7 +513,8 @@ pub(crate) fn cut_layer(
     }
 
     // Flood fill the zone faces across uncut edges.
-    let mut is_cut: HashMap<(u32, u32), (u32, u32)> = HashMap::with_capacity(sides.len());
+    let mut is_cut: HashMap<(u32, u32), (u32, u32)> =
+        HashMap::with_capacity_and_hasher(sides.len(), Default::default());
     for &(a, b, l, r) in &sides {
         is_cut.insert((a, b), (l, r));
     }
@@ -518,7 +528,7 @@ pub(crate) fn cut_layer(
         x
     }
     let mut edge_use: HashMap<(u32, u32), Vec<(usize, bool)>> =
-        HashMap::with_capacity(zone_idx.len() * 2);
+        HashMap::with_capacity_and_hasher(zone_idx.len() * 2, Default::default());
     for (zi, &oi) in zone_idx.iter().enumerate() {
         let t = out_faces[oi];
         for i in 0..3 {
@@ -566,7 +576,7 @@ pub(crate) fn cut_layer(
             }
         }
     }
-    let mut comp_region: HashMap<usize, u32> = HashMap::new();
+    let mut comp_region: HashMap<usize, u32> = HashMap::default();
     for &(zi, r) in &wants {
         let root = find(&mut parent, zi);
         match comp_region.get(&root) {
@@ -672,11 +682,11 @@ fn snap(
     threshold: f64,
     tris: &[[u32; 3]],
     zf: &[usize],
-    used: &std::collections::HashSet<u32>,
-    pinned: &std::collections::HashSet<usize>,
+    used: &HashSet<u32>,
+    pinned: &HashSet<usize>,
 ) -> Vec<(Proto, usize)> {
     let mut out: Vec<(Proto, usize)> = Vec::with_capacity(protos.len());
-    let mut mine: std::collections::HashSet<u32> = std::collections::HashSet::new();
+    let mut mine: HashSet<u32> = HashSet::default();
     let incident = |p: &Proto, w: u32| match *p {
         Proto::Cross { edge, .. } => edge.0 == w || edge.1 == w,
         _ => false,

@@ -16,8 +16,8 @@ use crate::bone::Bone;
 use crate::mesh::{self, Label, Mesh};
 use crate::pattern::{Layer, Pattern, Role, wrap01};
 use rand::SeedableRng;
+use rustc_hash::FxHashMap as HashMap;
 use serde::{Deserialize, Serialize};
-use std::collections::HashMap;
 
 /// Where and how a pattern sits on a bone.
 #[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
@@ -148,7 +148,8 @@ pub struct Quality {
 pub struct Fractured {
     /// One fragment per pattern region, in region order.
     pub fragments: Vec<Fragment>,
-    /// Volume of the intact bone, mm³.
+    /// Volume of the intact bone, mm³ (with `check` off, the fragments' total,
+    /// which equals it by construction).
     pub intact_volume: f64,
     /// Cut quality over both shells.
     pub quality: Quality,
@@ -326,7 +327,7 @@ pub fn fracture(
     // Node segments, shared by every band meeting at the node.
     let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
     let field = close::Field::new(&opts.perturbation, &mut rng);
-    let mut node_seg: HashMap<u32, Vec<u32>> = HashMap::new();
+    let mut node_seg: HashMap<u32, Vec<u32>> = HashMap::default();
     for (ei, e) in pattern.edges.iter().enumerate() {
         for (node, k) in [(e.start, 0usize), (e.end, usize::MAX)] {
             if let Some(n) = node {
@@ -383,7 +384,12 @@ pub fn fracture(
 
     mark("close");
     // Assemble fragments.
-    let intact_volume = mesh::signed_volume(&bone.mesh);
+    // The intact volume is only needed to check conservation; otherwise report the fragments' total.
+    let intact_volume = if opts.check {
+        mesh::signed_volume(&bone.mesh)
+    } else {
+        f64::NAN
+    };
     let mut fragments = Vec::with_capacity(pattern.regions.len());
     let mut remap = vec![u32::MAX; positions.len()];
     // Shell faces bucketed by region once: beyond the zone by side, inside by the cut.
@@ -449,8 +455,7 @@ pub fn fracture(
         for v in used {
             remap[v as usize] = u32::MAX;
         }
-        let volume = mesh::signed_volume(&fm);
-        let areas = mesh::area_by_label(&fm);
+        let (volume, areas) = mesh::volume_and_areas(&fm);
         fragments.push(Fragment {
             region: ri,
             role: region.role,
@@ -462,7 +467,12 @@ pub fn fracture(
 
     mark("assemble");
     if timing {
-        eprintln!("fracture timing (ms, cumulative): {marks:?}");
+        eprintln!(
+            "fracture timing (ms, cumulative): {marks:?}; zone faces {} + {}, beyond {}",
+            zone_faces[0].len(),
+            zone_faces[1].len(),
+            beyond.len()
+        );
     }
     let q = |v: &[f64]| {
         if v.is_empty() {
@@ -488,6 +498,11 @@ pub fn fracture(
         .collect();
     let (mb, nb) = q(&before);
     let (ma, na) = q(&after);
+    let intact_volume = if intact_volume.is_nan() {
+        fragments.iter().map(|g| g.volume).sum()
+    } else {
+        intact_volume
+    };
     let result = Fractured {
         fragments,
         intact_volume,

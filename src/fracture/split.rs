@@ -121,3 +121,58 @@ pub(crate) fn triangulate_polygon_local(
     }
     Some(out)
 }
+
+/// The common case without a CDT: a convex polygon (a triangle with cut
+/// points on its edges) split by one chord between two of its boundary
+/// points, each side fan- or diagonal-triangulated. `None` when the case is
+/// not that simple (then use [`triangulate_polygon`]).
+pub(crate) fn split_by_chord(
+    points: &[SplitPoint],
+    boundary: &[usize],
+    chord: [usize; 2],
+) -> Option<Vec<[u32; 3]>> {
+    let n = boundary.len();
+    if n > 6 {
+        return None;
+    }
+    let ia = boundary.iter().position(|&b| b == chord[0])?;
+    let ib = boundary.iter().position(|&b| b == chord[1])?;
+    let (lo, hi) = (ia.min(ib), ia.max(ib));
+    if hi - lo < 2 || n - (hi - lo) < 2 {
+        return None; // the chord runs along the boundary
+    }
+    let side_a: Vec<usize> = (lo..=hi).map(|i| boundary[i]).collect();
+    let side_b: Vec<usize> = (hi..lo + n + 1).map(|i| boundary[i % n]).collect();
+    let mut out = Vec::with_capacity(n);
+    for poly in [side_a, side_b] {
+        let tris: Vec<[usize; 3]> = match poly.len() {
+            3 => vec![[poly[0], poly[1], poly[2]]],
+            4 => {
+                let q = |t: [usize; 3]| {
+                    let [a, b, c] = t.map(|k| points[k].pos);
+                    let (la, lb, lc) = ((b - c).length(), (c - a).length(), (a - b).length());
+                    let area2 = (b - a).perp_dot(c - a);
+                    if area2 <= 0.0 {
+                        return -1.0;
+                    }
+                    // inradius / circumradius up to a constant
+                    area2 * area2 / ((la + lb + lc) * la * lb * lc)
+                };
+                let d1 = [[poly[0], poly[1], poly[2]], [poly[0], poly[2], poly[3]]];
+                let d2 = [[poly[1], poly[2], poly[3]], [poly[1], poly[3], poly[0]]];
+                let m1 = q(d1[0]).min(q(d1[1]));
+                let m2 = q(d2[0]).min(q(d2[1]));
+                if m1 >= m2 { d1.to_vec() } else { d2.to_vec() }
+            }
+            _ => return None,
+        };
+        for t in tris {
+            let [a, b, c] = t.map(|k| points[k].pos);
+            if (b - a).perp_dot(c - a) <= 0.0 {
+                return None; // collinear or folded: let the CDT decide
+            }
+            out.push(t.map(|k| points[k].id));
+        }
+    }
+    Some(out)
+}

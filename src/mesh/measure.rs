@@ -36,6 +36,19 @@ pub fn area_by_label(mesh: &Mesh) -> [f64; 4] {
     out
 }
 
+/// Signed volume (mm³) and area per label (mm², by `Label::code()`) in one pass.
+pub fn volume_and_areas(mesh: &Mesh) -> (f64, [f64; 4]) {
+    let origin = mesh.positions.first().copied().unwrap_or(DVec3::ZERO);
+    let mut vol = 0.0;
+    let mut areas = [0.0; 4];
+    for f in 0..mesh.triangles.len() {
+        let [a, b, c] = mesh.corners(f).map(|p| p - origin);
+        vol += a.dot(b.cross(c));
+        areas[mesh.labels[f].code() as usize] += 0.5 * (b - a).cross(c - a).length();
+    }
+    (vol / 6.0, areas)
+}
+
 /// Connected components of faces (faces sharing a vertex are connected).
 /// Returns the component index of each face and the number of components.
 /// Components are numbered in order of their lowest face index.

@@ -11,7 +11,9 @@ pub mod io;
 mod measure;
 
 pub use check::{CheckOptions, MeshCheckError, MeshReport, Problem, check_mesh, check_solid};
-pub use measure::{area_by_label, connected_components, signed_volume, triangle_area};
+pub use measure::{
+    area_by_label, connected_components, signed_volume, triangle_area, volume_and_areas,
+};
 
 use glam::DVec3;
 use serde::{Deserialize, Serialize};
