@@ -19,9 +19,13 @@ pub const EMBEDDED_DEFAULT: &str = include_str!("../configs/quickstart.toml");
 pub struct Config {
     /// Name, output folder, size and seed.
     pub dataset: DatasetConfig,
-    /// The bone to fracture.
+    /// The procedural shaft every bone spec is built from (and the only bone when `bones` is empty).
     #[serde(default)]
     pub bone: ShaftParams,
+    /// Bones to draw from, with weights (`[[bones]] spec = "femur", weight = 1.0`).
+    /// Default value: empty, meaning the `[bone]` section alone.
+    #[serde(default)]
+    pub bones: Vec<BoneEntry>,
     /// Which fracture types to sample, and their sampler parameters.
     #[serde(default)]
     pub patterns: PatternConfig,
@@ -51,6 +55,98 @@ pub struct DatasetConfig {
     /// Attempts per case before it is recorded as failed (each rejection draws a new pattern). Default value: 20.
     #[serde(default = "default_attempts")]
     pub max_attempts: u32,
+    /// Train / validation / test fractions.
+    #[serde(default)]
+    pub splits: SplitConfig,
+    /// Rule-table folder: every file in it is hashed into each case's input
+    /// hash and the `rules_hash` column. Default value: none.
+    #[serde(default)]
+    pub rules: Option<PathBuf>,
+}
+
+/// Train / validation / test fractions; they must add up to 1.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct SplitConfig {
+    /// Share of the cases in `train`. Default value: 0.8.
+    pub train: f64,
+    /// Share of the cases in `val`. Default value: 0.1.
+    pub val: f64,
+    /// Share of the cases in `test`. Default value: 0.1.
+    pub test: f64,
+    /// Apply the fractions within each AO/OTA type. Default value: true.
+    pub stratify: bool,
+    /// Assign whole bone instances to one split, so no bone is shared across
+    /// splits (the fractions then count bones, not cases). Default value: false.
+    pub by_bone: bool,
+}
+
+impl Default for SplitConfig {
+    fn default() -> Self {
+        SplitConfig {
+            train: 0.8,
+            val: 0.1,
+            test: 0.1,
+            stratify: true,
+            by_bone: false,
+        }
+    }
+}
+
+/// One bone to draw cases on.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct BoneEntry {
+    /// What bone: a procedural kind (`femur`, `tibia`, …). Resolved by
+    /// `pipeline::resolve_bone`.
+    pub spec: String,
+    /// Relative weight of this bone among `bones`. Unitless. Default value: 1.
+    #[serde(default = "default_weight")]
+    pub weight: f64,
+}
+
+fn default_weight() -> f64 {
+    1.0
+}
+
+/// An AO/OTA type in the type mix: a bare code (`"A3"`, weight 1) or `{ type = "A3", weight = 2 }`.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(untagged)]
+pub enum TypeEntry {
+    /// A code with weight 1.
+    Code(String),
+    /// A code with a weight.
+    Weighted(WeightedType),
+}
+
+/// An AO/OTA type with a relative weight.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct WeightedType {
+    /// The AO/OTA 2018 code without segment (`A3`).
+    #[serde(rename = "type")]
+    pub ao_type: String,
+    /// Relative weight. Unitless. Default value: 1.
+    #[serde(default = "default_weight")]
+    pub weight: f64,
+}
+
+impl TypeEntry {
+    /// The code as written.
+    pub fn code(&self) -> &str {
+        match self {
+            TypeEntry::Code(c) => c,
+            TypeEntry::Weighted(w) => &w.ao_type,
+        }
+    }
+
+    /// The relative weight.
+    pub fn weight(&self) -> f64 {
+        match self {
+            TypeEntry::Code(_) => 1.0,
+            TypeEntry::Weighted(w) => w.weight,
+        }
+    }
 }
 
 fn default_cases() -> u32 {
@@ -64,8 +160,8 @@ fn default_attempts() -> u32 {
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct PatternConfig {
-    /// AO/OTA types to draw from, uniformly. Default value: `["A3"]`.
-    pub types: Vec<String>,
+    /// AO/OTA types to draw from, each a code (weight 1) or `{ type, weight }`. Default value: `["A3"]`.
+    pub types: Vec<TypeEntry>,
     /// Parameters of the A3 transverse sampler.
     pub transverse: TransverseParams,
     /// Fracture centre range as a share of the diaphysis, from its proximal end. Default value: [0.2, 0.8].
@@ -74,7 +170,11 @@ pub struct PatternConfig {
 
 impl Default for PatternConfig {
     fn default() -> Self {
-        PatternConfig { types: vec!["A3".into()], transverse: TransverseParams::default(), centre_range: [0.2, 0.8] }
+        PatternConfig {
+            types: vec![TypeEntry::Code("A3".into())],
+            transverse: TransverseParams::default(),
+            centre_range: [0.2, 0.8],
+        }
     }
 }
 
@@ -84,13 +184,24 @@ impl Default for PatternConfig {
 pub struct OutputConfig {
     /// Mesh formats for the fragments. Default value: `["ply"]`.
     pub formats: Vec<Format>,
-    /// Also write the intact bone. Default value: false.
+    /// Also write the intact bone (`bones/<bone_id>.ply`). Default value: false.
     pub intact: bool,
+    /// Points sampled per fragment (area-weighted, with normals and labels,
+    /// written as `points_NN_<role>.ply`); 0 = no point clouds. Default value: 0.
+    pub points_per_fragment: u32,
+    /// Also write the fracture-assembly layout (`assembly/<case>/piece_i.<ext>`
+    /// in assembled pose, `assembly/{train,val,test}.txt`). Default value: false.
+    pub assembly: bool,
 }
 
 impl Default for OutputConfig {
     fn default() -> Self {
-        OutputConfig { formats: vec![Format::Ply], intact: false }
+        OutputConfig {
+            formats: vec![Format::Ply],
+            intact: false,
+            points_per_fragment: 0,
+            assembly: false,
+        }
     }
 }
 
@@ -132,7 +243,10 @@ pub enum ConfigError {
 impl Config {
     /// Read and validate a config file.
     pub fn load(path: &Path) -> Result<Config, ConfigError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io { path: path.to_path_buf(), source })?;
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
         Config::parse(&text, path)
     }
 
@@ -148,17 +262,33 @@ impl Config {
                     (line, column)
                 })
                 .unwrap_or((1, 1));
-            ConfigError::Parse { path: path.to_path_buf(), line, column, message: e.message().to_string() }
+            ConfigError::Parse {
+                path: path.to_path_buf(),
+                line,
+                column,
+                message: e.message().to_string(),
+            }
         })?;
         cfg.validate(path)?;
         Ok(cfg)
     }
 
     fn validate(&self, path: &Path) -> Result<(), ConfigError> {
-        let bad = |field: &str, message: String| ConfigError::Invalid { path: path.to_path_buf(), field: field.into(), message };
+        let bad = |field: &str, message: String| ConfigError::Invalid {
+            path: path.to_path_buf(),
+            field: field.into(),
+            message,
+        };
         let name = &self.dataset.name;
-        if name.is_empty() || !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-') {
-            return Err(bad("dataset.name", format!("'{name}' must be non-empty letters, digits, '_' or '-'")));
+        if name.is_empty()
+            || !name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+        {
+            return Err(bad(
+                "dataset.name",
+                format!("'{name}' must be non-empty letters, digits, '_' or '-'"),
+            ));
         }
         if self.dataset.cases == 0 {
             return Err(bad("dataset.cases", "must be at least 1".into()));
@@ -167,58 +297,156 @@ impl Config {
             return Err(bad("dataset.max_attempts", "must be at least 1".into()));
         }
         if self.patterns.types.is_empty() {
-            return Err(bad("patterns.types", "list at least one AO/OTA type".into()));
+            return Err(bad(
+                "patterns.types",
+                "list at least one AO/OTA type".into(),
+            ));
         }
-        for t in &self.patterns.types {
+        for entry in &self.patterns.types {
+            let t = entry.code();
+            let w = entry.weight();
+            if !(w.is_finite() && w > 0.0) {
+                return Err(bad(
+                    "patterns.types",
+                    format!("type {t}: weight {w} must be positive"),
+                ));
+            }
             match AoType::parse(t) {
                 Some(AoType::A3) => {}
                 Some(other) => {
                     return Err(bad(
                         "patterns.types",
-                        format!("type {} is not available in this version (A3 only)", other.code()),
-                    ))
+                        format!(
+                            "type {} is not available in this version (A3 only)",
+                            other.code()
+                        ),
+                    ));
                 }
-                None => return Err(bad("patterns.types", format!("'{t}' is not an AO/OTA diaphyseal type (A1..C3)"))),
+                None => {
+                    return Err(bad(
+                        "patterns.types",
+                        format!("'{t}' is not an AO/OTA diaphyseal type (A1..C3)"),
+                    ));
+                }
             }
         }
         let [a, b] = self.patterns.centre_range;
         if !(0.0..=1.0).contains(&a) || !(0.0..=1.0).contains(&b) || a > b {
-            return Err(bad("patterns.centre_range", format!("[{a}, {b}] must be within [0, 1] and increasing")));
+            return Err(bad(
+                "patterns.centre_range",
+                format!("[{a}, {b}] must be within [0, 1] and increasing"),
+            ));
         }
         let t = &self.patterns.transverse;
         if !(t.max_angle_deg > 0.0 && t.max_angle_deg < 30.0) {
-            return Err(bad("patterns.transverse.max_angle_deg", format!("{} must be in (0, 30) degrees for A3", t.max_angle_deg)));
+            return Err(bad(
+                "patterns.transverse.max_angle_deg",
+                format!("{} must be in (0, 30) degrees for A3", t.max_angle_deg),
+            ));
         }
         if !(t.inner_radius_ratio > 0.0 && t.inner_radius_ratio < 1.0) {
-            return Err(bad("patterns.transverse.inner_radius_ratio", format!("{} must be in (0, 1)", t.inner_radius_ratio)));
+            return Err(bad(
+                "patterns.transverse.inner_radius_ratio",
+                format!("{} must be in (0, 1)", t.inner_radius_ratio),
+            ));
         }
-        for (f, v) in [("waviness_sd", t.waviness_sd), ("jag_sd", t.jag_sd), ("max_bevel", t.max_bevel)] {
+        for (f, v) in [
+            ("waviness_sd", t.waviness_sd),
+            ("jag_sd", t.jag_sd),
+            ("max_bevel", t.max_bevel),
+        ] {
             if !(v.is_finite() && (0.0..=2.0).contains(&v)) {
-                return Err(bad(&format!("patterns.transverse.{f}"), format!("{v} must be in [0, 2] R")));
+                return Err(bad(
+                    &format!("patterns.transverse.{f}"),
+                    format!("{v} must be in [0, 2] R"),
+                ));
             }
         }
         if !(8..=100_000).contains(&t.points) {
-            return Err(bad("patterns.transverse.points", format!("{} must be in 8..=100000", t.points)));
+            return Err(bad(
+                "patterns.transverse.points",
+                format!("{} must be in 8..=100000", t.points),
+            ));
         }
         let p = &self.fracture.perturbation;
-        if !(p.amplitude_mm.iter().all(|a| a.is_finite() && *a >= 0.0 && *a <= 5.0)) {
-            return Err(bad("fracture.perturbation.amplitude_mm", format!("{:?} must be within [0, 5] mm", p.amplitude_mm)));
+        if !(p
+            .amplitude_mm
+            .iter()
+            .all(|a| a.is_finite() && *a >= 0.0 && *a <= 5.0))
+        {
+            return Err(bad(
+                "fracture.perturbation.amplitude_mm",
+                format!("{:?} must be within [0, 5] mm", p.amplitude_mm),
+            ));
         }
         if !(p.feature_mm.is_finite() && p.feature_mm > 0.0) {
-            return Err(bad("fracture.perturbation.feature_mm", format!("{} must be positive", p.feature_mm)));
+            return Err(bad(
+                "fracture.perturbation.feature_mm",
+                format!("{} must be positive", p.feature_mm),
+            ));
         }
-        if !(self.fracture.surface_spacing_mm.is_finite() && self.fracture.surface_spacing_mm >= 0.0) {
-            return Err(bad("fracture.surface_spacing_mm", "must be 0 (automatic) or positive".into()));
+        if !(self.fracture.surface_spacing_mm.is_finite()
+            && self.fracture.surface_spacing_mm >= 0.0)
+        {
+            return Err(bad(
+                "fracture.surface_spacing_mm",
+                "must be 0 (automatic) or positive".into(),
+            ));
         }
         if self.output.formats.is_empty() {
-            return Err(bad("output.formats", "list at least one of \"ply\", \"obj\", \"stl\"".into()));
+            return Err(bad(
+                "output.formats",
+                "list at least one of \"ply\", \"obj\", \"stl\"".into(),
+            ));
         }
         crate::bone::shaft_bone_check(&self.bone).map_err(|e| bad("bone", e.to_string()))?;
+        for (i, b) in self.bones.iter().enumerate() {
+            let field = format!("bones[{i}]");
+            if !(b.weight.is_finite() && b.weight > 0.0) {
+                return Err(bad(&field, format!("weight {} must be positive", b.weight)));
+            }
+            if crate::bone::BoneKind::parse(&b.spec).is_none() {
+                return Err(bad(
+                    &field,
+                    format!(
+                        "spec '{}' is not a bone kind (femur, tibia, fibula, humerus, radius, ulna)",
+                        b.spec
+                    ),
+                ));
+            }
+        }
+        let s = &self.dataset.splits;
+        for (f, v) in [("train", s.train), ("val", s.val), ("test", s.test)] {
+            if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
+                return Err(bad(
+                    &format!("dataset.splits.{f}"),
+                    format!("{v} must be within [0, 1]"),
+                ));
+            }
+        }
+        if (s.train + s.val + s.test - 1.0).abs() > 1e-9 {
+            return Err(bad(
+                "dataset.splits",
+                format!(
+                    "train + val + test = {} must be 1",
+                    s.train + s.val + s.test
+                ),
+            ));
+        }
+        if self.output.points_per_fragment > 10_000_000 {
+            return Err(bad(
+                "output.points_per_fragment",
+                "must be at most 10,000,000".into(),
+            ));
+        }
         Ok(())
     }
 
     /// The output folder: `dataset.output`, or `outputs/<name>`.
     pub fn output_dir(&self) -> PathBuf {
-        self.dataset.output.clone().unwrap_or_else(|| PathBuf::from("outputs").join(&self.dataset.name))
+        self.dataset
+            .output
+            .clone()
+            .unwrap_or_else(|| PathBuf::from("outputs").join(&self.dataset.name))
     }
 }

@@ -16,6 +16,8 @@ pub mod config;
 pub mod export;
 pub mod fracture;
 pub mod fsutil;
+pub mod journal;
 pub mod mesh;
 pub mod pattern;
 pub mod pipeline;
+pub mod stats;

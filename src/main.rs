@@ -3,7 +3,9 @@
 use anyhow::{Context, Result, bail};
 use bonefrac::config::{Config, EMBEDDED_DEFAULT};
 use bonefrac::mesh::{CheckOptions, check_mesh, io::read_mesh};
-use bonefrac::pipeline::{Progress, generate};
+use bonefrac::pipeline::{
+    CaseEvent, GenerateOptions, Progress, RunSummary, Shard, generate, merge,
+};
 use clap::{Parser, Subcommand};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -30,6 +32,32 @@ enum Command {
         /// Worker threads (default: all cores). Never changes the output.
         #[arg(long)]
         threads: Option<usize>,
+        /// Generate only shard I of N (0-based): the cases i with i % N = I.
+        #[arg(long, value_name = "I/N", conflicts_with = "shard_count")]
+        shard: Option<String>,
+        /// Number of shards, the index read from JOB_COMPLETION_INDEX or SLURM_ARRAY_TASK_ID.
+        #[arg(long, value_name = "N")]
+        shard_count: Option<u32>,
+        /// Keep cases already complete and current (journal inputs match, files verify); generate the rest.
+        #[arg(long)]
+        resume: bool,
+        /// Write nothing: report which cases are current (exit 0) or stale / missing (exit 2).
+        #[arg(long)]
+        check: bool,
+    },
+    /// Merge the output folders of the shards of one run into one dataset.
+    Merge {
+        /// Shard output folders.
+        #[arg(required = true)]
+        shards: Vec<PathBuf>,
+        /// The merged dataset folder.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Statistics of a dataset from its manifests: counts by type, bone and split, rejection reasons, fragment sizes (CSV + SVG in DIR/stats/).
+    Stats {
+        /// The dataset folder.
+        dir: PathBuf,
     },
     /// Configuration tools.
     Config {
@@ -61,20 +89,85 @@ enum MeshCommand {
     },
 }
 
+/// Progress on stderr: an indicatif bar on a terminal, JSON lines otherwise.
 struct CliProgress {
     bar: Option<indicatif::ProgressBar>,
+    rejections: std::sync::atomic::AtomicU64,
+}
+
+impl CliProgress {
+    fn new() -> CliProgress {
+        let bar = std::io::stderr().is_terminal().then(|| {
+            let b = indicatif::ProgressBar::new(0);
+            b.set_style(
+                indicatif::ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} cases ({per_sec}, ETA {eta}) {msg}")
+                    .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+            );
+            b
+        });
+        CliProgress {
+            bar,
+            rejections: std::sync::atomic::AtomicU64::new(0),
+        }
+    }
+
+    fn finish(&self, summary: &RunSummary) {
+        match &self.bar {
+            Some(b) => {
+                b.finish_and_clear();
+                eprintln!(
+                    "{}: {} cases planned: {} ok, {} failed, {} missing; {} generated, {} current; {} rejected attempts, {} fragments in {:.1} s",
+                    summary.output.display(),
+                    summary.planned,
+                    summary.ok,
+                    summary.failed,
+                    summary.missing,
+                    summary.generated,
+                    summary.current,
+                    summary.rejections,
+                    summary.fragments,
+                    summary.total_ms / 1e3
+                );
+            }
+            None => eprintln!(
+                "{}",
+                serde_json::json!({"event": "summary", "summary": summary})
+            ),
+        }
+    }
 }
 
 impl Progress for CliProgress {
-    fn case_done(&self, index: u32, ok: bool, attempts: u32) {
+    fn start(&self, planned: u32) {
+        match &self.bar {
+            Some(b) => b.set_length(planned as u64),
+            None => eprintln!(
+                "{}",
+                serde_json::json!({"event": "start", "planned": planned})
+            ),
+        }
+    }
+
+    fn case_done(&self, e: &CaseEvent) {
+        let total = self
+            .rejections
+            .fetch_add(e.rejections as u64, std::sync::atomic::Ordering::Relaxed)
+            + e.rejections as u64;
         match &self.bar {
             Some(bar) => {
                 bar.inc(1);
-                if !ok {
-                    bar.println(format!("case {index} failed after {attempts} attempts"));
+                bar.set_message(format!("{total} rejections"));
+                if !e.ok && !e.skipped {
+                    bar.println(format!("case {} failed: {}", e.case_id, e.reason));
                 }
             }
-            None => eprintln!("{}", serde_json::json!({"event": "case", "case": index, "ok": ok, "attempts": attempts})),
+            None => {
+                let mut v = serde_json::json!({"event": "case", "case": e.case_id, "ok": e.ok, "rejections": e.rejections, "skipped": e.skipped});
+                if !e.reason.is_empty() {
+                    v["reason"] = e.reason.clone().into();
+                }
+                eprintln!("{v}")
+            }
         }
     }
 }
@@ -82,63 +175,103 @@ impl Progress for CliProgress {
 fn load_config(path: Option<&Path>) -> Result<Config> {
     Ok(match path {
         Some(p) => Config::load(p)?,
-        None => Config::parse(EMBEDDED_DEFAULT, Path::new("<embedded configs/quickstart.toml>"))?,
+        None => Config::parse(
+            EMBEDDED_DEFAULT,
+            Path::new("<embedded configs/quickstart.toml>"),
+        )?,
     })
+}
+
+fn set_threads(threads: Option<usize>) -> Result<()> {
+    if let Some(n) = threads {
+        if n == 0 {
+            bail!("--threads must be at least 1");
+        }
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+            .context("setting up the thread pool")?;
+    }
+    Ok(())
 }
 
 fn run(cli: Cli) -> Result<ExitCode> {
     match cli.command {
-        Command::Generate { config, out, threads } => {
+        Command::Generate {
+            config,
+            out,
+            threads,
+            shard,
+            shard_count,
+            resume,
+            check,
+        } => {
             let cfg = load_config(config.as_deref())?;
             let out = out.unwrap_or_else(|| cfg.output_dir());
-            if let Some(n) = threads {
-                if n == 0 {
-                    bail!("--threads must be at least 1");
-                }
-                rayon::ThreadPoolBuilder::new().num_threads(n).build_global().context("setting up the thread pool")?;
-            }
-            let tty = std::io::stderr().is_terminal();
-            let bar = tty.then(|| {
-                let b = indicatif::ProgressBar::new(cfg.dataset.cases as u64);
-                b.set_style(
-                    indicatif::ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} cases ({per_sec}, ETA {eta})")
-                        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-                );
-                b
-            });
-            let progress = CliProgress { bar };
-            let summary = generate(&cfg, &out, &progress).with_context(|| format!("generating dataset '{}'", cfg.dataset.name))?;
-            if let Some(b) = &progress.bar {
-                b.finish_and_clear();
-            }
-            if tty {
-                eprintln!(
-                    "{}: {} of {} cases ok, {} failed, {} rejected attempts, {} fragments in {:.1} s",
-                    summary.output.display(),
-                    summary.ok,
-                    summary.cases,
-                    summary.failed,
-                    summary.rejections,
-                    summary.fragments,
-                    summary.total_ms / 1e3
-                );
-            } else {
-                eprintln!("{}", serde_json::json!({"event": "summary", "summary": summary}));
-            }
-            Ok(if summary.failed > 0 { ExitCode::from(2) } else { ExitCode::SUCCESS })
+            set_threads(threads)?;
+            let shard = match (shard, shard_count) {
+                (Some(s), _) => Some(Shard::parse(&s).map_err(anyhow::Error::msg)?),
+                (None, Some(n)) => Some(
+                    Shard::from_env(n, |v| std::env::var(v).ok()).map_err(anyhow::Error::msg)?,
+                ),
+                (None, None) => None,
+            };
+            let progress = CliProgress::new();
+            let opts = GenerateOptions {
+                resume,
+                shard,
+                check_only: check,
+            };
+            let summary = generate(&cfg, &out, &opts, &progress)
+                .with_context(|| format!("generating dataset '{}'", cfg.dataset.name))?;
+            progress.finish(&summary);
+            Ok(ExitCode::from(summary.exit_code()))
         }
-        Command::Config { command: ConfigCommand::Check { file } } => {
+        Command::Merge { shards, out } => {
+            let progress = CliProgress::new();
+            let summary = merge(&shards, &out, &progress)
+                .with_context(|| format!("merging into {}", out.display()))?;
+            progress.finish(&summary);
+            Ok(ExitCode::from(summary.exit_code()))
+        }
+        Command::Stats { dir } => {
+            let report = bonefrac::stats::dataset_stats(&dir)
+                .with_context(|| format!("statistics of {}", dir.display()))?;
+            print!("{}", report.text);
+            eprintln!(
+                "{}: tables and histogram in {}",
+                dir.display(),
+                report.folder.display()
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Config {
+            command: ConfigCommand::Check { file },
+        } => {
             let cfg = Config::load(&file)?;
-            println!("{}", toml::to_string_pretty(&cfg).context("printing the config")?);
+            println!(
+                "{}",
+                toml::to_string_pretty(&cfg).context("printing the config")?
+            );
             eprintln!("{}: ok", file.display());
             Ok(ExitCode::SUCCESS)
         }
-        Command::Mesh { command: MeshCommand::Check { file } } => {
+        Command::Mesh {
+            command: MeshCommand::Check { file },
+        } => {
             let mesh = read_mesh(&file)?;
             let report = check_mesh(&mesh, &CheckOptions::default());
-            println!("{}", serde_json::to_string_pretty(&report).context("printing the report")?);
+            println!(
+                "{}",
+                serde_json::to_string_pretty(&report).context("printing the report")?
+            );
             if report.is_valid() {
-                eprintln!("{}: a valid solid ({} faces, volume {:.3} mm³)", file.display(), report.faces, report.volume);
+                eprintln!(
+                    "{}: a valid solid ({} faces, volume {:.3} mm³)",
+                    file.display(),
+                    report.faces,
+                    report.volume
+                );
                 Ok(ExitCode::SUCCESS)
             } else {
                 for p in &report.problems {

@@ -1,36 +1,90 @@
 //! The dataset run: cases in parallel (rayon), each with a seed derived from
-//! the run seed and its index, written in case order into a staging folder
-//! that is renamed into place when the run completes.
+//! the run seed and its index, each written into a temporary folder that is
+//! renamed into place when complete and then recorded in the journal
+//! (`journal.jsonl`, see [`crate::journal`]).
+//!
+//! The manifests, split lists and the assembly layout are derived data:
+//! [`finalize`] rebuilds them at the end of every run (and of every merge)
+//! from the `case.json` records of the case folders, leaving files whose
+//! bytes are current untouched.
+//!
+//! Output layout (relative to the dataset root):
+//!
+//! ```text
+//! .lock                      held while a run or merge writes here
+//! config.toml                the resolved config (every default filled in)
+//! dataset.json               config hash, rules hash, tool version
+//! journal.jsonl              one line per completed case: input hash, files, sizes, hashes, _ms timings
+//! cases/case_NNNNNN/         case.json, pattern.json, pattern.svg, fragment_KK_<role>.<ext>, points_KK_<role>.ply
+//! bones/<bone_id>.ply        intact bones (output.intact)
+//! cases.parquet  fragments.parquet  timings.parquet
+//! splits/{train,val,test}.txt
+//! assembly/case_NNNNNN/piece_K.<ext>, assembly/{train,val,test}.txt (output.assembly)
+//! run.json                   the run report (counts and wall-clock times)
+//! ```
 
-use crate::bone::{Bone, shaft_bone};
-use crate::config::Config;
-use crate::export::{CaseRow, FragmentRow, write_cases_parquet, write_fragments_parquet};
+use crate::bone::{Bone, BoneKind, ShaftParams, shaft_bone};
+use crate::config::{Config, SplitConfig};
+use crate::export::{
+    CaseRecord, CaseTimings, FragmentRecord, RunColumns, point_cloud_ply, sample_points,
+    write_cases_parquet, write_fragments_parquet, write_timings_parquet,
+};
 use crate::fracture::{FractureError, Fractured, Placement, fracture};
-use crate::fsutil::write_atomic;
-use crate::mesh::io::{Format, mesh_bytes, ply_bytes};
+use crate::fsutil::{lock_dir, sync_dir, write_atomic, write_if_changed};
+use crate::journal::{
+    FileEntry, JournalEntry, JournalWriter, file_entry, read_journal, write_journal,
+};
 use crate::mesh::Label;
-use crate::pattern::{Pattern, pattern_svg, sample_transverse};
+use crate::mesh::io::{Format, mesh_bytes, ply_bytes};
+use crate::pattern::{AoType, Pattern, pattern_svg, sample_transverse};
 use rand::{RngExt, SeedableRng};
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
+use std::collections::{BTreeMap, BTreeSet};
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// The seed of case `index` in a run seeded `run_seed` (SplitMix64 of both).
 pub fn case_seed(run_seed: u64, index: u64) -> u64 {
-    let mut z = run_seed ^ index.wrapping_mul(0x9E37_79B9_7F4A_7C15).wrapping_add(0x6A09_E667_F3BC_C909);
+    let mut z = run_seed
+        ^ index
+            .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+            .wrapping_add(0x6A09_E667_F3BC_C909);
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
     z ^ (z >> 31)
 }
 
+/// Stream index (in [`case_seed`]) of a case's bone and type draw; attempts use 0, 1, 2, …
+const CHOICE_STREAM: u64 = u64::MAX;
+/// Stream index of the split order key.
+const SPLIT_STREAM: u64 = u64::MAX - 1;
+/// Stream indices of the point clouds count down from here, one per fragment.
+const POINTS_STREAM: u64 = u64::MAX - 16;
+
+/// Hex digest of bytes (FNV-1a 64), kept for callers that want a short, dependency-free hash.
+pub fn hash_hex(bytes: &[u8]) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in bytes {
+        h ^= *b as u64;
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    format!("{h:016x}")
+}
+
 /// A run failed as a whole (as opposed to a case failing).
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
-    /// The bone could not be built.
+    /// A bone could not be built.
     #[error("bone: {0}")]
     Bone(String),
-    /// Writing the outputs failed.
+    /// Another run holds the output folder.
+    #[error(
+        "{0}: another bonefrac run is writing to this folder (lock file .lock is held); wait for it or choose another --out"
+    )]
+    Locked(PathBuf),
+    /// Reading or writing files failed.
     #[error("{path}: {message}")]
     Write {
         /// The file or folder.
@@ -38,52 +92,381 @@ pub enum RunError {
         /// Why.
         message: String,
     },
+    /// Shards to merge do not belong to one run.
+    #[error("merge: {0}")]
+    Merge(String),
 }
 
 fn werr(path: &Path, e: impl std::fmt::Display) -> RunError {
-    RunError::Write { path: path.to_path_buf(), message: e.to_string() }
+    RunError::Write {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    }
+}
+
+/// This run's share of the cases: case `i` belongs to shard `i % count`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Shard {
+    /// 0-based shard index, below `count`.
+    pub index: u32,
+    /// Number of shards, at least 1.
+    pub count: u32,
+}
+
+impl Shard {
+    /// Parse `I/N` (0-based I).
+    pub fn parse(s: &str) -> Result<Shard, String> {
+        let (i, n) = s
+            .split_once('/')
+            .ok_or_else(|| format!("shard '{s}' must be I/N, e.g. 0/4"))?;
+        let index: u32 = i
+            .trim()
+            .parse()
+            .map_err(|_| format!("shard index '{i}' is not a number"))?;
+        let count: u32 = n
+            .trim()
+            .parse()
+            .map_err(|_| format!("shard count '{n}' is not a number"))?;
+        Shard::new(index, count)
+    }
+
+    /// A shard, checked: `count ≥ 1` and `index < count`.
+    pub fn new(index: u32, count: u32) -> Result<Shard, String> {
+        if count == 0 {
+            return Err("shard count must be at least 1".into());
+        }
+        if index >= count {
+            return Err(format!(
+                "shard index {index} must be below the shard count {count} (indices are 0-based)"
+            ));
+        }
+        Ok(Shard { index, count })
+    }
+
+    /// The shard index from `JOB_COMPLETION_INDEX` (Kubernetes Indexed Job) or
+    /// `SLURM_ARRAY_TASK_ID` (Slurm array, `--array=0-(N-1)`), with `count` shards.
+    /// `lookup` reads an environment variable.
+    pub fn from_env(count: u32, lookup: impl Fn(&str) -> Option<String>) -> Result<Shard, String> {
+        for var in ["JOB_COMPLETION_INDEX", "SLURM_ARRAY_TASK_ID"] {
+            if let Some(v) = lookup(var) {
+                let index: u32 = v
+                    .trim()
+                    .parse()
+                    .map_err(|_| format!("{var}='{v}' is not a shard index"))?;
+                return Shard::new(index, count);
+            }
+        }
+        Err("--shard-count needs JOB_COMPLETION_INDEX or SLURM_ARRAY_TASK_ID in the environment (or give --shard I/N)".into())
+    }
+
+    /// Whether case `case_id` belongs to this shard.
+    pub fn owns(&self, case_id: u32) -> bool {
+        case_id % self.count == self.index
+    }
+}
+
+/// How to run.
+#[derive(Clone, Debug, Default)]
+pub struct GenerateOptions {
+    /// Skip cases whose journal entry matches their inputs and whose files verify.
+    pub resume: bool,
+    /// Generate only this shard's cases.
+    pub shard: Option<Shard>,
+    /// Write nothing: report which cases are current, stale or missing.
+    pub check_only: bool,
 }
 
 /// What a run did.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Default, Serialize)]
 pub struct RunSummary {
     /// Dataset folder.
     pub output: PathBuf,
-    /// Cases asked for.
-    pub cases: u32,
-    /// Cases written.
+    /// The shard, when sharded.
+    pub shard: Option<Shard>,
+    /// Cases this run is responsible for.
+    pub planned: u32,
+    /// Cases present and ok.
     pub ok: u32,
-    /// Cases that failed after every attempt.
+    /// Cases present and failed (every attempt rejected).
     pub failed: u32,
-    /// Rejected attempts over all cases.
+    /// Cases generated by this run.
+    pub generated: u32,
+    /// Cases found current and skipped (`--resume`, merge) or, with `--check`, current.
+    pub current: u32,
+    /// Cases missing (merge of incomplete shards) or, with `--check`, stale or missing.
+    pub missing: u32,
+    /// Rejected attempts over the cases present.
     pub rejections: u32,
-    /// Fragments written.
+    /// Fragments over the cases present.
     pub fragments: u32,
     /// Wall time, ms.
     pub total_ms: f64,
 }
 
-/// The outcome of one case.
-struct CaseOutcome {
-    index: u32,
-    seed: u64,
-    attempts: u32,
-    last_rejection: String,
-    result: Option<(Pattern, Placement, Fractured)>,
-    ms: f64,
+impl RunSummary {
+    /// The process exit code: 0 all good, 2 some cases failed or are missing.
+    pub fn exit_code(&self) -> u8 {
+        if self.failed > 0 || self.missing > 0 {
+            2
+        } else {
+            0
+        }
+    }
 }
 
-fn run_case(cfg: &Config, bone: &Bone, index: u32) -> CaseOutcome {
-    let t0 = Instant::now();
-    let seed = case_seed(cfg.dataset.seed, index as u64);
-    let mut last_rejection = String::new();
-    let mut attempts = 0;
+/// One case finished (or was found current).
+#[derive(Clone, Debug, Serialize)]
+pub struct CaseEvent {
+    /// Case index.
+    pub case_id: u32,
+    /// Whether the case has fragments.
+    pub ok: bool,
+    /// Rejected attempts.
+    pub rejections: u32,
+    /// Found current and not regenerated.
+    pub skipped: bool,
+    /// The last rejection reason, when failed.
+    pub reason: String,
+}
+
+/// Progress reports during a run.
+pub trait Progress: Sync {
+    /// The run is about to process `planned` cases.
+    fn start(&self, planned: u32) {
+        let _ = planned;
+    }
+    /// A case finished.
+    fn case_done(&self, event: &CaseEvent);
+}
+
+/// A [`Progress`] that reports nothing.
+pub struct NoProgress;
+
+impl Progress for NoProgress {
+    fn case_done(&self, _: &CaseEvent) {}
+}
+
+/// Build the bone a `[[bones]]` spec names.
+///
+/// For now every spec is a bone kind name (`femur`, `tibia`, …) and resolves
+/// to the procedural swept shaft of `base` with that kind. The bone library
+/// (procedural bones from population statistics and imported meshes) will
+/// replace this function; the pipeline calls nothing else to get a bone.
+pub fn resolve_bone(spec: &str, base: &ShaftParams) -> Result<Bone, RunError> {
+    let kind = BoneKind::parse(spec)
+        .ok_or_else(|| RunError::Bone(format!("spec '{spec}' is not a bone kind")))?;
+    let params = ShaftParams {
+        kind,
+        ..base.clone()
+    };
+    shaft_bone(&params).map_err(|e| RunError::Bone(format!("{spec}: {e}")))
+}
+
+/// A bone a run draws cases on.
+struct PlanBone {
+    spec: String,
+    bone: Bone,
+    weight: f64,
+    /// BLAKE3 of the spec, metadata and geometry: what a case depends on.
+    hash: String,
+}
+
+/// Everything resolved once per run.
+struct Plan {
+    bones: Vec<PlanBone>,
+    types: Vec<(AoType, f64)>,
+    run: RunColumns,
+}
+
+/// The inputs of one case.
+struct CaseInputs {
+    case_id: u32,
+    seed: u64,
+    bone: usize,
+    ao_type: AoType,
+    input_hash: String,
+}
+
+fn pick(weights: impl Iterator<Item = f64> + Clone, u: f64) -> usize {
+    let total: f64 = weights.clone().sum();
+    let mut acc = 0.0;
+    let n = weights.clone().count();
+    for (i, w) in weights.enumerate() {
+        acc += w;
+        if u * total < acc {
+            return i;
+        }
+    }
+    n.saturating_sub(1)
+}
+
+/// BLAKE3 of every file under `dir` (relative paths and contents, in path order).
+fn hash_folder(dir: &Path) -> Result<String, RunError> {
+    let mut files = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).map_err(|e| werr(&d, e))? {
+            let p = e.map_err(|e| werr(&d, e))?.path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                files.push(p);
+            }
+        }
+    }
+    files.sort();
+    let mut h = blake3::Hasher::new();
+    for f in files {
+        let rel = f
+            .strip_prefix(dir)
+            .unwrap_or(&f)
+            .to_string_lossy()
+            .replace('\\', "/");
+        h.update(rel.as_bytes());
+        h.update(&[0]);
+        let bytes = std::fs::read(&f).map_err(|e| werr(&f, e))?;
+        h.update(&(bytes.len() as u64).to_le_bytes());
+        h.update(&bytes);
+    }
+    Ok(h.finalize().to_hex().to_string())
+}
+
+/// The canonical text of a config (every default filled in): what `config.toml` holds and `config_hash` hashes.
+pub fn canonical_config(cfg: &Config) -> String {
+    toml::to_string(cfg).unwrap_or_default()
+}
+
+impl Plan {
+    fn new(cfg: &Config) -> Result<Plan, RunError> {
+        let entries: Vec<(String, f64)> = if cfg.bones.is_empty() {
+            vec![(cfg.bone.kind.name().to_string(), 1.0)]
+        } else {
+            cfg.bones
+                .iter()
+                .map(|b| (b.spec.clone(), b.weight))
+                .collect()
+        };
+        let mut bones = Vec::new();
+        for (spec, weight) in entries {
+            let bone = resolve_bone(&spec, &cfg.bone)?;
+            let mut h = blake3::Hasher::new();
+            h.update(spec.as_bytes());
+            h.update(
+                serde_json::to_string(&bone.meta)
+                    .unwrap_or_default()
+                    .as_bytes(),
+            );
+            for p in &bone.mesh.positions {
+                for c in p.to_array() {
+                    h.update(&c.to_le_bytes());
+                }
+            }
+            for t in &bone.mesh.triangles {
+                for c in t {
+                    h.update(&c.to_le_bytes());
+                }
+            }
+            for l in &bone.mesh.labels {
+                h.update(&[l.code()]);
+            }
+            bones.push(PlanBone {
+                spec,
+                bone,
+                weight,
+                hash: h.finalize().to_hex().to_string(),
+            });
+        }
+        let types = cfg
+            .patterns
+            .types
+            .iter()
+            .filter_map(|t| AoType::parse(t.code()).map(|a| (a, t.weight())))
+            .collect::<Vec<_>>();
+        let rules_hash = match &cfg.dataset.rules {
+            Some(dir) => hash_folder(dir)?,
+            None => String::new(),
+        };
+        let config_hash = blake3::hash(canonical_config(cfg).as_bytes()).to_hex()[..16].to_string();
+        Ok(Plan {
+            bones,
+            types,
+            run: RunColumns {
+                config_hash,
+                rules_hash,
+            },
+        })
+    }
+
+    /// Draw the case's bone and type and hash everything the case depends on.
+    fn case_inputs(&self, cfg: &Config, case_id: u32) -> CaseInputs {
+        let seed = case_seed(cfg.dataset.seed, case_id as u64);
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(case_seed(seed, CHOICE_STREAM));
+        let bone = pick(self.bones.iter().map(|b| b.weight), rng.random());
+        let ao_type = self.types[pick(self.types.iter().map(|t| t.1), rng.random())].0;
+        #[derive(Serialize)]
+        struct Key<'a> {
+            tool_version: &'a str,
+            case_id: u32,
+            seed: u64,
+            bone_spec: &'a str,
+            bone_hash: &'a str,
+            ao_type: &'a str,
+            sampler: &'a crate::pattern::TransverseParams,
+            centre_range: [f64; 2],
+            max_attempts: u32,
+            fracture: &'a crate::fracture::FractureOptions,
+            formats: &'a [Format],
+            points_per_fragment: u32,
+            rules_hash: &'a str,
+        }
+        let key = Key {
+            tool_version: env!("CARGO_PKG_VERSION"),
+            case_id,
+            seed,
+            bone_spec: &self.bones[bone].spec,
+            bone_hash: &self.bones[bone].hash,
+            ao_type: ao_type.code(),
+            sampler: &cfg.patterns.transverse,
+            centre_range: cfg.patterns.centre_range,
+            max_attempts: cfg.dataset.max_attempts,
+            fracture: &cfg.fracture,
+            formats: &cfg.output.formats,
+            points_per_fragment: cfg.output.points_per_fragment,
+            rules_hash: &self.run.rules_hash,
+        };
+        let input_hash = blake3::hash(serde_json::to_string(&key).unwrap_or_default().as_bytes())
+            .to_hex()
+            .to_string();
+        CaseInputs {
+            case_id,
+            seed,
+            bone,
+            ao_type,
+            input_hash,
+        }
+    }
+}
+
+/// The outcome of one case.
+struct CaseOutcome {
+    attempts: u32,
+    rejections: Vec<String>,
+    result: Option<(Pattern, Placement, f64, Fractured)>,
+}
+
+fn sample_pattern(ao_type: AoType, cfg: &Config, rng: &mut rand_pcg::Pcg64) -> Pattern {
+    // Extension point: one arm per AO/OTA sampler as they land.
+    match ao_type {
+        _ => sample_transverse(&cfg.patterns.transverse, rng),
+    }
+}
+
+fn run_case(cfg: &Config, bone: &Bone, inputs: &CaseInputs) -> CaseOutcome {
+    let mut rejections = Vec::new();
     let [d0, d1] = bone.diaphysis;
     for attempt in 0..cfg.dataset.max_attempts {
-        attempts = attempt + 1;
-        let aseed = case_seed(seed, attempt as u64);
-        let mut rng = rand_pcg::Pcg64::seed_from_u64(aseed);
-        let pattern = sample_transverse(&cfg.patterns.transverse, &mut rng);
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(case_seed(inputs.seed, attempt as u64));
+        let pattern = sample_pattern(inputs.ao_type, cfg, &mut rng);
         let [a, b] = cfg.patterns.centre_range;
         let share = if b > a { rng.random_range(a..b) } else { a };
         let v = d0 + share * (d1 - d0);
@@ -94,235 +477,809 @@ fn run_case(cfg: &Config, bone: &Bone, index: u32) -> CaseOutcome {
         };
         match fracture(bone, &pattern, &placement, &cfg.fracture, rng.random()) {
             Ok(f) => {
-                return CaseOutcome { index, seed, attempts, last_rejection, result: Some((pattern, placement, f)), ms: t0.elapsed().as_secs_f64() * 1e3 };
+                return CaseOutcome {
+                    attempts: attempt + 1,
+                    rejections,
+                    result: Some((pattern, placement, share, f)),
+                };
             }
-            Err(e @ FractureError::Rejected(_)) | Err(e @ FractureError::Invariant(_)) => last_rejection = e.to_string(),
-        }
-    }
-    CaseOutcome { index, seed, attempts, last_rejection, result: None, ms: t0.elapsed().as_secs_f64() * 1e3 }
-}
-
-/// Hex digest of bytes (FNV-1a 64), for config and table hashes.
-pub fn hash_hex(bytes: &[u8]) -> String {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in bytes {
-        h ^= *b as u64;
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    format!("{h:016x}")
-}
-
-/// Progress reports during a run.
-pub trait Progress: Sync {
-    /// A case finished (`ok` or failed) after `attempts` attempts.
-    fn case_done(&self, index: u32, ok: bool, attempts: u32);
-}
-
-/// Run the dataset described by `cfg` into `out` (replaced atomically at the end).
-pub fn generate(cfg: &Config, out: &Path, progress: &dyn Progress) -> Result<RunSummary, RunError> {
-    let t0 = Instant::now();
-    let bone = shaft_bone(&cfg.bone).map_err(|e| RunError::Bone(e.to_string()))?;
-    let parent = out.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    std::fs::create_dir_all(parent).map_err(|e| werr(parent, e))?;
-    let name = out.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "dataset".into());
-    let stage = parent.join(format!(".{name}.staging-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&stage);
-    std::fs::create_dir_all(stage.join("cases")).map_err(|e| werr(&stage, e))?;
-    let res = generate_into(cfg, &bone, &stage, progress, t0);
-    match res {
-        Ok(mut summary) => {
-            // Swap the finished staging folder into place.
-            let old = parent.join(format!(".{name}.old-{}", std::process::id()));
-            if out.exists() {
-                std::fs::rename(out, &old).map_err(|e| werr(out, e))?;
+            Err(e @ FractureError::Rejected(_)) | Err(e @ FractureError::Invariant(_)) => {
+                rejections.push(e.to_string())
             }
-            std::fs::rename(&stage, out).map_err(|e| werr(out, e))?;
-            let _ = std::fs::remove_dir_all(&old);
-            summary.output = out.to_path_buf();
-            Ok(summary)
-        }
-        Err(e) => {
-            let _ = std::fs::remove_dir_all(&stage);
-            Err(e)
         }
     }
-}
-
-fn generate_into(cfg: &Config, bone: &Bone, root: &Path, progress: &dyn Progress, t0: Instant) -> Result<RunSummary, RunError> {
-    let config_text = toml::to_string(cfg).unwrap_or_default();
-    let config_hash = hash_hex(config_text.as_bytes());
-    let version = env!("CARGO_PKG_VERSION").to_string();
-    let outcomes: Vec<CaseOutcome> = (0..cfg.dataset.cases)
-        .into_par_iter()
-        .map(|i| {
-            let o = run_case(cfg, bone, i);
-            progress.case_done(i, o.result.is_some(), o.attempts);
-            o
-        })
-        .collect();
-    let written: Vec<Result<(CaseRow, Vec<FragmentRow>), RunError>> = outcomes
-        .par_iter()
-        .map(|o| write_case(cfg, bone, root, o, &config_hash, &version))
-        .collect();
-    let mut cases = Vec::new();
-    let mut frags = Vec::new();
-    for w in written {
-        let (c, f) = w?;
-        cases.push(c);
-        frags.extend(f);
+    CaseOutcome {
+        attempts: cfg.dataset.max_attempts,
+        rejections,
+        result: None,
     }
-    if cfg.output.intact {
-        let p = root.join("intact_bone.ply");
-        write_atomic(&p, &ply_bytes(&bone.mesh, &[format!("bonefrac intact bone {}", bone.meta.id)])).map_err(|e| werr(&p, e))?;
+}
+
+fn zone_of(share: f64) -> &'static str {
+    if share < 1.0 / 3.0 {
+        "proximal"
+    } else if share < 2.0 / 3.0 {
+        "middle"
+    } else {
+        "distal"
     }
-    let cp = root.join("cases.parquet");
-    write_cases_parquet(&cases, &cp).map_err(|e| werr(&cp, e))?;
-    let fp = root.join("fragments.parquet");
-    write_fragments_parquet(&frags, &fp).map_err(|e| werr(&fp, e))?;
-    let summary = RunSummary {
-        output: root.to_path_buf(),
-        cases: cfg.dataset.cases,
-        ok: cases.iter().filter(|c| c.status == "ok").count() as u32,
-        failed: cases.iter().filter(|c| c.status != "ok").count() as u32,
-        rejections: outcomes.iter().map(|o| o.attempts - o.result.is_some() as u32).sum(),
-        fragments: frags.len() as u32,
-        total_ms: t0.elapsed().as_secs_f64() * 1e3,
-    };
-    let rp = root.join("run.json");
-    write_atomic(&rp, serde_json::to_string_pretty(&summary).unwrap_or_default().as_bytes()).map_err(|e| werr(&rp, e))?;
-    Ok(summary)
 }
 
-#[derive(Serialize)]
-struct CaseJson<'a> {
-    case_id: u32,
-    seed: u64,
-    status: &'a str,
-    attempts: u32,
-    last_rejection: &'a str,
-    ao_code: String,
-    bone: &'a crate::bone::BoneMeta,
-    placement: Option<&'a Placement>,
-    quality: Option<&'a crate::fracture::Quality>,
-    perturbation_mm: f64,
-    intact_volume_mm3: f64,
-    fragments: Vec<FragmentJson>,
-    tool_version: &'a str,
-}
-
-#[derive(Serialize)]
-struct FragmentJson {
-    fragment_id: u32,
-    role: String,
-    volume_mm3: f64,
-    area_outer_mm2: f64,
-    area_canal_mm2: f64,
-    area_fracture_mm2: f64,
-    files: Vec<String>,
-}
-
-fn write_case(cfg: &Config, bone: &Bone, root: &Path, o: &CaseOutcome, config_hash: &str, version: &str) -> Result<(CaseRow, Vec<FragmentRow>), RunError> {
-    let rel = format!("cases/case_{:06}", o.index);
-    let dir = root.join(&rel);
-    std::fs::create_dir_all(&dir).map_err(|e| werr(&dir, e))?;
-    let mut frag_rows = Vec::new();
-    let mut frag_json = Vec::new();
-    let mut row = CaseRow {
-        case_id: o.index,
-        seed: o.seed,
-        status: if o.result.is_some() { "ok".into() } else { "failed".into() },
-        ao_code: String::new(),
-        ao_type: String::new(),
-        bone_id: bone.meta.id.clone(),
-        bone: bone.meta.kind.name().into(),
-        side: format!("{:?}", bone.meta.side).to_lowercase(),
-        bone_length_mm: bone.centerline.length(),
-        centre_v_mm: f64::NAN,
-        rotation_deg: f64::NAN,
-        radius_mm: f64::NAN,
-        perturbation_mm: f64::NAN,
-        fragments: 0,
+/// The files of a case (name within the case folder, bytes), `case.json` among them, and its record.
+fn case_files(
+    cfg: &Config,
+    plan: &Plan,
+    inputs: &CaseInputs,
+    o: &CaseOutcome,
+) -> (CaseRecord, Vec<(String, Vec<u8>)>) {
+    let version = env!("CARGO_PKG_VERSION");
+    let pb = &plan.bones[inputs.bone];
+    let bone = &pb.bone;
+    let rel = format!("cases/case_{:06}", inputs.case_id);
+    let mut files: Vec<(String, Vec<u8>)> = Vec::new();
+    let mut rec = CaseRecord {
+        case_id: inputs.case_id,
+        seed: inputs.seed,
+        status: if o.result.is_some() {
+            "ok".into()
+        } else {
+            "failed".into()
+        },
         attempts: o.attempts,
-        last_rejection: o.last_rejection.clone(),
+        rejections: o.rejections.clone(),
+        ao_type: inputs.ao_type.code().into(),
+        ao_code: String::new(),
+        zone: String::new(),
+        bone_spec: pb.spec.clone(),
+        bone: bone.meta.clone(),
+        bone_length_mm: bone.centerline.length(),
+        placement: None,
+        centre_share: None,
+        quality: None,
+        perturbation_mm: None,
+        pattern_params: Vec::new(),
         intact_volume_mm3: crate::mesh::signed_volume(&bone.mesh),
-        quality_mean_before: f64::NAN,
-        quality_mean_after: f64::NAN,
-        quality_min_after: f64::NAN,
-        path: rel.clone(),
-        config_hash: config_hash.into(),
+        pattern_path: String::new(),
+        fragments: Vec::new(),
+        input_hash: inputs.input_hash.clone(),
         tool_version: version.into(),
-        generate_ms: o.ms,
     };
-    if let Some((pattern, placement, fr)) = &o.result {
-        row.ao_code = format!("{}{}", bone.meta.kind.ao_segment(), pattern.ao_type.code());
-        row.ao_type = pattern.ao_type.code().into();
-        row.centre_v_mm = placement.v_center;
-        row.rotation_deg = placement.phi0.to_degrees();
-        row.radius_mm = placement.radius;
-        row.perturbation_mm = fr.perturbation_amplitude_mm;
-        row.fragments = fr.fragments.len() as u32;
-        row.quality_mean_before = fr.quality.mean_before;
-        row.quality_mean_after = fr.quality.mean_after;
-        row.quality_min_after = fr.quality.min_after;
-        let pj = dir.join("pattern.json");
-        write_atomic(&pj, serde_json::to_string_pretty(pattern).unwrap_or_default().as_bytes()).map_err(|e| werr(&pj, e))?;
-        let ps = dir.join("pattern.svg");
-        write_atomic(&ps, pattern_svg(pattern, placement.radius).as_bytes()).map_err(|e| werr(&ps, e))?;
+    if let Some((pattern, placement, share, fr)) = &o.result {
+        rec.ao_code = format!("{}{}", bone.meta.kind.ao_segment(), pattern.ao_type.code());
+        rec.zone = zone_of(*share).into();
+        rec.placement = Some(*placement);
+        rec.centre_share = Some(*share);
+        rec.quality = Some(fr.quality);
+        rec.perturbation_mm = Some(fr.perturbation_amplitude_mm);
+        rec.pattern_params = pattern.params.clone();
+        rec.pattern_path = format!("{rel}/pattern.json");
+        files.push((
+            "pattern.json".into(),
+            serde_json::to_vec_pretty(pattern).unwrap_or_default(),
+        ));
+        files.push((
+            "pattern.svg".into(),
+            pattern_svg(pattern, placement.radius).into_bytes(),
+        ));
+        let mut neighbours: BTreeMap<u32, BTreeSet<u32>> = BTreeMap::new();
+        for e in &pattern.edges {
+            if e.left != e.right {
+                neighbours.entry(e.left).or_default().insert(e.right);
+                neighbours.entry(e.right).or_default().insert(e.left);
+            }
+        }
         for frag in &fr.fragments {
-            let stem = format!("fragment_{:02}_{}", frag.region, frag.role.name());
-            let mut files = Vec::new();
+            let stem = format!("{:02}_{}", frag.region, frag.role.name());
+            let mut names = Vec::new();
             for &fmt in &cfg.output.formats {
-                let file = format!("{stem}.{}", fmt.extension());
-                let p = dir.join(&file);
+                let file = format!("fragment_{stem}.{}", fmt.extension());
                 let bytes = match fmt {
-                    Format::Ply => ply_bytes(&frag.mesh, &[format!("bonefrac {version} case {} fragment {} {}", o.index, frag.region, frag.role.name()), "face label: 1 outer cortex, 2 canal, 3 fracture surface".into()]),
+                    Format::Ply => ply_bytes(
+                        &frag.mesh,
+                        &[
+                            format!(
+                                "bonefrac {version} case {} fragment {} {}",
+                                inputs.case_id,
+                                frag.region,
+                                frag.role.name()
+                            ),
+                            "face label: 1 outer cortex, 2 canal, 3 fracture surface".into(),
+                        ],
+                    ),
                     other => mesh_bytes(&frag.mesh, other),
                 };
-                write_atomic(&p, &bytes).map_err(|e| werr(&p, e))?;
-                files.push(format!("{rel}/{file}"));
+                names.push(format!("{rel}/{file}"));
+                files.push((file, bytes));
+            }
+            let mut points_path = String::new();
+            if cfg.output.points_per_fragment > 0 {
+                let mut rng = rand_pcg::Pcg64::seed_from_u64(case_seed(
+                    inputs.seed,
+                    POINTS_STREAM - frag.region as u64,
+                ));
+                let cloud = sample_points(
+                    &frag.mesh,
+                    cfg.output.points_per_fragment as usize,
+                    &mut rng,
+                );
+                let file = format!("points_{stem}.ply");
+                files.push((
+                    file.clone(),
+                    point_cloud_ply(
+                        &cloud,
+                        &[
+                            format!("bonefrac {version} case {} fragment {} {} points", inputs.case_id, frag.region, frag.role.name()),
+                            "normal: outward face normal; label: 1 outer cortex, 2 canal, 3 fracture surface".into(),
+                        ],
+                    ),
+                ));
+                points_path = format!("{rel}/{file}");
             }
             let (lo, hi) = frag.mesh.bounding_box().unwrap_or_default();
-            frag_rows.push(FragmentRow {
-                case_id: o.index,
+            rec.fragments.push(FragmentRecord {
                 fragment_id: frag.region,
                 role: frag.role.name(),
+                volume_mm3: frag.volume,
                 area_outer_mm2: frag.areas[Label::OuterCortex.code() as usize],
                 area_canal_mm2: frag.areas[Label::Canal.code() as usize],
                 area_fracture_mm2: frag.areas[Label::Fracture.code() as usize],
-                volume_mm3: frag.volume,
                 triangles: frag.mesh.face_count() as u32,
                 vertices: frag.mesh.vertex_count() as u32,
                 bbox_min: lo.to_array(),
                 bbox_max: hi.to_array(),
-                path: files.first().cloned().unwrap_or_default(),
-            });
-            frag_json.push(FragmentJson {
-                fragment_id: frag.region,
-                role: frag.role.name(),
-                volume_mm3: frag.volume,
-                area_outer_mm2: frag.areas[1],
-                area_canal_mm2: frag.areas[2],
-                area_fracture_mm2: frag.areas[3],
-                files,
+                files: names,
+                points_path,
+                neighbours: neighbours
+                    .get(&frag.region)
+                    .map(|s| s.iter().copied().collect())
+                    .unwrap_or_default(),
             });
         }
     }
-    let cj = CaseJson {
-        case_id: o.index,
-        seed: o.seed,
-        status: &row.status,
-        attempts: o.attempts,
-        last_rejection: &o.last_rejection,
-        ao_code: row.ao_code.clone(),
-        bone: &bone.meta,
-        placement: o.result.as_ref().map(|r| &r.1),
-        quality: o.result.as_ref().map(|r| &r.2.quality),
-        perturbation_mm: row.perturbation_mm,
-        intact_volume_mm3: row.intact_volume_mm3,
-        fragments: frag_json,
-        tool_version: version,
+    files.push((
+        "case.json".into(),
+        serde_json::to_vec_pretty(&rec).unwrap_or_default(),
+    ));
+    (rec, files)
+}
+
+fn case_name(case_id: u32) -> String {
+    format!("case_{case_id:06}")
+}
+
+/// Write a case folder: every file into `cases/.case_NNNNNN.tmp-PID`, flushed,
+/// then the folder renamed into place (replacing an older one). Returns the
+/// journal's file entries, sorted by path.
+fn write_case_dir(
+    root: &Path,
+    case_id: u32,
+    files: &[(String, Vec<u8>)],
+) -> Result<Vec<FileEntry>, RunError> {
+    let cases = root.join("cases");
+    let name = case_name(case_id);
+    let pid = std::process::id();
+    let tmp = cases.join(format!(".{name}.tmp-{pid}"));
+    let _ = std::fs::remove_dir_all(&tmp);
+    std::fs::create_dir(&tmp).map_err(|e| werr(&tmp, e))?;
+    for (file, bytes) in files {
+        let p = tmp.join(file);
+        (|| -> std::io::Result<()> {
+            let mut f = std::fs::File::create(&p)?;
+            f.write_all(bytes)?;
+            f.sync_all()
+        })()
+        .map_err(|e| werr(&p, e))?;
+    }
+    sync_dir(&tmp).map_err(|e| werr(&tmp, e))?;
+    let fin = cases.join(&name);
+    if fin.exists() {
+        let old = cases.join(format!(".{name}.old-{pid}"));
+        let _ = std::fs::remove_dir_all(&old);
+        std::fs::rename(&fin, &old).map_err(|e| werr(&fin, e))?;
+        std::fs::rename(&tmp, &fin).map_err(|e| werr(&fin, e))?;
+        let _ = std::fs::remove_dir_all(&old);
+    } else {
+        std::fs::rename(&tmp, &fin).map_err(|e| werr(&fin, e))?;
+    }
+    sync_dir(&cases).map_err(|e| werr(&cases, e))?;
+    let mut entries: Vec<FileEntry> = files
+        .iter()
+        .map(|(f, b)| file_entry(format!("cases/{name}/{f}"), b))
+        .collect();
+    entries.sort_by(|a, b| a.path.cmp(&b.path));
+    Ok(entries)
+}
+
+/// Remove what a killed run left in `cases/` (temporary and old folders) and
+/// case folders outside `keep`.
+fn clean_cases_dir(root: &Path, keep: &BTreeSet<u32>) -> Result<(), RunError> {
+    let cases = root.join("cases");
+    let rd = match std::fs::read_dir(&cases) {
+        Ok(rd) => rd,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(e) => return Err(werr(&cases, e)),
     };
-    let p = dir.join("case.json");
-    write_atomic(&p, serde_json::to_string_pretty(&cj).unwrap_or_default().as_bytes()).map_err(|e| werr(&p, e))?;
-    Ok((row, frag_rows))
+    for e in rd {
+        let e = e.map_err(|e| werr(&cases, e))?;
+        let name = e.file_name().to_string_lossy().into_owned();
+        let stale = if name.starts_with(".case_") {
+            true
+        } else if let Some(n) = name.strip_prefix("case_") {
+            n.parse::<u32>()
+                .map(|i| !keep.contains(&i))
+                .unwrap_or(false)
+        } else {
+            false
+        };
+        if stale {
+            let p = e.path();
+            let r = if p.is_dir() {
+                std::fs::remove_dir_all(&p)
+            } else {
+                std::fs::remove_file(&p)
+            };
+            r.map_err(|e| werr(&p, e))?;
+        }
+    }
+    Ok(())
+}
+
+/// Run-level facts stored beside the data (`dataset.json`), compared by merge.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+struct DatasetInfo {
+    name: String,
+    cases: u32,
+    config_hash: String,
+    rules_hash: String,
+    tool_version: String,
+}
+
+/// Generate the dataset described by `cfg` into `out`.
+///
+/// Every case is completed atomically and journalled; with `opts.resume`
+/// current cases are kept. The manifests are rebuilt at the end.
+pub fn generate(
+    cfg: &Config,
+    out: &Path,
+    opts: &GenerateOptions,
+    progress: &dyn Progress,
+) -> Result<RunSummary, RunError> {
+    let t0 = Instant::now();
+    let plan = Plan::new(cfg)?;
+    let ids: Vec<u32> = (0..cfg.dataset.cases)
+        .filter(|&i| opts.shard.is_none_or(|s| s.owns(i)))
+        .collect();
+    let jpath = out.join("journal.jsonl");
+    if opts.check_only {
+        return check(cfg, &plan, out, &ids, opts, progress, t0);
+    }
+    std::fs::create_dir_all(out.join("cases")).map_err(|e| werr(out, e))?;
+    let _lock = lock_dir(out).map_err(|e| {
+        if e.kind() == std::io::ErrorKind::WouldBlock {
+            RunError::Locked(out.to_path_buf())
+        } else {
+            werr(out, e)
+        }
+    })?;
+    let keep: BTreeSet<u32> = ids.iter().copied().collect();
+    clean_cases_dir(out, &keep)?;
+    let mut journal = if opts.resume {
+        read_journal(&jpath).map_err(|e| werr(&jpath, e))?
+    } else {
+        BTreeMap::new()
+    };
+    journal.retain(|id, _| keep.contains(id));
+    write_journal(&jpath, &journal).map_err(|e| werr(&jpath, e))?;
+    let writer = JournalWriter::open(&jpath).map_err(|e| werr(&jpath, e))?;
+    if cfg.output.intact {
+        std::fs::create_dir_all(out.join("bones")).map_err(|e| werr(out, e))?;
+        for b in &plan.bones {
+            let p = out.join("bones").join(format!("{}.ply", b.bone.meta.id));
+            let bytes = ply_bytes(
+                &b.bone.mesh,
+                &[format!(
+                    "bonefrac {} intact bone {}",
+                    env!("CARGO_PKG_VERSION"),
+                    b.bone.meta.id
+                )],
+            );
+            write_if_changed(&p, &bytes).map_err(|e| werr(&p, e))?;
+        }
+    }
+    progress.start(ids.len() as u32);
+    let results: Vec<(JournalEntry, bool)> = ids
+        .par_iter()
+        .map(|&i| -> Result<(JournalEntry, bool), RunError> {
+            let inputs = plan.case_inputs(cfg, i);
+            if let Some(e) = journal.get(&i) {
+                if e.input_hash == inputs.input_hash && e.verify(out) {
+                    progress.case_done(&CaseEvent {
+                        case_id: i,
+                        ok: e.status == "ok",
+                        rejections: e.rejections,
+                        skipped: true,
+                        reason: String::new(),
+                    });
+                    return Ok((e.clone(), true));
+                }
+            }
+            let t = Instant::now();
+            let outcome = run_case(cfg, &plan.bones[inputs.bone].bone, &inputs);
+            let generate_ms = t.elapsed().as_secs_f64() * 1e3;
+            let t = Instant::now();
+            let (rec, files) = case_files(cfg, &plan, &inputs, &outcome);
+            let written = write_case_dir(out, i, &files)?;
+            let entry = JournalEntry {
+                case_id: i,
+                input_hash: inputs.input_hash,
+                status: rec.status.clone(),
+                rejections: rec.rejections.len() as u32,
+                files: written,
+                generate_ms,
+                write_ms: t.elapsed().as_secs_f64() * 1e3,
+            };
+            writer.append(&entry).map_err(|e| werr(&jpath, e))?;
+            progress.case_done(&CaseEvent {
+                case_id: i,
+                ok: rec.status == "ok",
+                rejections: entry.rejections,
+                skipped: false,
+                reason: rec.rejections.last().cloned().unwrap_or_default(),
+            });
+            Ok((entry, false))
+        })
+        .collect::<Result<_, _>>()?;
+    drop(writer);
+    let current = results.iter().filter(|r| r.1).count() as u32;
+    let entries: BTreeMap<u32, JournalEntry> =
+        results.into_iter().map(|(e, _)| (e.case_id, e)).collect();
+    let mut summary = finalize(out, cfg, &plan.run, &entries)?;
+    summary.shard = opts.shard;
+    summary.planned = ids.len() as u32;
+    summary.current = current;
+    summary.generated = summary.planned - current;
+    summary.total_ms = t0.elapsed().as_secs_f64() * 1e3;
+    write_run_report(out, &summary)?;
+    Ok(summary)
+}
+
+fn write_run_report(out: &Path, summary: &RunSummary) -> Result<(), RunError> {
+    let rp = out.join("run.json");
+    write_atomic(
+        &rp,
+        serde_json::to_string_pretty(summary)
+            .unwrap_or_default()
+            .as_bytes(),
+    )
+    .map_err(|e| werr(&rp, e))
+}
+
+fn check(
+    cfg: &Config,
+    plan: &Plan,
+    out: &Path,
+    ids: &[u32],
+    opts: &GenerateOptions,
+    progress: &dyn Progress,
+    t0: Instant,
+) -> Result<RunSummary, RunError> {
+    let jpath = out.join("journal.jsonl");
+    let journal = read_journal(&jpath).map_err(|e| werr(&jpath, e))?;
+    progress.start(ids.len() as u32);
+    let states: Vec<Option<JournalEntry>> = ids
+        .par_iter()
+        .map(|&i| {
+            let inputs = plan.case_inputs(cfg, i);
+            let cur = journal
+                .get(&i)
+                .filter(|e| e.input_hash == inputs.input_hash && e.verify(out))
+                .cloned();
+            progress.case_done(&CaseEvent {
+                case_id: i,
+                ok: cur.as_ref().is_some_and(|e| e.status == "ok"),
+                rejections: cur.as_ref().map(|e| e.rejections).unwrap_or(0),
+                skipped: cur.is_some(),
+                reason: if cur.is_some() {
+                    String::new()
+                } else {
+                    "stale or missing".into()
+                },
+            });
+            cur
+        })
+        .collect();
+    let present: Vec<&JournalEntry> = states.iter().flatten().collect();
+    Ok(RunSummary {
+        output: out.to_path_buf(),
+        shard: opts.shard,
+        planned: ids.len() as u32,
+        ok: present.iter().filter(|e| e.status == "ok").count() as u32,
+        failed: present.iter().filter(|e| e.status != "ok").count() as u32,
+        generated: 0,
+        current: present.len() as u32,
+        missing: (ids.len() - present.len()) as u32,
+        rejections: present.iter().map(|e| e.rejections).sum(),
+        fragments: 0,
+        total_ms: t0.elapsed().as_secs_f64() * 1e3,
+    })
+}
+
+/// Assign `train` / `val` / `test` to the ok cases among `records` (failed cases get `""`).
+///
+/// Cases are grouped by AO/OTA type (when `stratify`), ordered within a group
+/// by a hash of their seed, and the first `round(n·train)` go to train, the
+/// next up to `round(n·(train+val))` to val, the rest to test. With `by_bone`
+/// the same is done over bone instances and each case takes its bone's split.
+/// The assignment depends only on the set of cases, so a merged dataset
+/// splits exactly like an unsharded one.
+pub fn assign_splits(records: &[CaseRecord], cfg: &SplitConfig) -> Vec<String> {
+    fn split_name(k: usize, n: usize, cfg: &SplitConfig) -> &'static str {
+        let a = (n as f64 * cfg.train).round() as usize;
+        let b = (n as f64 * (cfg.train + cfg.val)).round() as usize;
+        if k < a {
+            "train"
+        } else if k < b {
+            "val"
+        } else {
+            "test"
+        }
+    }
+    let mut out = vec![String::new(); records.len()];
+    let ok: Vec<usize> = (0..records.len())
+        .filter(|&i| records[i].status == "ok")
+        .collect();
+    if cfg.by_bone {
+        let mut bones: Vec<&str> = ok
+            .iter()
+            .map(|&i| records[i].bone.id.as_str())
+            .collect::<BTreeSet<_>>()
+            .into_iter()
+            .collect();
+        bones.sort_by_key(|b| {
+            (
+                blake3::hash(b.as_bytes()).to_hex().to_string(),
+                b.to_string(),
+            )
+        });
+        let of: BTreeMap<&str, &str> = bones
+            .iter()
+            .enumerate()
+            .map(|(k, b)| (*b, split_name(k, bones.len(), cfg)))
+            .collect();
+        for &i in &ok {
+            out[i] = of[records[i].bone.id.as_str()].to_string();
+        }
+        return out;
+    }
+    let mut groups: BTreeMap<&str, Vec<usize>> = BTreeMap::new();
+    for &i in &ok {
+        groups
+            .entry(if cfg.stratify {
+                records[i].ao_type.as_str()
+            } else {
+                ""
+            })
+            .or_default()
+            .push(i);
+    }
+    for g in groups.values_mut() {
+        g.sort_by_key(|&i| (case_seed(records[i].seed, SPLIT_STREAM), records[i].case_id));
+        let n = g.len();
+        for (k, &i) in g.iter().enumerate() {
+            out[i] = split_name(k, n, cfg).to_string();
+        }
+    }
+    out
+}
+
+/// Rebuild the derived files of a dataset from its case folders: manifests,
+/// split lists, the assembly layout, `config.toml`, `dataset.json` and the
+/// compacted journal. `entries` are the complete cases (journal entries).
+pub fn finalize(
+    out: &Path,
+    cfg: &Config,
+    run: &RunColumns,
+    entries: &BTreeMap<u32, JournalEntry>,
+) -> Result<RunSummary, RunError> {
+    let records: Vec<CaseRecord> = entries
+        .keys()
+        .map(|&i| {
+            let p = out.join("cases").join(case_name(i)).join("case.json");
+            let text = std::fs::read(&p).map_err(|e| werr(&p, e))?;
+            serde_json::from_slice(&text).map_err(|e| werr(&p, e))
+        })
+        .collect::<Result<_, RunError>>()?;
+    let splits = assign_splits(&records, &cfg.dataset.splits);
+    let cp = out.join("cases.parquet");
+    write_cases_parquet(&records, &splits, run, &cp).map_err(|e| werr(&cp, e))?;
+    let fp = out.join("fragments.parquet");
+    write_fragments_parquet(&records, &splits, &fp).map_err(|e| werr(&fp, e))?;
+    let timings: Vec<CaseTimings> = entries
+        .values()
+        .map(|e| CaseTimings {
+            case_id: e.case_id,
+            generate_ms: e.generate_ms,
+            write_ms: e.write_ms,
+        })
+        .collect();
+    let tp = out.join("timings.parquet");
+    write_timings_parquet(&timings, &tp).map_err(|e| werr(&tp, e))?;
+    let sd = out.join("splits");
+    std::fs::create_dir_all(&sd).map_err(|e| werr(&sd, e))?;
+    for name in ["train", "val", "test"] {
+        let text: String = records
+            .iter()
+            .zip(&splits)
+            .filter(|(_, s)| *s == name)
+            .map(|(r, _)| format!("cases/{}\n", case_name(r.case_id)))
+            .collect();
+        let p = sd.join(format!("{name}.txt"));
+        write_if_changed(&p, text.as_bytes()).map_err(|e| werr(&p, e))?;
+    }
+    if cfg.output.assembly {
+        write_assembly(out, &records, &splits)?;
+    }
+    let cfgp = out.join("config.toml");
+    write_if_changed(&cfgp, canonical_config(cfg).as_bytes()).map_err(|e| werr(&cfgp, e))?;
+    let info = DatasetInfo {
+        name: cfg.dataset.name.clone(),
+        cases: cfg.dataset.cases,
+        config_hash: run.config_hash.clone(),
+        rules_hash: run.rules_hash.clone(),
+        tool_version: env!("CARGO_PKG_VERSION").into(),
+    };
+    let ip = out.join("dataset.json");
+    write_if_changed(
+        &ip,
+        serde_json::to_string_pretty(&info)
+            .unwrap_or_default()
+            .as_bytes(),
+    )
+    .map_err(|e| werr(&ip, e))?;
+    let jp = out.join("journal.jsonl");
+    write_journal(&jp, entries).map_err(|e| werr(&jp, e))?;
+    Ok(RunSummary {
+        output: out.to_path_buf(),
+        ok: records.iter().filter(|r| r.status == "ok").count() as u32,
+        failed: records.iter().filter(|r| r.status != "ok").count() as u32,
+        rejections: records.iter().map(|r| r.rejections.len() as u32).sum(),
+        fragments: records.iter().map(|r| r.fragments.len() as u32).sum(),
+        ..RunSummary::default()
+    })
+}
+
+/// Same file (hard link) check.
+fn same_file(a: &Path, b: &Path) -> bool {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        match (std::fs::metadata(a), std::fs::metadata(b)) {
+            (Ok(x), Ok(y)) => x.dev() == y.dev() && x.ino() == y.ino(),
+            _ => false,
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = (a, b);
+        false
+    }
+}
+
+/// The fracture-assembly layout: `assembly/case_NNNNNN/piece_K.<ext>` (hard
+/// links to the fragment meshes, already in assembled pose; copies where links
+/// fail) and `assembly/{train,val,test}.txt` listing the folders.
+fn write_assembly(out: &Path, records: &[CaseRecord], splits: &[String]) -> Result<(), RunError> {
+    let ad = out.join("assembly");
+    std::fs::create_dir_all(&ad).map_err(|e| werr(&ad, e))?;
+    let mut want = BTreeSet::new();
+    for r in records.iter().filter(|r| r.status == "ok") {
+        let name = case_name(r.case_id);
+        want.insert(name.clone());
+        let pieces: Vec<(String, PathBuf)> = r
+            .fragments
+            .iter()
+            .enumerate()
+            .filter_map(|(k, f)| f.files.first().map(|src| (src, k)))
+            .map(|(src, k)| {
+                let ext = Path::new(src)
+                    .extension()
+                    .map(|e| e.to_string_lossy().into_owned())
+                    .unwrap_or_default();
+                (format!("piece_{k}.{ext}"), out.join(src))
+            })
+            .collect();
+        let dir = ad.join(&name);
+        let current = std::fs::read_dir(&dir)
+            .map(|rd| rd.count() == pieces.len())
+            .unwrap_or(false)
+            && pieces.iter().all(|(p, src)| same_file(&dir.join(p), src));
+        if current {
+            continue;
+        }
+        let tmp = ad.join(format!(".{name}.tmp-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&tmp);
+        std::fs::create_dir(&tmp).map_err(|e| werr(&tmp, e))?;
+        for (p, src) in &pieces {
+            let dst = tmp.join(p);
+            if std::fs::hard_link(src, &dst).is_err() {
+                std::fs::copy(src, &dst).map_err(|e| werr(&dst, e))?;
+            }
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::rename(&tmp, &dir).map_err(|e| werr(&dir, e))?;
+    }
+    for e in std::fs::read_dir(&ad).map_err(|e| werr(&ad, e))?.flatten() {
+        let n = e.file_name().to_string_lossy().into_owned();
+        if e.path().is_dir() && !want.contains(&n) {
+            let _ = std::fs::remove_dir_all(e.path());
+        }
+    }
+    for name in ["train", "val", "test"] {
+        let text: String = records
+            .iter()
+            .zip(splits)
+            .filter(|(_, s)| *s == name)
+            .map(|(r, _)| format!("{}\n", case_name(r.case_id)))
+            .collect();
+        let p = ad.join(format!("{name}.txt"));
+        write_if_changed(&p, text.as_bytes()).map_err(|e| werr(&p, e))?;
+    }
+    Ok(())
+}
+
+/// Merge the outputs of the shards of one run into `out`: case folders are
+/// copied (skipping those already current in `out`), and the manifests rebuilt
+/// as for an unsharded run. Every shard must come from the same config, rules
+/// and version.
+pub fn merge(
+    shards: &[PathBuf],
+    out: &Path,
+    progress: &dyn Progress,
+) -> Result<RunSummary, RunError> {
+    let t0 = Instant::now();
+    let first = shards
+        .first()
+        .ok_or_else(|| RunError::Merge("give at least one shard folder".into()))?;
+    let read = |p: PathBuf| std::fs::read_to_string(&p).map_err(|e| werr(&p, e));
+    let cfg_text = read(first.join("config.toml"))?;
+    let info_text = read(first.join("dataset.json"))?;
+    for s in &shards[1..] {
+        if read(s.join("config.toml"))? != cfg_text || read(s.join("dataset.json"))? != info_text {
+            return Err(RunError::Merge(format!(
+                "{} and {} come from different configs, rule tables or versions",
+                first.display(),
+                s.display()
+            )));
+        }
+    }
+    let cfg = Config::parse(&cfg_text, &first.join("config.toml"))
+        .map_err(|e| RunError::Merge(e.to_string()))?;
+    let info: DatasetInfo =
+        serde_json::from_str(&info_text).map_err(|e| werr(&first.join("dataset.json"), e))?;
+    let run = RunColumns {
+        config_hash: info.config_hash.clone(),
+        rules_hash: info.rules_hash.clone(),
+    };
+    std::fs::create_dir_all(out.join("cases")).map_err(|e| werr(out, e))?;
+    let _lock = lock_dir(out).map_err(|e| {
+        if e.kind() == std::io::ErrorKind::WouldBlock {
+            RunError::Locked(out.to_path_buf())
+        } else {
+            werr(out, e)
+        }
+    })?;
+    if let Ok(existing) = std::fs::read_to_string(out.join("dataset.json")) {
+        if existing != info_text {
+            return Err(RunError::Merge(format!(
+                "{} holds a dataset from another config; merge into an empty folder",
+                out.display()
+            )));
+        }
+    }
+    let all: BTreeSet<u32> = (0..cfg.dataset.cases).collect();
+    clean_cases_dir(out, &all)?;
+    let jpath = out.join("journal.jsonl");
+    let have = read_journal(&jpath).map_err(|e| werr(&jpath, e))?;
+    let mut sources: BTreeMap<u32, (PathBuf, JournalEntry)> = BTreeMap::new();
+    for s in shards {
+        let jp = s.join("journal.jsonl");
+        for (id, e) in read_journal(&jp).map_err(|e| werr(&jp, e))? {
+            if !all.contains(&id) {
+                continue;
+            }
+            if let Some((other, prev)) = sources.get(&id) {
+                if prev.input_hash != e.input_hash {
+                    return Err(RunError::Merge(format!(
+                        "case {id} differs between {} and {}",
+                        other.display(),
+                        s.display()
+                    )));
+                }
+                continue;
+            }
+            sources.insert(id, (s.clone(), e));
+        }
+    }
+    progress.start(sources.len() as u32);
+    let merged: Vec<Option<(JournalEntry, bool)>> = sources
+        .par_iter()
+        .map(
+            |(&id, (src, e))| -> Result<Option<(JournalEntry, bool)>, RunError> {
+                let event = |skipped: bool, reason: &str| CaseEvent {
+                    case_id: id,
+                    ok: e.status == "ok",
+                    rejections: e.rejections,
+                    skipped,
+                    reason: reason.into(),
+                };
+                if let Some(h) = have.get(&id) {
+                    if h.input_hash == e.input_hash && h.verify(out) {
+                        progress.case_done(&event(true, ""));
+                        return Ok(Some((h.clone(), true)));
+                    }
+                }
+                let dir = src.join("cases").join(case_name(id));
+                let mut files = Vec::new();
+                for f in &e.files {
+                    let p = src.join(&f.path);
+                    let bytes = std::fs::read(&p).map_err(|err| werr(&p, err))?;
+                    files.push((
+                        Path::new(&f.path)
+                            .file_name()
+                            .map(|n| n.to_string_lossy().into_owned())
+                            .unwrap_or_default(),
+                        bytes,
+                    ));
+                }
+                let entries: Vec<FileEntry> = files
+                    .iter()
+                    .map(|(n, b)| file_entry(format!("cases/{}/{n}", case_name(id)), b))
+                    .collect();
+                let mut sorted = entries.clone();
+                sorted.sort_by(|a, b| a.path.cmp(&b.path));
+                if sorted != e.files {
+                    progress.case_done(&CaseEvent {
+                        ok: false,
+                        ..event(
+                            false,
+                            &format!("{}: files do not match the shard's journal", dir.display()),
+                        )
+                    });
+                    return Ok(None);
+                }
+                write_case_dir(out, id, &files)?;
+                progress.case_done(&event(false, ""));
+                Ok(Some((e.clone(), false)))
+            },
+        )
+        .collect::<Result<_, _>>()?;
+    let current = merged.iter().flatten().filter(|m| m.1).count() as u32;
+    let entries: BTreeMap<u32, JournalEntry> = merged
+        .into_iter()
+        .flatten()
+        .map(|(e, _)| (e.case_id, e))
+        .collect();
+    for s in shards {
+        let bd = s.join("bones");
+        if let Ok(rd) = std::fs::read_dir(&bd) {
+            std::fs::create_dir_all(out.join("bones")).map_err(|e| werr(out, e))?;
+            for f in rd.flatten() {
+                let n = f.file_name();
+                if n.to_string_lossy().starts_with('.') {
+                    continue;
+                }
+                let bytes = std::fs::read(f.path()).map_err(|e| werr(&f.path(), e))?;
+                let dst = out.join("bones").join(&n);
+                write_if_changed(&dst, &bytes).map_err(|e| werr(&dst, e))?;
+            }
+        }
+    }
+    let mut summary = finalize(out, &cfg, &run, &entries)?;
+    summary.planned = cfg.dataset.cases;
+    summary.current = current;
+    summary.generated = entries.len() as u32 - current;
+    summary.missing = cfg.dataset.cases - entries.len() as u32;
+    summary.total_ms = t0.elapsed().as_secs_f64() * 1e3;
+    write_run_report(out, &summary)?;
+    Ok(summary)
 }

@@ -1,79 +1,81 @@
-//! The Parquet manifests: one row per case, one row per fragment.
+//! The per-case record (`case.json`) and the Parquet manifests built from
+//! those records: `cases.parquet` (one row per case), `fragments.parquet`
+//! (one row per fragment) and `timings.parquet` (wall-clock times, the only
+//! values that differ between two runs of the same config).
+//!
+//! Every case folder holds a [`CaseRecord`] with everything its manifest rows
+//! need, so resuming, merging shards and rebuilding the manifests only re-read
+//! those records.
 
+use crate::bone::BoneMeta;
+use crate::fracture::{Placement, Quality};
 use polars::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::path::Path;
 
-/// One row of `cases.parquet`.
-#[derive(Clone, Debug, Serialize, PartialEq)]
-pub struct CaseRow {
+/// Everything known about one case, written as its `case.json`. No
+/// wall-clock times: the record is byte-identical between runs.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct CaseRecord {
     /// Case index within the run.
     pub case_id: u32,
     /// The case's seed (derived from the run seed and the case index).
     pub seed: u64,
     /// `ok` or `failed`.
     pub status: String,
-    /// Full AO/OTA code with the bone segment (`32A3`), empty when failed.
-    pub ao_code: String,
-    /// Type without segment (`A3`).
-    pub ao_type: String,
-    /// Bone id.
-    pub bone_id: String,
-    /// Bone kind (`femur`, …).
-    pub bone: String,
-    /// `left` or `right`.
-    pub side: String,
-    /// Bone length, mm.
-    pub bone_length_mm: f64,
-    /// Fracture centre, mm of arc length from the proximal end.
-    pub centre_v_mm: f64,
-    /// Pattern rotation, degrees from anterior.
-    pub rotation_deg: f64,
-    /// Generalized radius at the centre, mm.
-    pub radius_mm: f64,
-    /// Roughness amplitude, mm.
-    pub perturbation_mm: f64,
-    /// Number of fragments.
-    pub fragments: u32,
     /// Patterns tried.
     pub attempts: u32,
-    /// Reason of the last rejection (empty when none).
-    pub last_rejection: String,
-    /// Intact volume, mm³.
+    /// Reason of every rejected attempt, in order.
+    pub rejections: Vec<String>,
+    /// AO/OTA type drawn for the case (`A3`).
+    pub ao_type: String,
+    /// Full AO/OTA code with the bone segment (`32A3`), empty when failed.
+    pub ao_code: String,
+    /// Zone of the fracture centre within the diaphysis: `proximal`, `middle`, `distal` third; empty when failed.
+    pub zone: String,
+    /// The bone spec the case was drawn on (`femur`).
+    pub bone_spec: String,
+    /// The bone's metadata.
+    pub bone: BoneMeta,
+    /// Bone length along the centerline, mm.
+    pub bone_length_mm: f64,
+    /// Where the pattern sits, when the case succeeded.
+    pub placement: Option<Placement>,
+    /// Fracture centre as a share of the diaphysis from its proximal end.
+    pub centre_share: Option<f64>,
+    /// Cut quality, when the case succeeded.
+    pub quality: Option<Quality>,
+    /// Roughness amplitude drawn, mm.
+    pub perturbation_mm: Option<f64>,
+    /// Pattern sampling parameters (name, value; units in the name).
+    pub pattern_params: Vec<(String, f64)>,
+    /// Intact bone volume, mm³.
     pub intact_volume_mm3: f64,
-    /// Mean triangle quality of the crossed faces before cutting.
-    pub quality_mean_before: f64,
-    /// Mean triangle quality of the faces after cutting.
-    pub quality_mean_after: f64,
-    /// Worst triangle quality after cutting.
-    pub quality_min_after: f64,
-    /// Case folder relative to the dataset root.
-    pub path: String,
-    /// Hash of the config (hex).
-    pub config_hash: String,
+    /// `pattern.json` relative to the dataset root, when written.
+    pub pattern_path: String,
+    /// The fragments.
+    pub fragments: Vec<FragmentRecord>,
+    /// Hash of every input of the case (config sections that affect it, rule tables, tool version).
+    pub input_hash: String,
     /// Tool version.
     pub tool_version: String,
-    /// Wall time of the case, ms (differs between runs).
-    pub generate_ms: f64,
 }
 
-/// One row of `fragments.parquet`.
-#[derive(Clone, Debug, Serialize, PartialEq)]
-pub struct FragmentRow {
-    /// Case index.
-    pub case_id: u32,
-    /// Fragment index within the case (= `fragment` face property).
+/// One fragment of a [`CaseRecord`].
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct FragmentRecord {
+    /// Fragment index within the case (= the `fragment` face property).
     pub fragment_id: u32,
     /// `proximal`, `distal`, `wedge_k`, `intermediate_k`.
     pub role: String,
+    /// Volume, mm³.
+    pub volume_mm3: f64,
     /// Outer cortical area, mm².
     pub area_outer_mm2: f64,
     /// Canal area, mm².
     pub area_canal_mm2: f64,
     /// Fracture-surface area, mm².
     pub area_fracture_mm2: f64,
-    /// Volume, mm³.
-    pub volume_mm3: f64,
     /// Triangle count.
     pub triangles: u32,
     /// Vertex count.
@@ -82,79 +84,190 @@ pub struct FragmentRow {
     pub bbox_min: [f64; 3],
     /// Bounding box maximum, mm.
     pub bbox_max: [f64; 3],
-    /// Mesh file relative to the dataset root.
-    pub path: String,
+    /// Mesh files (one per output format), relative to the dataset root.
+    pub files: Vec<String>,
+    /// Point-cloud file relative to the dataset root, empty when none.
+    pub points_path: String,
+    /// Fragments sharing a fracture surface with this one, ascending.
+    pub neighbours: Vec<u32>,
+}
+
+/// Run-level values added to every row when the manifests are built.
+#[derive(Clone, Debug, Default)]
+pub struct RunColumns {
+    /// Hash of the whole config (hex).
+    pub config_hash: String,
+    /// Hash of the rule tables (hex), empty when none.
+    pub rules_hash: String,
+}
+
+/// Wall-clock times of one case (`timings.parquet`).
+#[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct CaseTimings {
+    /// Case index.
+    pub case_id: u32,
+    /// Sampling, cutting and closing, ms.
+    pub generate_ms: f64,
+    /// Encoding and writing the files, ms.
+    pub write_ms: f64,
+}
+
+fn nan(v: Option<f64>) -> f64 {
+    v.unwrap_or(f64::NAN)
+}
+
+fn param(meta: &BoneMeta, name: &str) -> f64 {
+    meta.params
+        .iter()
+        .find(|(n, _)| n == name)
+        .map(|p| p.1)
+        .unwrap_or(f64::NAN)
 }
 
 fn write_df(df: &mut DataFrame, path: &Path) -> PolarsResult<()> {
-    let tmp = crate::fsutil::temp_path(path);
-    let res = (|| {
-        let f = std::fs::File::create(&tmp)?;
-        ParquetWriter::new(f).with_compression(ParquetCompression::Zstd(None)).finish(df)?;
-        std::fs::rename(&tmp, path)?;
-        Ok(())
-    })();
-    if res.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    res
+    let mut bytes = Vec::new();
+    ParquetWriter::new(&mut bytes)
+        .with_compression(ParquetCompression::Zstd(None))
+        .finish(df)?;
+    crate::fsutil::write_if_changed(path, &bytes)?;
+    Ok(())
 }
 
-/// Write `cases.parquet` atomically.
-pub fn write_cases_parquet(rows: &[CaseRow], path: &Path) -> PolarsResult<()> {
-    let s = |f: fn(&CaseRow) -> &str| rows.iter().map(f).collect::<Vec<&str>>();
-    let f = |g: fn(&CaseRow) -> f64| rows.iter().map(g).collect::<Vec<f64>>();
-    let u = |g: fn(&CaseRow) -> u32| rows.iter().map(g).collect::<Vec<u32>>();
+/// The `cases.parquet` table for `records` (in the given order) with their `splits`.
+pub fn cases_frame(
+    records: &[CaseRecord],
+    splits: &[String],
+    run: &RunColumns,
+) -> PolarsResult<DataFrame> {
+    let s = |f: &dyn Fn(&CaseRecord) -> String| records.iter().map(f).collect::<Vec<String>>();
+    let f = |g: &dyn Fn(&CaseRecord) -> f64| records.iter().map(g).collect::<Vec<f64>>();
+    let u = |g: &dyn Fn(&CaseRecord) -> u32| records.iter().map(g).collect::<Vec<u32>>();
+    let q = |g: &dyn Fn(&Quality) -> f64| {
+        records
+            .iter()
+            .map(|r| nan(r.quality.as_ref().map(g)))
+            .collect::<Vec<f64>>()
+    };
+    let n = records.len();
+    df!(
+        "case_id" => u(&|r| r.case_id),
+        "seed" => records.iter().map(|r| r.seed).collect::<Vec<u64>>(),
+        "status" => s(&|r| r.status.clone()),
+        "split" => splits.to_vec(),
+        "ao_code" => s(&|r| r.ao_code.clone()),
+        "ao_type" => s(&|r| r.ao_type.clone()),
+        "zone" => s(&|r| r.zone.clone()),
+        "bone_id" => s(&|r| r.bone.id.clone()),
+        "bone_spec" => s(&|r| r.bone_spec.clone()),
+        "bone" => s(&|r| r.bone.kind.name().to_string()),
+        "side" => s(&|r| format!("{:?}", r.bone.side).to_lowercase()),
+        "sex" => s(&|r| r.bone.sex.map(|x| format!("{x:?}").to_lowercase()).unwrap_or_default()),
+        "bone_source" => s(&|r| r.bone.source.clone()),
+        "bone_length_mm" => f(&|r| r.bone_length_mm),
+        "ap_diameter_mm" => f(&|r| param(&r.bone, "ap_diameter")),
+        "ml_diameter_mm" => f(&|r| param(&r.bone, "ml_diameter")),
+        "cortical_thickness_mm" => f(&|r| param(&r.bone, "thickness")),
+        "centre_v_mm" => f(&|r| nan(r.placement.map(|p| p.v_center))),
+        "centre_share" => f(&|r| nan(r.centre_share)),
+        "rotation_deg" => f(&|r| nan(r.placement.map(|p| p.phi0.to_degrees()))),
+        "radius_mm" => f(&|r| nan(r.placement.map(|p| p.radius))),
+        "perturbation_mm" => f(&|r| nan(r.perturbation_mm)),
+        "pattern_params" => s(&|r| serde_json::to_string(&r.pattern_params).unwrap_or_default()),
+        "fragments" => u(&|r| r.fragments.len() as u32),
+        "attempts" => u(&|r| r.attempts),
+        "rejections" => u(&|r| r.rejections.len() as u32),
+        "last_rejection" => s(&|r| r.rejections.last().cloned().unwrap_or_default()),
+        "intact_volume_mm3" => f(&|r| r.intact_volume_mm3),
+        "fragments_volume_mm3" => f(&|r| if r.fragments.is_empty() { f64::NAN } else { r.fragments.iter().map(|g| g.volume_mm3).sum() }),
+        "crossed_faces" => u(&|r| r.quality.map(|q| q.crossed_faces as u32).unwrap_or(0)),
+        "quality_mean_before" => q(&|q| q.mean_before),
+        "quality_min_before" => q(&|q| q.min_before),
+        "quality_mean_after" => q(&|q| q.mean_after),
+        "quality_min_after" => q(&|q| q.min_after),
+        "path" => s(&|r| format!("cases/case_{:06}", r.case_id)),
+        "pattern_path" => s(&|r| r.pattern_path.clone()),
+        "input_hash" => s(&|r| r.input_hash.clone()),
+        "config_hash" => vec![run.config_hash.clone(); n],
+        "rules_hash" => vec![run.rules_hash.clone(); n],
+        "tool_version" => s(&|r| r.tool_version.clone()),
+    )
+}
+
+/// The `fragments.parquet` table for `records` with their `splits`.
+pub fn fragments_frame(records: &[CaseRecord], splits: &[String]) -> PolarsResult<DataFrame> {
+    let rows: Vec<(&CaseRecord, &FragmentRecord, &str)> = records
+        .iter()
+        .zip(splits)
+        .flat_map(|(r, s)| r.fragments.iter().map(move |g| (r, g, s.as_str())))
+        .collect();
+    let f = |g: &dyn Fn(&FragmentRecord) -> f64| rows.iter().map(|r| g(r.1)).collect::<Vec<f64>>();
+    let u = |g: &dyn Fn(&FragmentRecord) -> u32| rows.iter().map(|r| g(r.1)).collect::<Vec<u32>>();
+    let s = |g: &dyn Fn(&FragmentRecord) -> String| {
+        rows.iter().map(|r| g(r.1)).collect::<Vec<String>>()
+    };
+    let neighbours: Vec<Series> = rows
+        .iter()
+        .map(|r| Series::new("".into(), r.1.neighbours.as_slice()))
+        .collect();
     let mut df = df!(
-        "case_id" => u(|r| r.case_id),
-        "seed" => rows.iter().map(|r| r.seed).collect::<Vec<u64>>(),
-        "status" => s(|r| &r.status),
-        "ao_code" => s(|r| &r.ao_code),
-        "ao_type" => s(|r| &r.ao_type),
-        "bone_id" => s(|r| &r.bone_id),
-        "bone" => s(|r| &r.bone),
-        "side" => s(|r| &r.side),
-        "bone_length_mm" => f(|r| r.bone_length_mm),
-        "centre_v_mm" => f(|r| r.centre_v_mm),
-        "rotation_deg" => f(|r| r.rotation_deg),
-        "radius_mm" => f(|r| r.radius_mm),
-        "perturbation_mm" => f(|r| r.perturbation_mm),
-        "fragments" => u(|r| r.fragments),
-        "attempts" => u(|r| r.attempts),
-        "last_rejection" => s(|r| &r.last_rejection),
-        "intact_volume_mm3" => f(|r| r.intact_volume_mm3),
-        "quality_mean_before" => f(|r| r.quality_mean_before),
-        "quality_mean_after" => f(|r| r.quality_mean_after),
-        "quality_min_after" => f(|r| r.quality_min_after),
-        "path" => s(|r| &r.path),
-        "config_hash" => s(|r| &r.config_hash),
-        "tool_version" => s(|r| &r.tool_version),
-        "generate_ms" => f(|r| r.generate_ms),
+        "case_id" => rows.iter().map(|r| r.0.case_id).collect::<Vec<u32>>(),
+        "fragment_id" => u(&|g| g.fragment_id),
+        "role" => s(&|g| g.role.clone()),
+        "split" => rows.iter().map(|r| r.2.to_string()).collect::<Vec<String>>(),
+        "ao_type" => rows.iter().map(|r| r.0.ao_type.clone()).collect::<Vec<String>>(),
+        "bone_id" => rows.iter().map(|r| r.0.bone.id.clone()).collect::<Vec<String>>(),
+        "area_outer_mm2" => f(&|g| g.area_outer_mm2),
+        "area_canal_mm2" => f(&|g| g.area_canal_mm2),
+        "area_fracture_mm2" => f(&|g| g.area_fracture_mm2),
+        "volume_mm3" => f(&|g| g.volume_mm3),
+        "triangles" => u(&|g| g.triangles),
+        "vertices" => u(&|g| g.vertices),
+        "bbox_min_x" => f(&|g| g.bbox_min[0]),
+        "bbox_min_y" => f(&|g| g.bbox_min[1]),
+        "bbox_min_z" => f(&|g| g.bbox_min[2]),
+        "bbox_max_x" => f(&|g| g.bbox_max[0]),
+        "bbox_max_y" => f(&|g| g.bbox_max[1]),
+        "bbox_max_z" => f(&|g| g.bbox_max[2]),
+        "path" => s(&|g| g.files.first().cloned().unwrap_or_default()),
+        "points_path" => s(&|g| g.points_path.clone()),
     )?;
-    write_df(&mut df, path)
+    let list = if neighbours.is_empty() {
+        Series::new_empty(
+            "neighbours".into(),
+            &DataType::List(Box::new(DataType::UInt32)),
+        )
+    } else {
+        Series::new("neighbours".into(), neighbours)
+    };
+    df.with_column(list.into())?;
+    Ok(df)
 }
 
-/// Write `fragments.parquet` atomically.
-pub fn write_fragments_parquet(rows: &[FragmentRow], path: &Path) -> PolarsResult<()> {
-    let f = |g: fn(&FragmentRow) -> f64| rows.iter().map(g).collect::<Vec<f64>>();
-    let u = |g: fn(&FragmentRow) -> u32| rows.iter().map(g).collect::<Vec<u32>>();
+/// Write `cases.parquet` atomically (left alone when its bytes are current).
+pub fn write_cases_parquet(
+    records: &[CaseRecord],
+    splits: &[String],
+    run: &RunColumns,
+    path: &Path,
+) -> PolarsResult<()> {
+    write_df(&mut cases_frame(records, splits, run)?, path)
+}
+
+/// Write `fragments.parquet` atomically (left alone when its bytes are current).
+pub fn write_fragments_parquet(
+    records: &[CaseRecord],
+    splits: &[String],
+    path: &Path,
+) -> PolarsResult<()> {
+    write_df(&mut fragments_frame(records, splits)?, path)
+}
+
+/// Write `timings.parquet` atomically: case id and the `_ms` columns.
+pub fn write_timings_parquet(rows: &[CaseTimings], path: &Path) -> PolarsResult<()> {
     let mut df = df!(
-        "case_id" => u(|r| r.case_id),
-        "fragment_id" => u(|r| r.fragment_id),
-        "role" => rows.iter().map(|r| r.role.as_str()).collect::<Vec<&str>>(),
-        "area_outer_mm2" => f(|r| r.area_outer_mm2),
-        "area_canal_mm2" => f(|r| r.area_canal_mm2),
-        "area_fracture_mm2" => f(|r| r.area_fracture_mm2),
-        "volume_mm3" => f(|r| r.volume_mm3),
-        "triangles" => u(|r| r.triangles),
-        "vertices" => u(|r| r.vertices),
-        "bbox_min_x" => f(|r| r.bbox_min[0]),
-        "bbox_min_y" => f(|r| r.bbox_min[1]),
-        "bbox_min_z" => f(|r| r.bbox_min[2]),
-        "bbox_max_x" => f(|r| r.bbox_max[0]),
-        "bbox_max_y" => f(|r| r.bbox_max[1]),
-        "bbox_max_z" => f(|r| r.bbox_max[2]),
-        "path" => rows.iter().map(|r| r.path.as_str()).collect::<Vec<&str>>(),
+        "case_id" => rows.iter().map(|r| r.case_id).collect::<Vec<u32>>(),
+        "generate_ms" => rows.iter().map(|r| r.generate_ms).collect::<Vec<f64>>(),
+        "write_ms" => rows.iter().map(|r| r.write_ms).collect::<Vec<f64>>(),
     )?;
     write_df(&mut df, path)
 }

@@ -1,6 +1,12 @@
-//! Export: fragment meshes, pattern files, `case.json`, and the Parquet
-//! manifests (`cases.parquet`, `fragments.parquet`) written with polars.
+//! Export: fragment meshes, point clouds, pattern files, `case.json`, and the
+//! Parquet manifests (`cases.parquet`, `fragments.parquet`, `timings.parquet`)
+//! written with polars.
 
 mod manifest;
+mod points;
 
-pub use manifest::{CaseRow, FragmentRow, read_parquet_rows, write_cases_parquet, write_fragments_parquet};
+pub use manifest::{
+    CaseRecord, CaseTimings, FragmentRecord, RunColumns, cases_frame, fragments_frame,
+    read_parquet_rows, write_cases_parquet, write_fragments_parquet, write_timings_parquet,
+};
+pub use points::{PointCloud, point_cloud_ply, sample_points};

@@ -1,0 +1,124 @@
+//! The run journal `journal.jsonl`: one JSON line per completed case, appended
+//! and flushed to disk after the case folder has been renamed into place.
+//!
+//! A line records the case's input hash and every file of the case with its
+//! size and BLAKE3 hash, so `--resume` can tell a current, intact case from a
+//! stale or damaged one without trusting modification times. A line cut short
+//! by a crash does not parse and is dropped; the journal is rewritten
+//! (compacted, sorted by case, atomically) at the start and at the end of
+//! every run, so apart from the `_ms` fields it is byte-identical between runs.
+
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::Path;
+use std::sync::Mutex;
+
+/// A file of a case, as written.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, Eq)]
+pub struct FileEntry {
+    /// Path relative to the dataset root.
+    pub path: String,
+    /// Size in bytes.
+    pub size: u64,
+    /// BLAKE3 hash of the content (hex).
+    pub blake3: String,
+}
+
+/// One completed case.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct JournalEntry {
+    /// Case index.
+    pub case_id: u32,
+    /// Hash of everything the case depends on.
+    pub input_hash: String,
+    /// `ok` or `failed`.
+    pub status: String,
+    /// Rejected attempts.
+    pub rejections: u32,
+    /// Every file of the case folder, sorted by path.
+    pub files: Vec<FileEntry>,
+    /// Sampling, cutting and closing time, ms (differs between runs).
+    pub generate_ms: f64,
+    /// Encoding and writing time, ms (differs between runs).
+    pub write_ms: f64,
+}
+
+impl JournalEntry {
+    /// Whether every file is present with the recorded size and hash.
+    pub fn verify(&self, root: &Path) -> bool {
+        self.files.iter().all(|f| {
+            let p = root.join(&f.path);
+            match std::fs::metadata(&p) {
+                Ok(m) if m.len() == f.size => std::fs::read(&p)
+                    .map(|b| blake3::hash(&b).to_hex().as_str() == f.blake3)
+                    .unwrap_or(false),
+                _ => false,
+            }
+        })
+    }
+}
+
+/// The file entry of `bytes` written at `path`.
+pub fn file_entry(path: String, bytes: &[u8]) -> FileEntry {
+    FileEntry {
+        path,
+        size: bytes.len() as u64,
+        blake3: blake3::hash(bytes).to_hex().to_string(),
+    }
+}
+
+/// Read `journal.jsonl` (absent = empty): the last valid line of each case wins;
+/// lines that do not parse (a write cut short) are skipped.
+pub fn read_journal(path: &Path) -> std::io::Result<BTreeMap<u32, JournalEntry>> {
+    let text = match std::fs::read_to_string(path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(BTreeMap::new()),
+        Err(e) => return Err(e),
+    };
+    let mut out = BTreeMap::new();
+    for line in text.lines() {
+        if let Ok(e) = serde_json::from_str::<JournalEntry>(line) {
+            out.insert(e.case_id, e);
+        }
+    }
+    Ok(out)
+}
+
+/// Rewrite `journal.jsonl` atomically with `entries`, one line each, in case order.
+pub fn write_journal(path: &Path, entries: &BTreeMap<u32, JournalEntry>) -> std::io::Result<()> {
+    let mut text = Vec::new();
+    for e in entries.values() {
+        serde_json::to_writer(&mut text, e).map_err(std::io::Error::other)?;
+        text.push(b'\n');
+    }
+    crate::fsutil::write_atomic(path, &text)
+}
+
+/// An open journal that completed cases are appended to, from any thread.
+#[derive(Debug)]
+pub struct JournalWriter {
+    file: Mutex<std::fs::File>,
+}
+
+impl JournalWriter {
+    /// Open `path` for appending (created when absent).
+    pub fn open(path: &Path) -> std::io::Result<JournalWriter> {
+        let file = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(path)?;
+        Ok(JournalWriter {
+            file: Mutex::new(file),
+        })
+    }
+
+    /// Append one entry as a single write and flush it to disk.
+    pub fn append(&self, entry: &JournalEntry) -> std::io::Result<()> {
+        let mut line = serde_json::to_vec(entry).map_err(std::io::Error::other)?;
+        line.push(b'\n');
+        let mut f = self.file.lock().unwrap_or_else(|p| p.into_inner());
+        f.write_all(&line)?;
+        f.sync_data()
+    }
+}

@@ -1,0 +1,321 @@
+//! `bonefrac stats DIR`: counts by AO/OTA type, bone and split, rejection
+//! reasons and the fragment volume distribution, read from the Parquet
+//! manifests with polars and written as CSV tables and an SVG histogram
+//! (drawn by hand) into `DIR/stats/`.
+
+use crate::export::read_parquet_rows;
+use crate::fsutil::write_atomic;
+use polars::prelude::*;
+use std::collections::BTreeMap;
+use std::fmt::Write;
+use std::path::{Path, PathBuf};
+
+/// Statistics could not be computed.
+#[derive(Debug, thiserror::Error)]
+pub enum StatsError {
+    /// A manifest could not be read or lacks a column.
+    #[error("{path}: {message}")]
+    Manifest {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        message: String,
+    },
+    /// An output file could not be written.
+    #[error("{path}: {source}")]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+}
+
+/// What `dataset_stats` computed.
+#[derive(Clone, Debug, Default)]
+pub struct StatsReport {
+    /// A plain-text summary for the terminal.
+    pub text: String,
+    /// Where the tables and the histogram were written.
+    pub folder: PathBuf,
+    /// Cases by (AO/OTA type, status).
+    pub by_type: BTreeMap<(String, String), u64>,
+    /// Cases by (bone id, status).
+    pub by_bone: BTreeMap<(String, String), u64>,
+    /// Ok cases by split.
+    pub by_split: BTreeMap<String, u64>,
+    /// Last rejection reasons (numbers replaced by `#`) with their case counts.
+    pub rejections: BTreeMap<String, u64>,
+    /// Fragment volume histogram: (lower edge mm³, upper edge mm³, count).
+    pub volume_histogram: Vec<(f64, f64, u64)>,
+}
+
+fn strs(df: &DataFrame, name: &str, path: &Path) -> Result<Vec<String>, StatsError> {
+    let bad = |e: PolarsError| StatsError::Manifest {
+        path: path.to_path_buf(),
+        message: format!("column {name}: {e}"),
+    };
+    let c = df.column(name).map_err(bad)?;
+    Ok(c.str()
+        .map_err(bad)?
+        .iter()
+        .map(|v| v.unwrap_or("").to_string())
+        .collect())
+}
+
+fn nums(df: &DataFrame, name: &str, path: &Path) -> Result<Vec<f64>, StatsError> {
+    let bad = |e: PolarsError| StatsError::Manifest {
+        path: path.to_path_buf(),
+        message: format!("column {name}: {e}"),
+    };
+    let c = df
+        .column(name)
+        .map_err(bad)?
+        .cast(&DataType::Float64)
+        .map_err(bad)?;
+    Ok(c.f64()
+        .map_err(bad)?
+        .iter()
+        .map(|v| v.unwrap_or(f64::NAN))
+        .collect())
+}
+
+/// Replace every number in a message by `#`, so reasons group.
+fn reason_class(s: &str) -> String {
+    let mut out = String::new();
+    let mut in_num = false;
+    for ch in s.chars() {
+        let numeric = ch.is_ascii_digit() || (in_num && (ch == '.' || ch == 'e'));
+        if numeric {
+            if !in_num {
+                out.push('#');
+            }
+            in_num = true;
+        } else {
+            in_num = false;
+            out.push(ch);
+        }
+    }
+    out
+}
+
+fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\n']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
+
+/// An SVG bar chart of a histogram, with axes in the given unit.
+pub fn histogram_svg(title: &str, unit: &str, bins: &[(f64, f64, u64)]) -> String {
+    let (w, h, ml, mb, mt, mr) = (640.0, 360.0, 60.0, 50.0, 30.0, 20.0);
+    let pw = w - ml - mr;
+    let ph = h - mt - mb;
+    let max = bins.iter().map(|b| b.2).max().unwrap_or(0).max(1) as f64;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}" font-family="sans-serif" font-size="11">"#
+    );
+    let _ = writeln!(s, r#"<rect width="{w}" height="{h}" fill="white"/>"#);
+    let _ = writeln!(
+        s,
+        r#"<text x="{}" y="18" text-anchor="middle" font-size="13">{title}</text>"#,
+        w / 2.0
+    );
+    let n = bins.len().max(1) as f64;
+    for (i, b) in bins.iter().enumerate() {
+        let bh = ph * b.2 as f64 / max;
+        let x = ml + pw * i as f64 / n;
+        let _ = writeln!(
+            s,
+            r##"<rect x="{x:.2}" y="{:.2}" width="{:.2}" height="{bh:.2}" fill="#4c78a8"><title>{:.1}–{:.1} {unit}: {}</title></rect>"##,
+            mt + ph - bh,
+            (pw / n - 1.0).max(0.5),
+            b.0,
+            b.1,
+            b.2
+        );
+    }
+    let _ = writeln!(
+        s,
+        r#"<line x1="{ml}" y1="{}" x2="{}" y2="{}" stroke="black"/>"#,
+        mt + ph,
+        ml + pw,
+        mt + ph
+    );
+    let _ = writeln!(
+        s,
+        r#"<line x1="{ml}" y1="{mt}" x2="{ml}" y2="{}" stroke="black"/>"#,
+        mt + ph
+    );
+    if let (Some(first), Some(last)) = (bins.first(), bins.last()) {
+        for k in 0..=4 {
+            let t = k as f64 / 4.0;
+            let v = first.0 + t * (last.1 - first.0);
+            let _ = writeln!(
+                s,
+                r#"<text x="{:.1}" y="{}" text-anchor="middle">{v:.0}</text>"#,
+                ml + t * pw,
+                mt + ph + 16.0
+            );
+        }
+    }
+    for k in 0..=4 {
+        let t = k as f64 / 4.0;
+        let _ = writeln!(
+            s,
+            r#"<text x="{}" y="{:.1}" text-anchor="end">{:.0}</text>"#,
+            ml - 6.0,
+            mt + ph - t * ph + 4.0,
+            t * max
+        );
+    }
+    let _ = writeln!(
+        s,
+        r#"<text x="{}" y="{}" text-anchor="middle">{unit}</text>"#,
+        ml + pw / 2.0,
+        h - 10.0
+    );
+    let _ = writeln!(
+        s,
+        r#"<text x="14" y="{}" text-anchor="middle" transform="rotate(-90 14 {})">count</text>"#,
+        mt + ph / 2.0,
+        mt + ph / 2.0
+    );
+    s.push_str("</svg>\n");
+    s
+}
+
+/// Compute the statistics of the dataset in `dir` and write them to `dir/stats/`.
+pub fn dataset_stats(dir: &Path) -> Result<StatsReport, StatsError> {
+    let cp = dir.join("cases.parquet");
+    let fp = dir.join("fragments.parquet");
+    let read = |p: &Path| {
+        read_parquet_rows(p).map_err(|e| StatsError::Manifest {
+            path: p.to_path_buf(),
+            message: e.to_string(),
+        })
+    };
+    let cases = read(&cp)?;
+    let frags = read(&fp)?;
+    let status = strs(&cases, "status", &cp)?;
+    let types = strs(&cases, "ao_type", &cp)?;
+    let bones = strs(&cases, "bone_id", &cp)?;
+    let splits = strs(&cases, "split", &cp)?;
+    let last = strs(&cases, "last_rejection", &cp)?;
+    let rej = nums(&cases, "rejections", &cp)?;
+    let volumes: Vec<f64> = nums(&frags, "volume_mm3", &fp)?
+        .into_iter()
+        .filter(|v| v.is_finite())
+        .collect();
+    let mut r = StatsReport {
+        folder: dir.join("stats"),
+        ..StatsReport::default()
+    };
+    for i in 0..status.len() {
+        *r.by_type
+            .entry((types[i].clone(), status[i].clone()))
+            .or_default() += 1;
+        *r.by_bone
+            .entry((bones[i].clone(), status[i].clone()))
+            .or_default() += 1;
+        if status[i] == "ok" {
+            *r.by_split.entry(splits[i].clone()).or_default() += 1;
+        }
+        if rej[i] > 0.0 && !last[i].is_empty() {
+            *r.rejections.entry(reason_class(&last[i])).or_default() += 1;
+        }
+    }
+    let bins = 20;
+    if let (Some(lo), Some(hi)) = (
+        volumes.iter().copied().reduce(f64::min),
+        volumes.iter().copied().reduce(f64::max),
+    ) {
+        let width = ((hi - lo) / bins as f64).max(1e-9);
+        let mut counts = vec![0u64; bins];
+        for v in &volumes {
+            counts[(((v - lo) / width) as usize).min(bins - 1)] += 1;
+        }
+        r.volume_histogram = counts
+            .iter()
+            .enumerate()
+            .map(|(k, &c)| (lo + k as f64 * width, lo + (k + 1) as f64 * width, c))
+            .collect();
+    }
+    std::fs::create_dir_all(&r.folder).map_err(|source| StatsError::Write {
+        path: r.folder.clone(),
+        source,
+    })?;
+    let put = |name: &str, text: String| {
+        let p = r.folder.join(name);
+        write_atomic(&p, text.as_bytes()).map_err(|source| StatsError::Write { path: p, source })
+    };
+    let pairs = |head: &str, m: &BTreeMap<(String, String), u64>| {
+        let mut t = format!("{head},status,cases\n");
+        for ((k, s), n) in m {
+            let _ = writeln!(t, "{},{},{n}", csv_field(k), csv_field(s));
+        }
+        t
+    };
+    put("cases_by_type.csv", pairs("ao_type", &r.by_type))?;
+    put("cases_by_bone.csv", pairs("bone_id", &r.by_bone))?;
+    let mut t = String::from("split,cases\n");
+    for (k, n) in &r.by_split {
+        let _ = writeln!(t, "{},{n}", csv_field(k));
+    }
+    put("cases_by_split.csv", t)?;
+    let mut t = String::from("reason,cases\n");
+    for (k, n) in &r.rejections {
+        let _ = writeln!(t, "{},{n}", csv_field(k));
+    }
+    put("rejections.csv", t)?;
+    let mut t = String::from("volume_lo_mm3,volume_hi_mm3,fragments\n");
+    for (a, b, c) in &r.volume_histogram {
+        let _ = writeln!(t, "{a},{b},{c}");
+    }
+    put("fragment_volume.csv", t)?;
+    put(
+        "fragment_volume.svg",
+        histogram_svg("Fragment volume", "mm³", &r.volume_histogram),
+    )?;
+
+    let mut text = String::new();
+    let _ = writeln!(text, "{} cases, {} fragments", status.len(), volumes.len());
+    let _ = writeln!(text, "by type:");
+    for ((k, s), n) in &r.by_type {
+        let _ = writeln!(text, "  {k:<6} {s:<7} {n}");
+    }
+    let _ = writeln!(text, "by bone:");
+    for ((k, s), n) in &r.by_bone {
+        let _ = writeln!(text, "  {k:<20} {s:<7} {n}");
+    }
+    let _ = writeln!(text, "by split (ok cases):");
+    for (k, n) in &r.by_split {
+        let _ = writeln!(text, "  {k:<6} {n}");
+    }
+    let _ = writeln!(
+        text,
+        "rejections: {} attempts over {} cases",
+        rej.iter().sum::<f64>(),
+        rej.iter().filter(|v| **v > 0.0).count()
+    );
+    for (k, n) in &r.rejections {
+        let _ = writeln!(text, "  {n:>5}  {k}");
+    }
+    if !volumes.is_empty() {
+        let mut v = volumes.clone();
+        v.sort_by(f64::total_cmp);
+        let q = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
+        let _ = writeln!(
+            text,
+            "fragment volume mm³: min {:.0}, median {:.0}, max {:.0}",
+            q(0.0),
+            q(0.5),
+            q(1.0)
+        );
+    }
+    r.text = text;
+    Ok(r)
+}

@@ -1,0 +1,616 @@
+//! The dataset factory end to end, through the built binary: determinism
+//! across thread counts and shards, resume after `kill -9` at random points,
+//! the lock, regeneration of only what a config change affects, config
+//! errors, and the manifests read back.
+
+use bonefrac::config::Config;
+use bonefrac::export::{CaseRecord, read_parquet_rows};
+use bonefrac::journal::read_journal;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+
+const BIN: &str = env!("CARGO_BIN_EXE_bonefrac");
+
+/// A fresh scratch folder for one test.
+fn scratch(name: &str) -> PathBuf {
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("factory-{name}"));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A small, quick config: `cases` cases on a coarse femur shaft; `extra` is appended.
+fn write_config(dir: &Path, cases: u32, extra: &str) -> PathBuf {
+    let text = format!(
+        r#"[dataset]
+name = "test"
+cases = {cases}
+seed = 11
+
+[bone]
+target_triangles = 16000
+
+[output]
+formats = ["ply"]
+intact = true
+{extra}
+"#
+    );
+    let p = dir.join(format!(
+        "config-{cases}-{}.toml",
+        blake3::hash(extra.as_bytes()).to_hex()[..8].to_string()
+    ));
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn bonefrac(args: &[&str], env: &[(&str, &str)]) -> Output {
+    let mut c = Command::new(BIN);
+    c.args(args)
+        .env_remove("JOB_COMPLETION_INDEX")
+        .env_remove("SLURM_ARRAY_TASK_ID");
+    for (k, v) in env {
+        c.env(k, v);
+    }
+    c.output().unwrap()
+}
+
+fn generate(cfg: &Path, out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "generate",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    let o = bonefrac(&args, &[]);
+    assert!(
+        o.status.success(),
+        "bonefrac generate failed: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    o
+}
+
+/// The final JSON summary line on stderr.
+fn summary(o: &Output) -> serde_json::Value {
+    let text = String::from_utf8_lossy(&o.stderr);
+    let line = text
+        .lines()
+        .rev()
+        .find(|l| l.contains("\"summary\""))
+        .expect("a summary line");
+    serde_json::from_str::<serde_json::Value>(line).unwrap()["summary"].clone()
+}
+
+/// Files that may differ between two runs of one config: the run report and the timings.
+fn timing_file(rel: &str) -> bool {
+    rel == "run.json" || rel == "timings.parquet"
+}
+
+/// The journal with every `_ms` field removed.
+fn journal_without_ms(text: &str) -> Vec<serde_json::Value> {
+    text.lines()
+        .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+        .map(|mut v| {
+            if let Some(o) = v.as_object_mut() {
+                o.retain(|k, _| !k.ends_with("_ms"));
+            }
+            v
+        })
+        .collect()
+}
+
+/// Every visible file under `root` (no path component starting with '.'), relative path → bytes.
+fn visible_files(root: &Path) -> BTreeMap<String, Vec<u8>> {
+    let mut out = BTreeMap::new();
+    let mut stack = vec![root.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap().flatten() {
+            if e.file_name().to_string_lossy().starts_with('.') {
+                continue;
+            }
+            let p = e.path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                let rel = p
+                    .strip_prefix(root)
+                    .unwrap()
+                    .to_string_lossy()
+                    .replace('\\', "/");
+                out.insert(rel, std::fs::read(&p).unwrap());
+            }
+        }
+    }
+    out
+}
+
+/// Assert two datasets are byte-identical except for the timing files, and
+/// their journals equal once `_ms` fields are removed.
+fn assert_same_dataset(a: &Path, b: &Path) {
+    let fa = visible_files(a);
+    let fb = visible_files(b);
+    let names = |f: &BTreeMap<String, Vec<u8>>| {
+        f.keys()
+            .filter(|k| !timing_file(k))
+            .cloned()
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(
+        names(&fa),
+        names(&fb),
+        "the two datasets hold different files"
+    );
+    for (k, va) in &fa {
+        if timing_file(k) {
+            continue;
+        }
+        let vb = &fb[k];
+        if k == "journal.jsonl" {
+            assert_eq!(
+                journal_without_ms(&String::from_utf8_lossy(va)),
+                journal_without_ms(&String::from_utf8_lossy(vb)),
+                "journals differ beyond _ms fields"
+            );
+        } else {
+            assert!(
+                va == vb,
+                "{k} differs between {} and {}",
+                a.display(),
+                b.display()
+            );
+        }
+    }
+}
+
+#[test]
+fn threads_do_not_change_a_byte() {
+    let d = scratch("threads");
+    let cfg = write_config(&d, 4, "points_per_fragment = 64\nassembly = true\n");
+    let (a, b) = (d.join("t1"), d.join("t2"));
+    generate(&cfg, &a, &["--threads", "1"]);
+    generate(&cfg, &b, &["--threads", "2"]);
+    assert_same_dataset(&a, &b);
+    // The journal itself differs only in its _ms fields.
+    let ja = std::fs::read_to_string(a.join("journal.jsonl")).unwrap();
+    assert_eq!(ja.lines().count(), 4);
+    // Point clouds and the assembly layout are there.
+    let files = visible_files(&a);
+    assert!(
+        files
+            .keys()
+            .any(|k| k.starts_with("cases/case_000000/points_00_")),
+        "no point cloud"
+    );
+    assert!(files.contains_key("assembly/case_000000/piece_0.ply"));
+    assert!(files.contains_key("assembly/train.txt"));
+    assert!(files.contains_key("splits/train.txt"));
+}
+
+#[test]
+fn manifests_read_back() {
+    let d = scratch("manifest");
+    let cfg = write_config(&d, 3, "");
+    let out = d.join("out");
+    generate(&cfg, &out, &[]);
+    let cases = read_parquet_rows(&out.join("cases.parquet")).unwrap();
+    assert_eq!(cases.height(), 3);
+    for col in [
+        "case_id",
+        "seed",
+        "status",
+        "split",
+        "ao_code",
+        "ao_type",
+        "zone",
+        "bone_id",
+        "bone",
+        "side",
+        "sex",
+        "bone_length_mm",
+        "centre_v_mm",
+        "rotation_deg",
+        "radius_mm",
+        "perturbation_mm",
+        "pattern_params",
+        "fragments",
+        "attempts",
+        "rejections",
+        "last_rejection",
+        "intact_volume_mm3",
+        "fragments_volume_mm3",
+        "quality_mean_after",
+        "path",
+        "input_hash",
+        "config_hash",
+        "rules_hash",
+        "tool_version",
+    ] {
+        assert!(cases.column(col).is_ok(), "cases.parquet lacks {col}");
+    }
+    assert!(
+        !cases.get_column_names().iter().any(|c| c.ends_with("_ms")),
+        "timings belong in timings.parquet"
+    );
+    use polars::prelude::DataType;
+    assert_eq!(cases.column("case_id").unwrap().dtype(), &DataType::UInt32);
+    assert_eq!(cases.column("seed").unwrap().dtype(), &DataType::UInt64);
+    let intact = cases
+        .column("intact_volume_mm3")
+        .unwrap()
+        .f64()
+        .unwrap()
+        .get(0)
+        .unwrap();
+    let total = cases
+        .column("fragments_volume_mm3")
+        .unwrap()
+        .f64()
+        .unwrap()
+        .get(0)
+        .unwrap();
+    assert!(
+        ((total - intact) / intact).abs() < 1e-6,
+        "fragment volumes {total} vs intact {intact}"
+    );
+    let frags = read_parquet_rows(&out.join("fragments.parquet")).unwrap();
+    let n: u32 = cases
+        .column("fragments")
+        .unwrap()
+        .u32()
+        .unwrap()
+        .iter()
+        .flatten()
+        .sum();
+    assert_eq!(frags.height() as u32, n);
+    assert!(matches!(
+        frags.column("neighbours").unwrap().dtype(),
+        DataType::List(_)
+    ));
+    // Every fragment path exists, and the case records agree with the rows.
+    for p in frags
+        .column("path")
+        .unwrap()
+        .str()
+        .unwrap()
+        .iter()
+        .flatten()
+    {
+        assert!(out.join(p).is_file(), "{p} missing");
+    }
+    let rec: CaseRecord =
+        serde_json::from_slice(&std::fs::read(out.join("cases/case_000000/case.json")).unwrap())
+            .unwrap();
+    assert_eq!(rec.case_id, 0);
+    assert_eq!(
+        rec.fragments.len() as u32,
+        cases
+            .column("fragments")
+            .unwrap()
+            .u32()
+            .unwrap()
+            .get(0)
+            .unwrap()
+    );
+    let timings = read_parquet_rows(&out.join("timings.parquet")).unwrap();
+    assert_eq!(timings.height(), 3);
+    // Stats read the manifests back.
+    let o = bonefrac(&["stats", out.to_str().unwrap()], &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("A3"));
+    for f in [
+        "cases_by_type.csv",
+        "cases_by_bone.csv",
+        "cases_by_split.csv",
+        "rejections.csv",
+        "fragment_volume.csv",
+        "fragment_volume.svg",
+    ] {
+        assert!(out.join("stats").join(f).is_file(), "stats/{f} missing");
+    }
+}
+
+#[test]
+fn shards_merge_into_the_unsharded_dataset() {
+    let d = scratch("shards");
+    let cfg = write_config(&d, 5, "");
+    let whole = d.join("whole");
+    generate(&cfg, &whole, &[]);
+    let shard_dirs: Vec<PathBuf> = (0..3).map(|i| d.join(format!("shard{i}"))).collect();
+    generate(&cfg, &shard_dirs[0], &["--shard", "0/3"]);
+    generate(&cfg, &shard_dirs[1], &["--shard", "1/3"]);
+    // The third shard takes its index from the environment, as in a Slurm array.
+    let o = bonefrac(
+        &[
+            "generate",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+            shard_dirs[2].to_str().unwrap(),
+            "--shard-count",
+            "3",
+        ],
+        &[("SLURM_ARRAY_TASK_ID", "2")],
+    );
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        summary(&o)["planned"],
+        1,
+        "shard 2/3 of 5 cases holds case 2 only"
+    );
+    let merged = d.join("merged");
+    let mut args = vec!["merge"];
+    args.extend(shard_dirs.iter().map(|p| p.to_str().unwrap()));
+    args.extend(["--out", merged.to_str().unwrap()]);
+    let o = bonefrac(&args, &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_same_dataset(&whole, &merged);
+    // Merging again finds everything current.
+    let o = bonefrac(&args, &[]);
+    assert!(o.status.success());
+    assert_eq!(summary(&o)["current"], 5);
+    // An incomplete merge reports the missing cases with exit code 2.
+    let partial = d.join("partial");
+    let o = bonefrac(
+        &[
+            "merge",
+            shard_dirs[0].to_str().unwrap(),
+            "--out",
+            partial.to_str().unwrap(),
+        ],
+        &[],
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert_eq!(summary(&o)["missing"], 3);
+}
+
+#[test]
+fn resume_after_kill_at_random_points() {
+    let d = scratch("kill");
+    let cfg = write_config(&d, 6, "points_per_fragment = 32\nassembly = true\n");
+    let reference = d.join("reference");
+    let o = generate(&cfg, &reference, &["--threads", "2"]);
+    let full_ms = summary(&o)["total_ms"].as_f64().unwrap().max(100.0);
+    let reference_files = visible_files(&reference);
+    let out = d.join("out");
+    // Kill points spread over (and a little past) one run, fixed pseudo-random jitter.
+    let mut state: u64 = 0x2545_F491_4F6C_DD1D;
+    let mut kills = 0;
+    for round in 0..8 {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        let jitter = (state >> 33) as f64 / (1u64 << 31) as f64;
+        let delay_ms = 20.0 + (round as f64 + jitter) / 8.0 * (full_ms + 300.0);
+        let mut child = Command::new(BIN)
+            .args([
+                "generate",
+                "--config",
+                cfg.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+                "--resume",
+                "--threads",
+                "2",
+            ])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(std::time::Duration::from_micros((delay_ms * 1e3) as u64));
+        // SIGKILL on Unix.
+        let _ = child.kill();
+        let status = child.wait().unwrap();
+        if !status.success() {
+            kills += 1;
+        }
+        // No half-written file is visible: every visible file is the reference's, byte for byte,
+        // apart from the journal (whose complete lines are the reference's) and the timing files.
+        if out.exists() {
+            for (k, v) in visible_files(&out) {
+                if timing_file(&k) {
+                    continue;
+                }
+                if k == "journal.jsonl" {
+                    let reference_journal =
+                        journal_without_ms(&String::from_utf8_lossy(&reference_files[&k]));
+                    for line in journal_without_ms(&String::from_utf8_lossy(&v)) {
+                        assert!(
+                            reference_journal.contains(&line),
+                            "round {round}: a journal line not in the reference"
+                        );
+                    }
+                    continue;
+                }
+                let r = reference_files
+                    .get(&k)
+                    .unwrap_or_else(|| panic!("round {round}: unexpected visible file {k}"));
+                if k.ends_with(".parquet")
+                    || k.starts_with("splits/")
+                    || k.starts_with("assembly/") && k.ends_with(".txt")
+                {
+                    // Derived files are rebuilt at the end; a kill leaves either an old or the new version.
+                    continue;
+                }
+                assert!(
+                    r == &v,
+                    "round {round}: {k} is visible but differs from the reference (half-written?)"
+                );
+            }
+        }
+    }
+    eprintln!("{kills} of 8 runs killed");
+    assert!(kills > 0, "no run was killed: the kill points are too late");
+    let o = generate(&cfg, &out, &["--resume"]);
+    let s = summary(&o);
+    assert_eq!(s["ok"].as_u64().unwrap() + s["failed"].as_u64().unwrap(), 6);
+    assert_same_dataset(&reference, &out);
+    // A second resume regenerates nothing.
+    let o = generate(&cfg, &out, &["--resume"]);
+    assert_eq!(summary(&o)["generated"], 0);
+}
+
+#[test]
+fn a_second_run_on_the_same_folder_is_refused() {
+    let d = scratch("lock");
+    let cfg = write_config(&d, 1, "");
+    let out = d.join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    let lock = bonefrac::fsutil::lock_dir(&out).unwrap();
+    let o = bonefrac(
+        &[
+            "generate",
+            "--config",
+            cfg.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &[],
+    );
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("another bonefrac run"),
+        "unexpected message: {err}"
+    );
+    drop(lock);
+    generate(&cfg, &out, &[]);
+}
+
+#[test]
+fn a_config_change_regenerates_only_what_it_affects() {
+    let d = scratch("change");
+    let out = d.join("out");
+    let cfg = write_config(&d, 3, "");
+    generate(&cfg, &out, &[]);
+    // More cases: only the new one is generated.
+    let cfg4 = write_config(&d, 4, "");
+    assert_eq!(
+        summary(&generate(&cfg4, &out, &["--resume"]))["generated"],
+        1
+    );
+    // Splits and the assembly layout are derived: nothing is regenerated.
+    let cfg_splits = write_config(
+        &d,
+        4,
+        "assembly = true\n[dataset.splits]\ntrain = 0.5\nval = 0.25\ntest = 0.25\n",
+    );
+    let text = std::fs::read_to_string(&cfg_splits).unwrap();
+    // [dataset.splits] must follow [dataset]: rewrite the file in that order.
+    let text = text.replace(
+        "[dataset.splits]\ntrain = 0.5\nval = 0.25\ntest = 0.25\n",
+        "",
+    );
+    let text = text.replace(
+        "seed = 11\n",
+        "seed = 11\nsplits = { train = 0.5, val = 0.25, test = 0.25 }\n",
+    );
+    std::fs::write(&cfg_splits, text).unwrap();
+    assert_eq!(
+        summary(&generate(&cfg_splits, &out, &["--resume"]))["generated"],
+        0
+    );
+    assert!(out.join("assembly/case_000003/piece_1.ply").is_file());
+    // A change of what the cases depend on regenerates them all.
+    let cfg_rough = write_config(
+        &d,
+        4,
+        "[fracture.perturbation]\namplitude_mm = [0.2, 0.3]\n",
+    );
+    assert_eq!(
+        summary(&generate(&cfg_rough, &out, &["--resume"]))["generated"],
+        4
+    );
+    // A damaged file is found and its case regenerated.
+    let p = out.join("cases/case_000001/case.json");
+    let mut bytes = std::fs::read(&p).unwrap();
+    bytes[10] ^= 1;
+    std::fs::write(&p, bytes).unwrap();
+    let o = bonefrac(
+        &[
+            "generate",
+            "--config",
+            cfg_rough.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--check",
+        ],
+        &[],
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert_eq!(summary(&o)["missing"], 1);
+    assert_eq!(
+        summary(&generate(&cfg_rough, &out, &["--resume"]))["generated"],
+        1
+    );
+    let j = read_journal(&out.join("journal.jsonl")).unwrap();
+    assert_eq!(j.len(), 4);
+    assert!(j.values().all(|e| e.verify(&out)));
+}
+
+#[test]
+fn config_errors_name_the_line() {
+    let bad = "[dataset]\nname = \"x\"\ncases = 2\ncolour = \"red\"\n";
+    let e = Config::parse(bad, Path::new("bad.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.starts_with("bad.toml:4:"), "{e}");
+    assert!(e.contains("colour"), "{e}");
+    let bad = "[dataset]\nname = \"x\"\ncases = -2\n";
+    let e = Config::parse(bad, Path::new("bad.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.starts_with("bad.toml:3:"), "{e}");
+    let bad = "[dataset]\nname = \"x\"\nsplits = { train = 0.5, val = 0.1, test = 0.1 }\n";
+    let e = Config::parse(bad, Path::new("bad.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("dataset.splits"), "{e}");
+    let bad = "[dataset]\nname = \"x\"\n[[bones]]\nspec = \"skull\"\n";
+    let e = Config::parse(bad, Path::new("bad.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("bones[0]") && e.contains("skull"), "{e}");
+    let bad = "[dataset]\nname = \"x\"\n[patterns]\ntypes = [{ type = \"A3\", weight = -1 }]\n";
+    let e = Config::parse(bad, Path::new("bad.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("weight"), "{e}");
+    let good = "[dataset]\nname = \"x\"\n[[bones]]\nspec = \"tibia\"\nweight = 2\n[[bones]]\nspec = \"femur\"\n[patterns]\ntypes = [\"A3\", { type = \"A3\", weight = 2 }]\n";
+    let cfg = Config::parse(good, Path::new("good.toml")).unwrap();
+    assert_eq!(cfg.bones.len(), 2);
+    // The canonical text round-trips (merge re-reads it from config.toml).
+    let canon = bonefrac::pipeline::canonical_config(&cfg);
+    assert_eq!(Config::parse(&canon, Path::new("canon.toml")).unwrap(), cfg);
+    // The CLI checks a config and reports an error with exit code 1.
+    let d = scratch("config");
+    let p = d.join("bad.toml");
+    std::fs::write(&p, "[dataset]\nname = \"x\"\nbogus = 1\n").unwrap();
+    let o = bonefrac(&["config", "check", p.to_str().unwrap()], &[]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("bad.toml:3:"));
+}
+
+#[test]
+fn shard_arguments() {
+    use bonefrac::pipeline::Shard;
+    assert_eq!(Shard::parse("1/4").unwrap(), Shard { index: 1, count: 4 });
+    assert!(Shard::parse("4/4").is_err());
+    assert!(Shard::parse("x").is_err());
+    assert!(Shard::parse("0/0").is_err());
+    let env = |v: &str| (v == "JOB_COMPLETION_INDEX").then(|| "3".to_string());
+    assert_eq!(
+        Shard::from_env(5, env).unwrap(),
+        Shard { index: 3, count: 5 }
+    );
+    assert!(Shard::from_env(5, |_| None).is_err());
+    assert!(Shard::from_env(2, env).is_err());
+    let s = Shard { index: 1, count: 3 };
+    assert_eq!(
+        (0..10).filter(|&i| s.owns(i)).collect::<Vec<_>>(),
+        vec![1, 4, 7]
+    );
+}
