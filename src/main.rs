@@ -237,7 +237,8 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Command::Stats { dir } => {
             let report = bonefrac::stats::dataset_stats(&dir)
                 .with_context(|| format!("statistics of {}", dir.display()))?;
-            print!("{}", report.text);
+            // A closed pipe (`| head`) is not an error.
+            let _ = std::io::Write::write_all(&mut std::io::stdout(), report.text.as_bytes());
             eprintln!(
                 "{}: tables and histogram in {}",
                 dir.display(),
