@@ -981,8 +981,9 @@ pub fn finalize(
     run: &RunColumns,
     entries: &BTreeMap<u32, JournalEntry>,
 ) -> Result<RunSummary, RunError> {
-    let records: Vec<CaseRecord> = entries
-        .keys()
+    let ids: Vec<u32> = entries.keys().copied().collect();
+    let records: Vec<CaseRecord> = ids
+        .par_iter()
         .map(|&i| {
             let p = out.join("cases").join(case_name(i)).join("case.json");
             let text = std::fs::read(&p).map_err(|e| werr(&p, e))?;
@@ -1177,7 +1178,6 @@ pub fn merge(
         }
     }
     let all: BTreeSet<u32> = (0..cfg.dataset.cases).collect();
-    clean_cases_dir(out, &all)?;
     let jpath = out.join("journal.jsonl");
     let have = read_journal(&jpath).map_err(|e| werr(&jpath, e))?;
     let mut sources: BTreeMap<u32, (PathBuf, JournalEntry)> = BTreeMap::new();
@@ -1200,6 +1200,7 @@ pub fn merge(
             sources.insert(id, (s.clone(), e));
         }
     }
+    clean_cases_dir(out, &sources.keys().copied().collect())?;
     progress.start(sources.len() as u32);
     let merged: Vec<Option<(JournalEntry, bool)>> = sources
         .par_iter()

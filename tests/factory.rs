@@ -614,3 +614,147 @@ fn shard_arguments() {
         vec![1, 4, 7]
     );
 }
+
+fn record(case_id: u32, ao_type: &str, bone_id: &str, ok: bool) -> CaseRecord {
+    CaseRecord {
+        case_id,
+        seed: bonefrac::pipeline::case_seed(5, case_id as u64),
+        status: if ok { "ok" } else { "failed" }.into(),
+        attempts: 1,
+        rejections: Vec::new(),
+        ao_type: ao_type.into(),
+        ao_code: format!("32{ao_type}"),
+        zone: "middle".into(),
+        bone_spec: "femur".into(),
+        bone: bonefrac::bone::BoneMeta {
+            id: bone_id.into(),
+            kind: bonefrac::bone::BoneKind::Femur,
+            side: bonefrac::bone::Side::Right,
+            sex: None,
+            source: "procedural".into(),
+            licence: "CC0".into(),
+            params: Vec::new(),
+        },
+        bone_length_mm: 440.0,
+        placement: None,
+        centre_share: None,
+        quality: None,
+        perturbation_mm: None,
+        pattern_params: Vec::new(),
+        intact_volume_mm3: 1.0,
+        pattern_path: String::new(),
+        fragments: Vec::new(),
+        input_hash: String::new(),
+        tool_version: String::new(),
+    }
+}
+
+#[test]
+fn splits_are_stratified_and_depend_only_on_the_cases() {
+    use bonefrac::config::SplitConfig;
+    use bonefrac::pipeline::assign_splits;
+    let mut recs: Vec<CaseRecord> = (0..100)
+        .map(|i| record(i, if i % 4 == 0 { "B2" } else { "A3" }, "femur_shaft", true))
+        .collect();
+    recs.push(record(100, "A3", "femur_shaft", false));
+    let cfg = SplitConfig::default();
+    let splits = assign_splits(&recs, &cfg);
+    let count = |t: &str, s: &str| {
+        recs.iter()
+            .zip(&splits)
+            .filter(|(r, x)| r.ao_type == t && r.status == "ok" && *x == s)
+            .count()
+    };
+    // 75 A3: 60 / 8 / 7; 25 B2: 20 / 3 / 2 (rounded shares within each type).
+    assert_eq!(
+        (
+            count("A3", "train"),
+            count("A3", "val"),
+            count("A3", "test")
+        ),
+        (60, 8, 7)
+    );
+    assert_eq!(
+        (
+            count("B2", "train"),
+            count("B2", "val"),
+            count("B2", "test")
+        ),
+        (20, 3, 2)
+    );
+    assert_eq!(splits[100], "", "a failed case has no split");
+    // The order of the records does not matter (shards merge in any order).
+    let mut rev = recs.clone();
+    rev.reverse();
+    let mut s2 = assign_splits(&rev, &cfg);
+    s2.reverse();
+    assert_eq!(splits, s2);
+    // By bone: no bone instance in two splits.
+    let recs: Vec<CaseRecord> = (0..60)
+        .map(|i| record(i, "A3", &format!("bone_{}", i % 10), true))
+        .collect();
+    let splits = assign_splits(
+        &recs,
+        &SplitConfig {
+            by_bone: true,
+            ..SplitConfig::default()
+        },
+    );
+    let mut of: BTreeMap<&str, &str> = BTreeMap::new();
+    for (r, s) in recs.iter().zip(&splits) {
+        assert_eq!(
+            *of.entry(r.bone.id.as_str()).or_insert(s.as_str()),
+            s.as_str(),
+            "bone {} in two splits",
+            r.bone.id
+        );
+    }
+    assert_eq!(of.values().filter(|s| **s == "train").count(), 8);
+}
+
+#[test]
+fn point_clouds_lie_on_the_surface_with_unit_normals() {
+    use bonefrac::export::{point_cloud_ply, sample_points};
+    use bonefrac::mesh::{Label, Mesh};
+    use glam::DVec3;
+    use rand::SeedableRng;
+    // A unit right triangle of area 0.5 and a 2×-scaled one of area 2: 1 in 5 points on the first.
+    let mesh = Mesh::new(
+        vec![
+            DVec3::ZERO,
+            DVec3::X,
+            DVec3::Y,
+            DVec3::new(5.0, 0.0, 0.0),
+            DVec3::new(7.0, 0.0, 0.0),
+            DVec3::new(5.0, 2.0, 0.0),
+        ],
+        vec![[0, 1, 2], [3, 4, 5]],
+        Label::Fracture,
+    );
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(1);
+    let cloud = sample_points(&mesh, 5000, &mut rng);
+    assert_eq!(cloud.positions.len(), 5000);
+    let on_first = cloud.positions.iter().filter(|p| p[0] < 2.0).count() as f64 / 5000.0;
+    assert!((on_first - 0.2).abs() < 0.03, "area weighting: {on_first}");
+    for (p, n) in cloud.positions.iter().zip(&cloud.normals) {
+        assert!(p[2].abs() < 1e-6);
+        assert!((n[2] - 1.0).abs() < 1e-6);
+        let inside = if p[0] < 2.0 {
+            p[0] + p[1] <= 1.0 + 1e-5
+        } else {
+            (p[0] - 5.0) + p[1] <= 2.0 + 1e-5
+        };
+        assert!(inside, "point {p:?} off the triangles");
+    }
+    assert!(cloud.labels.iter().all(|&l| l == Label::Fracture.code()));
+    let bytes = point_cloud_ply(&cloud, &["test".into()]);
+    let header_end = bytes
+        .windows(11)
+        .position(|w| w == b"end_header\n")
+        .unwrap()
+        + 11;
+    assert_eq!(bytes.len() - header_end, 5000 * 25);
+    // Same seed, same cloud.
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(1);
+    assert_eq!(sample_points(&mesh, 5000, &mut rng), cloud);
+}
