@@ -269,6 +269,8 @@ struct PlanBone {
     weight: f64,
     /// BLAKE3 of the spec, metadata and geometry: what a case depends on.
     hash: String,
+    /// Volume of the intact bone, mm³.
+    intact_volume: f64,
 }
 
 /// Everything resolved once per run.
@@ -346,8 +348,20 @@ impl Plan {
                 .map(|b| (b.spec.clone(), b.weight))
                 .collect()
         };
-        let mut bones = Vec::new();
+        let mut bones: Vec<PlanBone> = Vec::new();
         for (spec, weight) in entries {
+            if let Some(same) = bones.iter().find(|b| b.spec == spec) {
+                let (bone, hash, intact_volume) =
+                    (same.bone.clone(), same.hash.clone(), same.intact_volume);
+                bones.push(PlanBone {
+                    spec,
+                    bone,
+                    weight,
+                    hash,
+                    intact_volume,
+                });
+                continue;
+            }
             let bone = resolve_bone(&spec, &cfg.bone)?;
             let mut h = blake3::Hasher::new();
             h.update(spec.as_bytes());
@@ -369,11 +383,13 @@ impl Plan {
             for l in &bone.mesh.labels {
                 h.update(&[l.code()]);
             }
+            let intact_volume = crate::mesh::signed_volume(&bone.mesh);
             bones.push(PlanBone {
                 spec,
                 bone,
                 weight,
                 hash: h.finalize().to_hex().to_string(),
+                intact_volume,
             });
         }
         let types = cfg
@@ -538,7 +554,7 @@ fn case_files(
         quality: None,
         perturbation_mm: None,
         pattern_params: Vec::new(),
-        intact_volume_mm3: crate::mesh::signed_volume(&bone.mesh),
+        intact_volume_mm3: pb.intact_volume,
         pattern_path: String::new(),
         fragments: Vec::new(),
         input_hash: inputs.input_hash.clone(),
@@ -745,12 +761,12 @@ pub fn generate(
     progress: &dyn Progress,
 ) -> Result<RunSummary, RunError> {
     let t0 = Instant::now();
-    let plan = Plan::new(cfg)?;
     let ids: Vec<u32> = (0..cfg.dataset.cases)
         .filter(|&i| opts.shard.is_none_or(|s| s.owns(i)))
         .collect();
     let jpath = out.join("journal.jsonl");
     if opts.check_only {
+        let plan = Plan::new(cfg)?;
         return check(cfg, &plan, out, &ids, opts, progress, t0);
     }
     std::fs::create_dir_all(out.join("cases")).map_err(|e| werr(out, e))?;
@@ -761,6 +777,7 @@ pub fn generate(
             werr(out, e)
         }
     })?;
+    let plan = Plan::new(cfg)?;
     let keep: BTreeSet<u32> = ids.iter().copied().collect();
     clean_cases_dir(out, &keep)?;
     let mut journal = if opts.resume {
