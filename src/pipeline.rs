@@ -706,9 +706,37 @@ fn write_case_dir(
     Ok(entries)
 }
 
+/// Remove the temporary files (`.NAME.tmp-PID`, `.NAME.old-PID`) a killed run
+/// left in the derived-file folders of `root`. Only called under the lock.
+fn clean_temporaries(root: &Path) {
+    for dir in [
+        root.to_path_buf(),
+        root.join("splits"),
+        root.join("bones"),
+        root.join("assembly"),
+        root.join("stats"),
+    ] {
+        let Ok(rd) = std::fs::read_dir(&dir) else {
+            continue;
+        };
+        for e in rd.flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if name.starts_with('.') && (name.contains(".tmp-") || name.contains(".old-")) {
+                let p = e.path();
+                let _ = if p.is_dir() {
+                    std::fs::remove_dir_all(&p)
+                } else {
+                    std::fs::remove_file(&p)
+                };
+            }
+        }
+    }
+}
+
 /// Remove what a killed run left in `cases/` (temporary and old folders) and
-/// case folders outside `keep`.
+/// case folders outside `keep`, and the temporaries of the derived files.
 fn clean_cases_dir(root: &Path, keep: &BTreeSet<u32>) -> Result<(), RunError> {
+    clean_temporaries(root);
     let cases = root.join("cases");
     let rd = match std::fs::read_dir(&cases) {
         Ok(rd) => rd,

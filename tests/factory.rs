@@ -448,6 +448,21 @@ fn resume_after_kill_at_random_points() {
     let s = summary(&o);
     assert_eq!(s["ok"].as_u64().unwrap() + s["failed"].as_u64().unwrap(), 6);
     assert_same_dataset(&reference, &out);
+    // The killed runs' temporaries are gone.
+    let mut stack = vec![out.clone()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap().flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            assert!(
+                !name.contains(".tmp-") && !name.contains(".old-"),
+                "leftover {}",
+                e.path().display()
+            );
+            if e.path().is_dir() {
+                stack.push(e.path());
+            }
+        }
+    }
     // A second resume regenerates nothing.
     let o = generate(&cfg, &out, &["--resume"]);
     assert_eq!(summary(&o)["generated"], 0);
