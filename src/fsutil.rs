@@ -33,12 +33,11 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
 /// these bytes (so a resumed run leaves current files, and their times, alone).
 /// Returns whether the file was written.
 pub fn write_if_changed(path: &Path, bytes: &[u8]) -> std::io::Result<bool> {
-    if let Ok(meta) = std::fs::metadata(path) {
-        if meta.len() == bytes.len() as u64
-            && std::fs::read(path).map(|old| old == bytes).unwrap_or(false)
-        {
-            return Ok(false);
-        }
+    if let Ok(meta) = std::fs::metadata(path)
+        && meta.len() == bytes.len() as u64
+        && std::fs::read(path).map(|old| old == bytes).unwrap_or(false)
+    {
+        return Ok(false);
     }
     write_atomic(path, bytes)?;
     Ok(true)

@@ -471,8 +471,10 @@ struct CaseOutcome {
 }
 
 fn sample_pattern(ao_type: AoType, cfg: &Config, rng: &mut rand_pcg::Pcg64) -> Pattern {
-    // Extension point: one arm per AO/OTA sampler as they land.
+    // Extension point: one arm per AO/OTA sampler as they land. Config
+    // validation admits A3 only for now, so the fallback arm is never taken.
     match ao_type {
+        AoType::A3 => sample_transverse(&cfg.patterns.transverse, rng),
         _ => sample_transverse(&cfg.patterns.transverse, rng),
     }
 }
@@ -836,17 +838,18 @@ pub fn generate(
         .par_iter()
         .map(|&i| -> Result<(JournalEntry, bool), RunError> {
             let inputs = plan.case_inputs(cfg, i);
-            if let Some(e) = journal.get(&i) {
-                if e.input_hash == inputs.input_hash && e.verify(out) {
-                    progress.case_done(&CaseEvent {
-                        case_id: i,
-                        ok: e.status == "ok",
-                        rejections: e.rejections,
-                        skipped: true,
-                        reason: String::new(),
-                    });
-                    return Ok((e.clone(), true));
-                }
+            if let Some(e) = journal.get(&i)
+                && e.input_hash == inputs.input_hash
+                && e.verify(out)
+            {
+                progress.case_done(&CaseEvent {
+                    case_id: i,
+                    ok: e.status == "ok",
+                    rejections: e.rejections,
+                    skipped: true,
+                    reason: String::new(),
+                });
+                return Ok((e.clone(), true));
             }
             let t = Instant::now();
             let outcome = run_case(cfg, &plan.bones[inputs.bone].bone, &inputs);
@@ -1214,13 +1217,13 @@ pub fn merge(
             werr(out, e)
         }
     })?;
-    if let Ok(existing) = std::fs::read_to_string(out.join("dataset.json")) {
-        if existing != info_text {
-            return Err(RunError::Merge(format!(
-                "{} holds a dataset from another config; merge into an empty folder",
-                out.display()
-            )));
-        }
+    if let Ok(existing) = std::fs::read_to_string(out.join("dataset.json"))
+        && existing != info_text
+    {
+        return Err(RunError::Merge(format!(
+            "{} holds a dataset from another config; merge into an empty folder",
+            out.display()
+        )));
     }
     let all: BTreeSet<u32> = (0..cfg.dataset.cases).collect();
     let jpath = out.join("journal.jsonl");
@@ -1258,11 +1261,12 @@ pub fn merge(
                     skipped,
                     reason: reason.into(),
                 };
-                if let Some(h) = have.get(&id) {
-                    if h.input_hash == e.input_hash && h.verify(out) {
-                        progress.case_done(&event(true, ""));
-                        return Ok(Some((h.clone(), true)));
-                    }
+                if let Some(h) = have.get(&id)
+                    && h.input_hash == e.input_hash
+                    && h.verify(out)
+                {
+                    progress.case_done(&event(true, ""));
+                    return Ok(Some((h.clone(), true)));
                 }
                 let dir = src.join("cases").join(case_name(id));
                 let mut files = Vec::new();

@@ -39,7 +39,7 @@ intact = true
     );
     let p = dir.join(format!(
         "config-{cases}-{}.toml",
-        blake3::hash(extra.as_bytes()).to_hex()[..8].to_string()
+        &blake3::hash(extra.as_bytes()).to_hex()[..8]
     ));
     std::fs::write(&p, text).unwrap();
     p
@@ -772,4 +772,82 @@ fn point_clouds_lie_on_the_surface_with_unit_normals() {
     // Same seed, same cloud.
     let mut rng = rand_pcg::Pcg64::seed_from_u64(1);
     assert_eq!(sample_points(&mesh, 5000, &mut rng), cloud);
+}
+
+#[test]
+fn failed_cases_are_recorded_and_exit_2() {
+    let d = scratch("failed");
+    // The centre at the very end of the diaphysis: every pattern leaves it.
+    let text = "[dataset]\nname = \"f\"\ncases = 2\nmax_attempts = 2\n[bone]\ntarget_triangles = 16000\n[patterns]\ncentre_range = [0.0, 0.0]\n";
+    let cfg = d.join("f.toml");
+    std::fs::write(&cfg, text).unwrap();
+    let out = d.join("out");
+    let args = [
+        "generate",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let o = bonefrac(&args, &[]);
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert_eq!(summary(&o)["failed"], 2);
+    assert!(String::from_utf8_lossy(&o.stderr).contains("\"reason\""));
+    let cases = read_parquet_rows(&out.join("cases.parquet")).unwrap();
+    let status: Vec<&str> = cases
+        .column("status")
+        .unwrap()
+        .str()
+        .unwrap()
+        .iter()
+        .flatten()
+        .collect();
+    assert_eq!(status, ["failed", "failed"]);
+    let rej: Vec<u32> = cases
+        .column("rejections")
+        .unwrap()
+        .u32()
+        .unwrap()
+        .iter()
+        .flatten()
+        .collect();
+    assert_eq!(rej, [2, 2]);
+    assert!(
+        cases
+            .column("last_rejection")
+            .unwrap()
+            .str()
+            .unwrap()
+            .get(0)
+            .unwrap()
+            .contains("outside the diaphysis")
+    );
+    assert_eq!(
+        read_parquet_rows(&out.join("fragments.parquet"))
+            .unwrap()
+            .height(),
+        0
+    );
+    let rec: CaseRecord =
+        serde_json::from_slice(&std::fs::read(out.join("cases/case_000001/case.json")).unwrap())
+            .unwrap();
+    assert_eq!(rec.rejections.len(), 2);
+    // A failed case is complete: resuming does not retry it.
+    let mut resume = args.to_vec();
+    resume.push("--resume");
+    let o = bonefrac(&resume, &[]);
+    assert_eq!(o.status.code(), Some(2));
+    assert_eq!(summary(&o)["generated"], 0);
+    let o = bonefrac(&["stats", out.to_str().unwrap()], &[]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let reasons = std::fs::read_to_string(out.join("stats/rejections.csv")).unwrap();
+    assert!(
+        reasons.lines().nth(1).is_some_and(|l| l.ends_with(",2")),
+        "{reasons}"
+    );
 }

@@ -28,7 +28,7 @@ pub fn sample_points<R: Rng + ?Sized>(mesh: &Mesh, n: usize, rng: &mut R) -> Poi
         cdf.push(total);
     }
     let mut out = PointCloud::default();
-    if !(total > 0.0) {
+    if !total.is_finite() || total <= 0.0 {
         return out;
     }
     for _ in 0..n {
