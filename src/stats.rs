@@ -44,7 +44,7 @@ pub struct StatsReport {
     pub by_bone: BTreeMap<(String, String), u64>,
     /// Ok cases by split.
     pub by_split: BTreeMap<String, u64>,
-    /// Last rejection reasons (numbers replaced by `#`) with their case counts.
+    /// Rejection reasons of every rejected attempt (numbers replaced by `#`) with their counts.
     pub rejections: BTreeMap<String, u64>,
     /// Fragment volume histogram: (lower edge mm³, upper edge mm³, count).
     pub volume_histogram: Vec<(f64, f64, u64)>,
@@ -204,7 +204,27 @@ pub fn dataset_stats(dir: &Path) -> Result<StatsReport, StatsError> {
     let types = strs(&cases, "ao_type", &cp)?;
     let bones = strs(&cases, "bone_id", &cp)?;
     let splits = strs(&cases, "split", &cp)?;
-    let last = strs(&cases, "last_rejection", &cp)?;
+    let reasons: Vec<Vec<String>> = {
+        let bad = |e: PolarsError| StatsError::Manifest {
+            path: cp.clone(),
+            message: format!("column rejection_reasons: {e}"),
+        };
+        let c = cases.column("rejection_reasons").map_err(bad)?;
+        let list = c.list().map_err(bad)?;
+        let mut out = Vec::with_capacity(list.len());
+        for k in 0..list.len() {
+            out.push(match list.get_as_series(k) {
+                Some(sr) => sr
+                    .str()
+                    .map_err(bad)?
+                    .iter()
+                    .map(|v| v.unwrap_or("").to_string())
+                    .collect(),
+                None => Vec::new(),
+            });
+        }
+        out
+    };
     let rej = nums(&cases, "rejections", &cp)?;
     let volumes: Vec<f64> = nums(&frags, "volume_mm3", &fp)?
         .into_iter()
@@ -224,8 +244,8 @@ pub fn dataset_stats(dir: &Path) -> Result<StatsReport, StatsError> {
         if status[i] == "ok" {
             *r.by_split.entry(splits[i].clone()).or_default() += 1;
         }
-        if rej[i] > 0.0 && !last[i].is_empty() {
-            *r.rejections.entry(reason_class(&last[i])).or_default() += 1;
+        for reason in &reasons[i] {
+            *r.rejections.entry(reason_class(reason)).or_default() += 1;
         }
     }
     let bins = 20;
@@ -266,7 +286,7 @@ pub fn dataset_stats(dir: &Path) -> Result<StatsReport, StatsError> {
         let _ = writeln!(t, "{},{n}", csv_field(k));
     }
     put("cases_by_split.csv", t)?;
-    let mut t = String::from("reason,cases\n");
+    let mut t = String::from("reason,attempts\n");
     for (k, n) in &r.rejections {
         let _ = writeln!(t, "{},{n}", csv_field(k));
     }

@@ -847,7 +847,7 @@ fn failed_cases_are_recorded_and_exit_2() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let reasons = std::fs::read_to_string(out.join("stats/rejections.csv")).unwrap();
     assert!(
-        reasons.lines().nth(1).is_some_and(|l| l.ends_with(",2")),
+        reasons.lines().nth(1).is_some_and(|l| l.ends_with(",4")),
         "{reasons}"
     );
 }

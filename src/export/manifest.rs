@@ -149,7 +149,7 @@ pub fn cases_frame(
             .collect::<Vec<f64>>()
     };
     let n = records.len();
-    df!(
+    let mut df = df!(
         "case_id" => u(&|r| r.case_id),
         "seed" => records.iter().map(|r| r.seed).collect::<Vec<u64>>(),
         "status" => s(&|r| r.status.clone()),
@@ -190,7 +190,21 @@ pub fn cases_frame(
         "config_hash" => vec![run.config_hash.clone(); n],
         "rules_hash" => vec![run.rules_hash.clone(); n],
         "tool_version" => s(&|r| r.tool_version.clone()),
-    )
+    )?;
+    let reasons: Vec<Series> = records
+        .iter()
+        .map(|r| Series::new("".into(), r.rejections.as_slice()))
+        .collect();
+    let list = if reasons.is_empty() {
+        Series::new_empty(
+            "rejection_reasons".into(),
+            &DataType::List(Box::new(DataType::String)),
+        )
+    } else {
+        Series::new("rejection_reasons".into(), reasons)
+    };
+    df.with_column(list.into())?;
+    Ok(df)
 }
 
 /// The `fragments.parquet` table for `records` with their `splits`.
