@@ -409,6 +409,7 @@ impl Plan {
             run: RunColumns {
                 config_hash,
                 rules_hash,
+                intact: cfg.output.intact,
             },
         })
     }
@@ -1128,7 +1129,11 @@ fn write_assembly(out: &Path, records: &[CaseRecord], splits: &[String]) -> Resu
             .fragments
             .iter()
             .enumerate()
-            .filter_map(|(k, f)| f.files.first().map(|src| (src, k)))
+            .filter_map(|(k, f)| {
+                // OBJ when written (what most assembly loaders read), else the first format.
+                let obj = f.files.iter().find(|p| p.ends_with(".obj"));
+                obj.or(f.files.first()).map(|src| (src, k))
+            })
             .map(|(src, k)| {
                 let ext = Path::new(src)
                     .extension()
@@ -1208,6 +1213,7 @@ pub fn merge(
     let run = RunColumns {
         config_hash: info.config_hash.clone(),
         rules_hash: info.rules_hash.clone(),
+        intact: cfg.output.intact,
     };
     std::fs::create_dir_all(out.join("cases")).map_err(|e| werr(out, e))?;
     let _lock = lock_dir(out).map_err(|e| {

@@ -295,6 +295,18 @@ fn manifests_read_back() {
             .get(0)
             .unwrap()
     );
+    let bone_path = cases
+        .column("bone_path")
+        .unwrap()
+        .str()
+        .unwrap()
+        .get(0)
+        .unwrap()
+        .to_string();
+    assert!(
+        out.join(&bone_path).is_file(),
+        "intact bone {bone_path} missing"
+    );
     let timings = read_parquet_rows(&out.join("timings.parquet")).unwrap();
     assert_eq!(timings.height(), 3);
     // Stats read the manifests back.

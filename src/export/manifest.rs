@@ -99,6 +99,8 @@ pub struct RunColumns {
     pub config_hash: String,
     /// Hash of the rule tables (hex), empty when none.
     pub rules_hash: String,
+    /// Whether intact bones are written (`bones/<bone_id>.ply`, the `bone_path` column).
+    pub intact: bool,
 }
 
 /// Wall-clock times of one case (`timings.parquet`).
@@ -163,6 +165,7 @@ pub fn cases_frame(
         "side" => s(&|r| format!("{:?}", r.bone.side).to_lowercase()),
         "sex" => s(&|r| r.bone.sex.map(|x| format!("{x:?}").to_lowercase()).unwrap_or_default()),
         "bone_source" => s(&|r| r.bone.source.clone()),
+        "bone_path" => s(&|r| if run.intact { format!("bones/{}.ply", r.bone.id) } else { String::new() }),
         "bone_length_mm" => f(&|r| r.bone_length_mm),
         "ap_diameter_mm" => f(&|r| param(&r.bone, "ap_diameter")),
         "ml_diameter_mm" => f(&|r| param(&r.bone, "ml_diameter")),
