@@ -480,31 +480,51 @@ fn sample_pattern(ao_type: AoType, cfg: &Config, rng: &mut rand_pcg::Pcg64) -> P
     }
 }
 
+/// The message of a caught panic.
+fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
+    payload
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "unknown panic".into())
+}
+
+/// Try patterns until one fractures. A panic in a stage (a bug, never the
+/// input's fault) is caught and recorded as that attempt's rejection, so one
+/// bad case never stops a run.
 fn run_case(cfg: &Config, bone: &Bone, inputs: &CaseInputs) -> CaseOutcome {
     let mut rejections = Vec::new();
     let [d0, d1] = bone.diaphysis;
     for attempt in 0..cfg.dataset.max_attempts {
-        let mut rng = rand_pcg::Pcg64::seed_from_u64(case_seed(inputs.seed, attempt as u64));
-        let pattern = sample_pattern(inputs.ao_type, cfg, &mut rng);
-        let [a, b] = cfg.patterns.centre_range;
-        let share = if b > a { rng.random_range(a..b) } else { a };
-        let v = d0 + share * (d1 - d0);
-        let placement = Placement {
-            v_center: v,
-            phi0: rng.random_range(0.0..std::f64::consts::TAU),
-            radius: bone.profile_at(v).radius,
-        };
-        match fracture(bone, &pattern, &placement, &cfg.fracture, rng.random()) {
-            Ok(f) => {
+        let tried = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            let mut rng = rand_pcg::Pcg64::seed_from_u64(case_seed(inputs.seed, attempt as u64));
+            let pattern = sample_pattern(inputs.ao_type, cfg, &mut rng);
+            let [a, b] = cfg.patterns.centre_range;
+            let share = if b > a { rng.random_range(a..b) } else { a };
+            let v = d0 + share * (d1 - d0);
+            let placement = Placement {
+                v_center: v,
+                phi0: rng.random_range(0.0..std::f64::consts::TAU),
+                radius: bone.profile_at(v).radius,
+            };
+            fracture(bone, &pattern, &placement, &cfg.fracture, rng.random())
+                .map(|f| (pattern, placement, share, f))
+        }));
+        match tried {
+            Ok(Ok(result)) => {
                 return CaseOutcome {
                     attempts: attempt + 1,
                     rejections,
-                    result: Some((pattern, placement, share, f)),
+                    result: Some(result),
                 };
             }
-            Err(e @ FractureError::Rejected(_)) | Err(e @ FractureError::Invariant(_)) => {
+            Ok(Err(e @ FractureError::Rejected(_))) | Ok(Err(e @ FractureError::Invariant(_))) => {
                 rejections.push(e.to_string())
             }
+            Err(payload) => rejections.push(format!(
+                "internal error (panic): {}",
+                panic_message(payload.as_ref())
+            )),
         }
     }
     CaseOutcome {
