@@ -389,14 +389,26 @@ fn resume_after_kill_at_random_points() {
     let reference_files = visible_files(&reference);
     let out = d.join("out");
     // Kill points spread over (and a little past) one run, fixed pseudo-random jitter.
-    let mut state: u64 = 0x2545_F491_4F6C_DD1D;
+    // BONEFRAC_KILL_SEED explores other kill points; failures print the seed.
+    let seed: u64 = std::env::var("BONEFRAC_KILL_SEED")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0x2545_F491_4F6C_DD1D);
+    eprintln!("kill points from seed {seed}");
+    let mut state = seed;
     let mut kills = 0;
-    for round in 0..8 {
+    let rounds = 10;
+    for round in 0..rounds {
         state = state
             .wrapping_mul(6364136223846793005)
             .wrapping_add(1442695040888963407);
         let jitter = (state >> 33) as f64 / (1u64 << 31) as f64;
-        let delay_ms = 20.0 + (round as f64 + jitter) / 8.0 * (full_ms + 300.0);
+        // Uniform over one run (process start included); every fourth round
+        // starts from an empty folder again, so kills land in every phase.
+        let delay_ms = 5.0 + jitter * (full_ms + 150.0);
+        if round % 4 == 3 {
+            let _ = std::fs::remove_dir_all(&out);
+        }
         let mut child = Command::new(BIN)
             .args([
                 "generate",
@@ -454,7 +466,7 @@ fn resume_after_kill_at_random_points() {
             }
         }
     }
-    eprintln!("{kills} of 8 runs killed");
+    eprintln!("{kills} of {rounds} runs killed");
     assert!(kills > 0, "no run was killed: the kill points are too late");
     let o = generate(&cfg, &out, &["--resume"]);
     let s = summary(&o);
