@@ -875,3 +875,43 @@ fn failed_cases_are_recorded_and_exit_2() {
         "{reasons}"
     );
 }
+
+#[test]
+fn bones_and_types_are_drawn_by_weight() {
+    let d = scratch("bones");
+    let cfg = write_config(
+        &d,
+        6,
+        "[[bones]]\nspec = \"femur\"\n[[bones]]\nspec = \"tibia\"\nweight = 2.0\n[patterns]\ntypes = [{ type = \"A3\", weight = 1 }]\n",
+    );
+    let out = d.join("out");
+    generate(&cfg, &out, &[]);
+    assert!(
+        out.join("bones/femur_shaft.ply").is_file() && out.join("bones/tibia_shaft.ply").is_file()
+    );
+    let cases = read_parquet_rows(&out.join("cases.parquet")).unwrap();
+    let bones: Vec<&str> = cases
+        .column("bone")
+        .unwrap()
+        .str()
+        .unwrap()
+        .iter()
+        .flatten()
+        .collect();
+    let codes: Vec<&str> = cases
+        .column("ao_code")
+        .unwrap()
+        .str()
+        .unwrap()
+        .iter()
+        .flatten()
+        .collect();
+    assert!(
+        bones.contains(&"femur") && bones.contains(&"tibia"),
+        "{bones:?}"
+    );
+    for (b, c) in bones.iter().zip(&codes) {
+        let segment = if *b == "femur" { "32" } else { "42" };
+        assert_eq!(*c, format!("{segment}A3"));
+    }
+}
