@@ -854,6 +854,22 @@ pub fn generate(
             write_if_changed(&p, &bytes).map_err(|e| werr(&p, e))?;
         }
     }
+    // Intact bones of an earlier config (or all of them, when no longer asked for) go.
+    if let Ok(rd) = std::fs::read_dir(out.join("bones")) {
+        let want: BTreeSet<String> = if cfg.output.intact {
+            plan.bones
+                .iter()
+                .map(|b| format!("{}.ply", b.bone.meta.id))
+                .collect()
+        } else {
+            BTreeSet::new()
+        };
+        for e in rd.flatten() {
+            if !want.contains(e.file_name().to_string_lossy().as_ref()) {
+                let _ = std::fs::remove_file(e.path());
+            }
+        }
+    }
     progress.start(ids.len() as u32);
     let results: Vec<(JournalEntry, bool)> = ids
         .par_iter()
