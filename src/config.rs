@@ -19,9 +19,13 @@ pub const EMBEDDED_DEFAULT: &str = include_str!("../configs/quickstart.toml");
 pub struct Config {
     /// Name, output folder, size and seed.
     pub dataset: DatasetConfig,
-    /// The bone to fracture.
+    /// The procedural shaft every bone spec is built from (and the only bone when `bones` is empty).
     #[serde(default)]
     pub bone: ShaftParams,
+    /// Bones to draw from, with weights (`[[bones]] spec = "femur", weight = 1.0`).
+    /// Default value: empty, meaning the `[bone]` section alone.
+    #[serde(default)]
+    pub bones: Vec<BoneEntry>,
     /// Which fracture types to sample, and their sampler parameters.
     #[serde(default)]
     pub patterns: PatternConfig,
@@ -51,6 +55,98 @@ pub struct DatasetConfig {
     /// Attempts per case before it is recorded as failed (each rejection draws a new pattern). Default value: 20.
     #[serde(default = "default_attempts")]
     pub max_attempts: u32,
+    /// Train / validation / test fractions.
+    #[serde(default)]
+    pub splits: SplitConfig,
+    /// Rule-table folder: every file in it is hashed into each case's input
+    /// hash and the `rules_hash` column. Default value: none.
+    #[serde(default)]
+    pub rules: Option<PathBuf>,
+}
+
+/// Train / validation / test fractions; they must add up to 1.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct SplitConfig {
+    /// Share of the cases in `train`. Default value: 0.8.
+    pub train: f64,
+    /// Share of the cases in `val`. Default value: 0.1.
+    pub val: f64,
+    /// Share of the cases in `test`. Default value: 0.1.
+    pub test: f64,
+    /// Apply the fractions within each AO/OTA type. Default value: true.
+    pub stratify: bool,
+    /// Assign whole bone instances to one split, so no bone is shared across
+    /// splits (the fractions then count bones, not cases). Default value: false.
+    pub by_bone: bool,
+}
+
+impl Default for SplitConfig {
+    fn default() -> Self {
+        SplitConfig {
+            train: 0.8,
+            val: 0.1,
+            test: 0.1,
+            stratify: true,
+            by_bone: false,
+        }
+    }
+}
+
+/// One bone to draw cases on.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct BoneEntry {
+    /// What bone: a procedural kind (`femur`, `tibia`, …). Resolved by
+    /// `pipeline::resolve_bone`.
+    pub spec: String,
+    /// Relative weight of this bone among `bones`. Unitless. Default value: 1.
+    #[serde(default = "default_weight")]
+    pub weight: f64,
+}
+
+fn default_weight() -> f64 {
+    1.0
+}
+
+/// An AO/OTA type in the type mix: a bare code (`"A3"`, weight 1) or `{ type = "A3", weight = 2 }`.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(untagged)]
+pub enum TypeEntry {
+    /// A code with weight 1.
+    Code(String),
+    /// A code with a weight.
+    Weighted(WeightedType),
+}
+
+/// An AO/OTA type with a relative weight.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct WeightedType {
+    /// The AO/OTA 2018 code without segment (`A3`).
+    #[serde(rename = "type")]
+    pub ao_type: String,
+    /// Relative weight. Unitless. Default value: 1.
+    #[serde(default = "default_weight")]
+    pub weight: f64,
+}
+
+impl TypeEntry {
+    /// The code as written.
+    pub fn code(&self) -> &str {
+        match self {
+            TypeEntry::Code(c) => c,
+            TypeEntry::Weighted(w) => &w.ao_type,
+        }
+    }
+
+    /// The relative weight.
+    pub fn weight(&self) -> f64 {
+        match self {
+            TypeEntry::Code(_) => 1.0,
+            TypeEntry::Weighted(w) => w.weight,
+        }
+    }
 }
 
 fn default_cases() -> u32 {
@@ -64,8 +160,8 @@ fn default_attempts() -> u32 {
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct PatternConfig {
-    /// AO/OTA types to draw from, uniformly. Default value: `["A3"]`.
-    pub types: Vec<String>,
+    /// AO/OTA types to draw from, each a code (weight 1) or `{ type, weight }`. Default value: `["A3"]`.
+    pub types: Vec<TypeEntry>,
     /// Parameters of the A3 transverse sampler.
     pub transverse: TransverseParams,
     /// Fracture centre range as a share of the diaphysis, from its proximal end. Default value: [0.2, 0.8].
@@ -75,7 +171,7 @@ pub struct PatternConfig {
 impl Default for PatternConfig {
     fn default() -> Self {
         PatternConfig {
-            types: vec!["A3".into()],
+            types: vec![TypeEntry::Code("A3".into())],
             transverse: TransverseParams::default(),
             centre_range: [0.2, 0.8],
         }
@@ -88,8 +184,14 @@ impl Default for PatternConfig {
 pub struct OutputConfig {
     /// Mesh formats for the fragments. Default value: `["ply"]`.
     pub formats: Vec<Format>,
-    /// Also write the intact bone. Default value: false.
+    /// Also write the intact bone (`bones/<bone_id>.ply`). Default value: false.
     pub intact: bool,
+    /// Points sampled per fragment (area-weighted, with normals and labels,
+    /// written as `points_NN_<role>.ply`); 0 = no point clouds. Default value: 0.
+    pub points_per_fragment: u32,
+    /// Also write the fracture-assembly layout (`assembly/<case>/piece_i.<ext>`
+    /// in assembled pose, `assembly/{train,val,test}.txt`). Default value: false.
+    pub assembly: bool,
 }
 
 impl Default for OutputConfig {
@@ -97,6 +199,8 @@ impl Default for OutputConfig {
         OutputConfig {
             formats: vec![Format::Ply],
             intact: false,
+            points_per_fragment: 0,
+            assembly: false,
         }
     }
 }
@@ -198,7 +302,15 @@ impl Config {
                 "list at least one AO/OTA type".into(),
             ));
         }
-        for t in &self.patterns.types {
+        for entry in &self.patterns.types {
+            let t = entry.code();
+            let w = entry.weight();
+            if !(w.is_finite() && w > 0.0) {
+                return Err(bad(
+                    "patterns.types",
+                    format!("type {t}: weight {w} must be positive"),
+                ));
+            }
             match AoType::parse(t) {
                 Some(AoType::A3) => {}
                 Some(other) => {
@@ -288,6 +400,45 @@ impl Config {
             ));
         }
         crate::bone::shaft_bone_check(&self.bone).map_err(|e| bad("bone", e.to_string()))?;
+        for (i, b) in self.bones.iter().enumerate() {
+            let field = format!("bones[{i}]");
+            if !(b.weight.is_finite() && b.weight > 0.0) {
+                return Err(bad(&field, format!("weight {} must be positive", b.weight)));
+            }
+            if crate::bone::BoneKind::parse(&b.spec).is_none() {
+                return Err(bad(
+                    &field,
+                    format!(
+                        "spec '{}' is not a bone kind (femur, tibia, fibula, humerus, radius, ulna)",
+                        b.spec
+                    ),
+                ));
+            }
+        }
+        let s = &self.dataset.splits;
+        for (f, v) in [("train", s.train), ("val", s.val), ("test", s.test)] {
+            if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
+                return Err(bad(
+                    &format!("dataset.splits.{f}"),
+                    format!("{v} must be within [0, 1]"),
+                ));
+            }
+        }
+        if (s.train + s.val + s.test - 1.0).abs() > 1e-9 {
+            return Err(bad(
+                "dataset.splits",
+                format!(
+                    "train + val + test = {} must be 1",
+                    s.train + s.val + s.test
+                ),
+            ));
+        }
+        if self.output.points_per_fragment > 10_000_000 {
+            return Err(bad(
+                "output.points_per_fragment",
+                "must be at most 10,000,000".into(),
+            ));
+        }
         Ok(())
     }
 

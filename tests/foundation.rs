@@ -293,9 +293,9 @@ fn quickstart_run_writes_meshes_and_manifests() {
     let out = dir.path().join("qs");
     struct Quiet;
     impl bonefrac::pipeline::Progress for Quiet {
-        fn case_done(&self, _: u32, _: bool, _: u32) {}
+        fn case_done(&self, _: &bonefrac::pipeline::CaseEvent) {}
     }
-    let s = bonefrac::pipeline::generate(&cfg, &out, &Quiet).unwrap();
+    let s = bonefrac::pipeline::generate(&cfg, &out, &Default::default(), &Quiet).unwrap();
     assert_eq!(s.ok, cfg.dataset.cases);
     let frags = bonefrac::export::read_parquet_rows(&out.join("fragments.parquet")).unwrap();
     let cases = bonefrac::export::read_parquet_rows(&out.join("cases.parquet")).unwrap();

@@ -47,11 +47,10 @@ def main(root: Path) -> int:
               f"(relative {rel:.2e})")
         if rel > 1e-6:
             failures += 1
-    intact_path = root / "intact_bone.ply"
-    if intact_path.exists():
+    for intact_path in sorted((root / "bones").glob("*.ply")):
         m = trimesh.load(intact_path, process=False, force="mesh")
-        assert m.is_watertight and m.is_winding_consistent, "intact bone not watertight"
-        print(f"intact bone: {len(m.faces)} faces, volume {m.volume:.3f}")
+        assert m.is_watertight and m.is_winding_consistent, f"{intact_path} not watertight"
+        print(f"intact bone {intact_path.name}: {len(m.faces)} faces, volume {m.volume:.3f}")
     print("FAILED" if failures else "ok")
     return 1 if failures else 0
 
