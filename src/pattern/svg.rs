@@ -44,27 +44,40 @@ pub fn pattern_svg(pattern: &Pattern, radius_mm: f64) -> String {
             },
             pattern.ao_type.code()
         );
-        // Shade regions on a grid of cells.
-        let (nx, ny) = (120usize, 60usize);
+        // Shade regions on a grid of cells, runs of one region merged per row.
+        let (nx, ny) = (160usize, 60usize);
         let mut sums = vec![(0.0, 0.0, 0usize); pattern.regions.len()];
-        for i in 0..nx {
-            for j in 0..ny {
-                let x = (i as f64 + 0.5) / nx as f64;
-                let y = ylo + (j as f64 + 0.5) / ny as f64 * (yhi - ylo);
-                let r = pattern.region_at(layer, x, y) as usize;
-                let _ = writeln!(
-                    s,
-                    r#"<rect x="{:.2}" y="{:.2}" width="{:.2}" height="{:.2}" fill="{}"/>"#,
-                    ml + i as f64 / nx as f64 * w,
-                    top + j as f64 / ny as f64 * h,
-                    w / nx as f64 + 0.3,
-                    h / ny as f64 + 0.3,
-                    COLOURS[r % COLOURS.len()]
-                );
-                if let Some(acc) = sums.get_mut(r) {
-                    acc.0 += px(x);
-                    acc.1 += py(y);
-                    acc.2 += 1;
+        for j in 0..ny {
+            let y = ylo + (j as f64 + 0.5) / ny as f64 * (yhi - ylo);
+            let mut run_start = 0usize;
+            let mut run_region = usize::MAX;
+            for i in 0..=nx {
+                let r = if i < nx {
+                    let x = (i as f64 + 0.5) / nx as f64;
+                    let r = pattern.region_at(layer, x, y) as usize;
+                    if let Some(acc) = sums.get_mut(r) {
+                        acc.0 += px(x);
+                        acc.1 += py(y);
+                        acc.2 += 1;
+                    }
+                    r
+                } else {
+                    usize::MAX
+                };
+                if r != run_region {
+                    if run_region != usize::MAX {
+                        let _ = writeln!(
+                            s,
+                            r#"<rect x="{:.1}" y="{:.1}" width="{:.1}" height="{:.1}" fill="{}"/>"#,
+                            ml + run_start as f64 / nx as f64 * w,
+                            top + j as f64 / ny as f64 * h,
+                            (i - run_start) as f64 / nx as f64 * w + 0.4,
+                            h / ny as f64 + 0.4,
+                            COLOURS[run_region % COLOURS.len()]
+                        );
+                    }
+                    run_start = i;
+                    run_region = r;
                 }
             }
         }
