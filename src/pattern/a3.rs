@@ -91,5 +91,7 @@ pub fn sample_transverse<R: Rng + ?Sized>(p: &TransverseParams, rng: &mut R) -> 
             ("bevel_r".into(), bevel),
             ("phase_turns".into(), phase),
         ],
+        bone: None,
+        centre: None,
     }
 }

@@ -10,10 +10,22 @@
 //! the proximal main fragment, the region above (y → +∞) the distal one.
 
 mod a3;
+pub mod classify;
+pub mod cli;
+mod geom;
+pub mod rules;
+pub mod sample;
 mod svg;
+pub mod topology;
+pub mod validate;
 
 pub use a3::{TransverseParams, sample_transverse};
+pub use classify::{Classification, classify};
+pub use rules::{Rules, RulesError};
+pub use sample::{Engine, SampleError, sample_pattern, sample_valid};
 pub use svg::pattern_svg;
+pub use topology::check_topology;
+pub use validate::{Measures, Violation, measure, validate};
 
 use serde::{Deserialize, Serialize};
 
@@ -59,7 +71,17 @@ impl AoType {
     /// Parse a 2018 code (`A3`) or an older Müller name mapped to its 2018 type
     /// (B1 spiral wedge → B2, C1 spiral complex → C3).
     pub fn parse(s: &str) -> Option<AoType> {
-        let s = s.trim().to_ascii_uppercase();
+        let mut s = s.trim().to_ascii_uppercase();
+        // Accept a full code with its segment and zone (`32A3`, `42-B2`, `12A1(b)`).
+        if let Some(i) = s.find('(') {
+            s.truncate(i);
+        }
+        for seg in ["4F2", "2R2", "2U2", "32", "42", "12"] {
+            if let Some(rest) = s.strip_prefix(seg) {
+                s = rest.trim_start_matches('-').to_string();
+                break;
+            }
+        }
         Some(match s.as_str() {
             "A1" => AoType::A1,
             "A2" => AoType::A2,
@@ -157,6 +179,81 @@ pub struct Pattern {
     /// Sampling parameters, for the record (name, value; units in the name).
     #[serde(default)]
     pub params: Vec<(String, f64)>,
+    /// The bone it was sampled for, if known.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bone: Option<crate::bone::BoneKind>,
+    /// Position of the fracture centre along the diaphysis: 0 at its proximal
+    /// end, 1 at its distal end (unitless), if known. The zone is read from it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub centre: Option<f64>,
+}
+
+/// The third of the diaphysis the fracture centre lies in.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Zone {
+    /// Proximal third: qualifier (a) for A/B types, (i) for C.
+    Proximal,
+    /// Middle third: (b) or (j).
+    Middle,
+    /// Distal third: (c) or (k).
+    Distal,
+}
+
+impl Zone {
+    /// Every zone, proximal to distal.
+    pub const ALL: [Zone; 3] = [Zone::Proximal, Zone::Middle, Zone::Distal];
+
+    /// Lower-case name, as in the tables.
+    pub fn name(self) -> &'static str {
+        match self {
+            Zone::Proximal => "proximal",
+            Zone::Middle => "middle",
+            Zone::Distal => "distal",
+        }
+    }
+
+    /// Parse a lower-case name.
+    pub fn parse(s: &str) -> Option<Zone> {
+        Zone::ALL
+            .into_iter()
+            .find(|z| z.name() == s.trim().to_ascii_lowercase())
+    }
+
+    /// The zone of a centre position along the diaphysis (0 proximal … 1 distal), by thirds.
+    pub fn of_position(t: f64) -> Option<Zone> {
+        if !t.is_finite() || !(-1e-9..=1.0 + 1e-9).contains(&t) {
+            return None;
+        }
+        Some(if t < 1.0 / 3.0 {
+            Zone::Proximal
+        } else if t < 2.0 / 3.0 {
+            Zone::Middle
+        } else {
+            Zone::Distal
+        })
+    }
+
+    /// The AO/OTA 2018 qualifier letter: a/b/c for A and B types, i/j/k for C.
+    pub fn qualifier(self, ao: AoType) -> char {
+        let c = matches!(ao, AoType::C2 | AoType::C3);
+        match (self, c) {
+            (Zone::Proximal, false) => 'a',
+            (Zone::Middle, false) => 'b',
+            (Zone::Distal, false) => 'c',
+            (Zone::Proximal, true) => 'i',
+            (Zone::Middle, true) => 'j',
+            (Zone::Distal, true) => 'k',
+        }
+    }
+}
+
+/// The full AO/OTA code of a bone, type and optional zone: `32A3(b)`.
+pub fn full_code(bone: crate::bone::BoneKind, ao: AoType, zone: Option<Zone>) -> String {
+    match zone {
+        Some(z) => format!("{}{}({})", bone.ao_segment(), ao.code(), z.qualifier(ao)),
+        None => format!("{}{}", bone.ao_segment(), ao.code()),
+    }
 }
 
 impl Edge {

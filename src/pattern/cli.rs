@@ -1,0 +1,1 @@
+//! Pattern-only runs (placeholder, filled in below).
