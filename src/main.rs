@@ -41,6 +41,16 @@ enum Command {
         #[command(subcommand)]
         command: MeshCommand,
     },
+    /// Pattern-only runs: sample, report, check a pattern file.
+    Patterns {
+        #[command(subcommand)]
+        command: bonefrac::pattern::cli::PatternsCommand,
+    },
+    /// Rule tables (forensic_rules/).
+    Rules {
+        #[command(subcommand)]
+        command: bonefrac::pattern::cli::RulesCommand,
+    },
 }
 
 #[derive(Subcommand)]
@@ -133,6 +143,8 @@ fn run(cli: Cli) -> Result<ExitCode> {
             eprintln!("{}: ok", file.display());
             Ok(ExitCode::SUCCESS)
         }
+        Command::Patterns { command } => Ok(bonefrac::pattern::cli::run_patterns(command)?),
+        Command::Rules { command } => Ok(bonefrac::pattern::cli::run_rules(command)?),
         Command::Mesh { command: MeshCommand::Check { file } } => {
             let mesh = read_mesh(&file)?;
             let report = check_mesh(&mesh, &CheckOptions::default());
