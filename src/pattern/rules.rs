@@ -471,22 +471,21 @@ struct Reader<'a> {
 }
 
 impl Reader<'_> {
-    fn issue(
+    /// An issue at wanted column `i` (its name from the wanted list, its
+    /// number the file's column).
+    fn field(
         &mut self,
         line: u64,
-        col: usize,
+        cols: &[usize],
+        i: usize,
         expected: impl Into<String>,
         found: impl Into<String>,
     ) {
-        let column_name = if col > 0 {
-            self.headers.get(col - 1).cloned().unwrap_or_default()
-        } else {
-            String::new()
-        };
+        let column_name = self.headers.get(i).cloned().unwrap_or_default();
         self.issues.push(RuleIssue {
             file: self.file.into(),
             line,
-            column: col,
+            column: cols.get(i).copied().unwrap_or(0),
             column_name,
             expected: expected.into(),
             found: found.into(),
@@ -827,20 +826,20 @@ fn parse_sampling(text: &str, issues: &mut Vec<RuleIssue>) -> Vec<SamplingRow> {
     let mut out: Vec<SamplingRow> = Vec::new();
     for (line, f, cols) in rows {
         let n0 = rd.issues.len();
-        let c = |i: usize| cols[i];
         let bone = parse_bone(&f[0]).unwrap_or_else(|_| {
-            rd.issue(line, c(0), BONES, format!("'{}'", f[0]));
+            rd.field(line, &cols, 0, BONES, format!("'{}'", f[0]));
             None
         });
         let ao = parse_type(&f[1]).unwrap_or_else(|_| {
-            rd.issue(line, c(1), TYPES, format!("'{}'", f[1]));
+            rd.field(line, &cols, 1, TYPES, format!("'{}'", f[1]));
             None
         });
         let unit = PARAMETERS.iter().find(|p| p.0 == f[2]).map(|p| p.1);
         if unit.is_none() {
-            rd.issue(
+            rd.field(
                 line,
-                c(2),
+                &cols,
+                2,
                 format!(
                     "a known parameter ({})",
                     PARAMETERS
@@ -854,16 +853,17 @@ fn parse_sampling(text: &str, issues: &mut Vec<RuleIssue>) -> Vec<SamplingRow> {
         }
         let kind = DistKind::parse(&f[3]);
         if kind.is_none() {
-            rd.issue(
+            rd.field(
                 line,
-                c(3),
+                &cols,
+                3,
                 "a distribution (const, uniform, normal, lognormal, bernoulli, int_uniform)",
                 format!("'{}'", f[3]),
             );
         }
         let mut num = |i: usize, empty: f64, what: &str| {
             parse_num(&f[i], empty).unwrap_or_else(|_| {
-                rd.issue(line, c(i), what.to_string(), format!("'{}'", f[i]));
+                rd.field(line, &cols, i, what.to_string(), format!("'{}'", f[i]));
                 f64::NAN
             })
         };
@@ -872,35 +872,43 @@ fn parse_sampling(text: &str, issues: &mut Vec<RuleIssue>) -> Vec<SamplingRow> {
         let min = num(6, f64::NEG_INFINITY, "a number or empty");
         let max = num(7, f64::INFINITY, "a number or empty");
         if f[4].is_empty() {
-            rd.issue(line, c(4), "a number", "an empty field");
+            rd.field(line, &cols, 4, "a number", "an empty field");
         }
         if let Some(u) = unit
             && f[8] != u
         {
-            rd.issue(
+            rd.field(
                 line,
-                c(8),
+                &cols,
+                8,
                 format!("unit '{u}' for {}", f[2]),
                 format!("'{}'", f[8]),
             );
         }
         if f[9].is_empty() {
-            rd.issue(
+            rd.field(
                 line,
-                c(9),
+                &cols,
+                9,
                 "a source (a reference, or 'suggested')",
                 "an empty field",
             );
         }
         if min > max {
-            rd.issue(line, c(7), format!("max ≥ min ({min})"), format!("{max}"));
+            rd.field(
+                line,
+                &cols,
+                7,
+                format!("max ≥ min ({min})"),
+                format!("{max}"),
+            );
         }
         let mut dist = None;
         if let Some(k) = kind
             && rd.issues.len() == n0
         {
             let bad = |rd: &mut Reader, col: usize, e: &str, v: f64| {
-                rd.issue(line, c(col), e.to_string(), format!("{v}"))
+                rd.field(line, &cols, col, e.to_string(), format!("{v}"))
             };
             let inner = match k {
                 DistKind::Const => Some(DistInner::Const(p1)),
@@ -959,9 +967,10 @@ fn parse_sampling(text: &str, issues: &mut Vec<RuleIssue>) -> Vec<SamplingRow> {
             .iter()
             .find(|r| r.bone == bone && r.ao_type == ao && r.parameter == f[2])
         {
-            rd.issue(
+            rd.field(
                 line,
-                c(2),
+                &cols,
+                2,
                 format!(
                     "one row per (bone, type, parameter); line {} has it already",
                     prev.line
@@ -1001,32 +1010,33 @@ fn parse_validation(text: &str, issues: &mut Vec<RuleIssue>) -> Vec<ValidationRo
     let mut out: Vec<ValidationRow> = Vec::new();
     for (line, f, cols) in rows {
         let n0 = rd.issues.len();
-        let c = |i: usize| cols[i];
         if f[0].is_empty()
             || !f[0]
                 .chars()
                 .all(|ch| ch.is_ascii_alphanumeric() || ch == '_' || ch == '.' || ch == '-')
         {
-            rd.issue(
+            rd.field(
                 line,
-                c(0),
+                &cols,
+                0,
                 "a rule id (letters, digits, _ . -)",
                 format!("'{}'", f[0]),
             );
         }
         let bone = parse_bone(&f[1]).unwrap_or_else(|_| {
-            rd.issue(line, c(1), BONES, format!("'{}'", f[1]));
+            rd.field(line, &cols, 1, BONES, format!("'{}'", f[1]));
             None
         });
         let ao = parse_type(&f[2]).unwrap_or_else(|_| {
-            rd.issue(line, c(2), TYPES, format!("'{}'", f[2]));
+            rd.field(line, &cols, 2, TYPES, format!("'{}'", f[2]));
             None
         });
         let unit = MEASURES.iter().find(|m| m.0 == f[3]).map(|m| m.1);
         if unit.is_none() {
-            rd.issue(
+            rd.field(
                 line,
-                c(3),
+                &cols,
+                3,
                 format!(
                     "a known measure ({})",
                     MEASURES.iter().map(|m| m.0).collect::<Vec<_>>().join(", ")
@@ -1035,33 +1045,41 @@ fn parse_validation(text: &str, issues: &mut Vec<RuleIssue>) -> Vec<ValidationRo
             );
         }
         let min = parse_num(&f[4], f64::NEG_INFINITY).unwrap_or_else(|_| {
-            rd.issue(line, c(4), "a number or empty", format!("'{}'", f[4]));
+            rd.field(line, &cols, 4, "a number or empty", format!("'{}'", f[4]));
             f64::NAN
         });
         let max = parse_num(&f[5], f64::INFINITY).unwrap_or_else(|_| {
-            rd.issue(line, c(5), "a number or empty", format!("'{}'", f[5]));
+            rd.field(line, &cols, 5, "a number or empty", format!("'{}'", f[5]));
             f64::NAN
         });
         if f[4].is_empty() && f[5].is_empty() {
-            rd.issue(line, c(4), "a min or a max", "both empty");
+            rd.field(line, &cols, 4, "a min or a max", "both empty");
         }
         if min > max {
-            rd.issue(line, c(5), format!("max ≥ min ({min})"), format!("{max}"));
+            rd.field(
+                line,
+                &cols,
+                5,
+                format!("max ≥ min ({min})"),
+                format!("{max}"),
+            );
         }
         if let Some(u) = unit
             && f[6] != u
         {
-            rd.issue(
+            rd.field(
                 line,
-                c(6),
+                &cols,
+                6,
                 format!("unit '{u}' for {}", f[3]),
                 format!("'{}'", f[6]),
             );
         }
         if f[7].is_empty() {
-            rd.issue(
+            rd.field(
                 line,
-                c(7),
+                &cols,
+                7,
                 "a source (a reference, or 'suggested')",
                 "an empty field",
             );
@@ -1073,9 +1091,10 @@ fn parse_validation(text: &str, issues: &mut Vec<RuleIssue>) -> Vec<ValidationRo
             .iter()
             .find(|r| r.bone == bone && r.ao_type == ao && r.rule_id == f[0])
         {
-            rd.issue(
+            rd.field(
                 line,
-                c(0),
+                &cols,
+                0,
                 format!(
                     "one row per (rule_id, bone, type); line {} has it already",
                     prev.line
@@ -1110,17 +1129,17 @@ fn parse_frequencies(text: &str, issues: &mut Vec<RuleIssue>) -> Vec<FrequencyRo
     let mut out: Vec<FrequencyRow> = Vec::new();
     for (line, f, cols) in rows {
         let n0 = rd.issues.len();
-        let c = |i: usize| cols[i];
         let bone = parse_bone(&f[0]).unwrap_or_else(|_| {
-            rd.issue(line, c(0), BONES, format!("'{}'", f[0]));
+            rd.field(line, &cols, 0, BONES, format!("'{}'", f[0]));
             None
         });
         match f[1].as_str() {
             "type" => {
                 if AoType::parse(&f[2]).is_none() {
-                    rd.issue(
+                    rd.field(
                         line,
-                        c(2),
+                        &cols,
+                        2,
                         "an AO/OTA type (A1 A2 A3 B2 B3 C2 C3, or Müller B1 C1)",
                         format!("'{}'", f[2]),
                     );
@@ -1128,27 +1147,29 @@ fn parse_frequencies(text: &str, issues: &mut Vec<RuleIssue>) -> Vec<FrequencyRo
             }
             "zone" => {
                 if Zone::parse(&f[2]).is_none() {
-                    rd.issue(
+                    rd.field(
                         line,
-                        c(2),
+                        &cols,
+                        2,
                         "a zone (proximal, middle, distal)",
                         format!("'{}'", f[2]),
                     );
                 }
             }
-            other => rd.issue(line, c(1), "'type' or 'zone'", format!("'{other}'")),
+            other => rd.field(line, &cols, 1, "'type' or 'zone'", format!("'{other}'")),
         }
         let share = match parse_num(&f[3], f64::NAN) {
             Ok(v) if v.is_finite() && v >= 0.0 => v,
             _ => {
-                rd.issue(line, c(3), "a share ≥ 0", format!("'{}'", f[3]));
+                rd.field(line, &cols, 3, "a share ≥ 0", format!("'{}'", f[3]));
                 0.0
             }
         };
         if f[4].is_empty() {
-            rd.issue(
+            rd.field(
                 line,
-                c(4),
+                &cols,
+                4,
                 "a source (a reference, or 'suggested')",
                 "an empty field",
             );
@@ -1160,9 +1181,10 @@ fn parse_frequencies(text: &str, issues: &mut Vec<RuleIssue>) -> Vec<FrequencyRo
             .iter()
             .find(|r| r.bone == bone && r.kind == f[1] && r.key == f[2])
         {
-            rd.issue(
+            rd.field(
                 line,
-                c(2),
+                &cols,
+                2,
                 format!(
                     "one row per (bone, kind, key); line {} has it already",
                     prev.line
