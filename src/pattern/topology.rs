@@ -106,7 +106,14 @@ pub fn check_topology(p: &Pattern) -> Vec<Violation> {
 fn stacking(p: &Pattern, layer: Layer, out: &mut Vec<Violation>) {
     let mut xs: Vec<Crossing> = Vec::with_capacity(PROBES * 2);
     probe_crossings(p, layer, PROBES, &mut xs);
-    xs.sort_by(|a, b| a.probe.cmp(&b.probe).then(a.y.total_cmp(&b.y)));
+    let mut count = [0u32; PROBES];
+    for c in &xs {
+        count[c.probe as usize] += 1;
+    }
+    // One line at every probe (a simple fracture): nothing to sort.
+    if count.iter().any(|&c| c > 1) {
+        xs.sort_unstable_by(|a, b| a.probe.cmp(&b.probe).then(a.y.total_cmp(&b.y)));
+    }
     let mut i = 0;
     while i < xs.len() {
         let probe = xs[i].probe;
@@ -132,10 +139,8 @@ fn stacking(p: &Pattern, layer: Layer, out: &mut Vec<Violation>) {
         }
         i = j;
     }
-    let present: Vec<u32> = (0..PROBES as u32)
-        .filter(|pr| !xs.iter().any(|c| c.probe == *pr))
-        .collect();
-    if let Some(pr) = present.first() {
+    let present: Option<u32> = count.iter().position(|c| *c == 0).map(|k| k as u32);
+    if let Some(pr) = present.as_ref() {
         out.push(v(
             "topology.regions",
             format!(
@@ -194,10 +199,52 @@ fn range(l: &[P2]) -> (f64, f64) {
         })
 }
 
+type Seg = (f64, f64, P2, P2);
+
+/// Does a segment of `a` cross one of `b` shifted by `sh` turns? Both sorted
+/// by their lower x; `both_mono`: both lines x-monotone (merge in O(n + m)).
+fn pair_cross(a: &[Seg], b: &[Seg], sh: f64, both_mono: bool) -> bool {
+    let shifted = |s: &Seg| {
+        (
+            s.0 + sh,
+            s.1 + sh,
+            [s.2[0] + sh, s.2[1]],
+            [s.3[0] + sh, s.3[1]],
+        )
+    };
+    if both_mono {
+        let (mut ia, mut ib) = (0, 0);
+        while ia < a.len() && ib < b.len() {
+            let (sa, sb) = (&a[ia], shifted(&b[ib]));
+            if sa.1 >= sb.0 && sb.1 >= sa.0 && cross(sa.2, sa.3, sb.2, sb.3) {
+                return true;
+            }
+            if sa.1 < sb.1 { ia += 1 } else { ib += 1 }
+        }
+        false
+    } else {
+        a.iter().any(|sa| {
+            b.iter().any(|sb| {
+                let sb = shifted(sb);
+                sb.0 <= sa.1 && sa.0 <= sb.1 && cross(sa.2, sa.3, sb.2, sb.3)
+            })
+        })
+    }
+}
+
 fn crossings(p: &Pattern, layer: Layer, out: &mut Vec<Violation>) {
     let lines: Vec<&[P2]> = p.edges.iter().map(|e| e.line(layer)).collect();
     let mono: Vec<bool> = lines.iter().map(|l| monotone(l)).collect();
     let ranges: Vec<(f64, f64)> = lines.iter().map(|l| range(l)).collect();
+    let segs: Vec<Vec<Seg>> = if lines.len() > 1 {
+        lines
+            .iter()
+            .zip(&mono)
+            .map(|(l, m)| sorted_segments(l, 0.0, *m))
+            .collect()
+    } else {
+        Vec::new()
+    };
     for i in 0..lines.len() {
         // Self-intersection: an x-monotone line spanning at most one turn is simple.
         if !mono[i] || ranges[i].1 - ranges[i].0 > 1.0 + 1e-9 {
@@ -236,34 +283,8 @@ fn crossings(p: &Pattern, layer: Layer, out: &mut Vec<Violation>) {
             let (ri, rj) = (ranges[i], ranges[j]);
             let s0 = (ri.0 - rj.1).ceil() as i64;
             let s1 = (ri.1 - rj.0).floor() as i64;
-            let mut hit = false;
-            for s in s0..=s1 {
-                let a = sorted_segments(lines[i], 0.0, mono[i]);
-                let b = sorted_segments(lines[j], s as f64, mono[j]);
-                if mono[i] && mono[j] {
-                    let (mut ia, mut ib) = (0, 0);
-                    while ia < a.len() && ib < b.len() {
-                        let (sa, sb) = (&a[ia], &b[ib]);
-                        if sa.1 >= sb.0 && sb.1 >= sa.0 && cross(sa.2, sa.3, sb.2, sb.3) {
-                            hit = true;
-                            break;
-                        }
-                        if sa.1 < sb.1 { ia += 1 } else { ib += 1 }
-                    }
-                } else {
-                    'outer: for sa in &a {
-                        for sb in &b {
-                            if sb.0 <= sa.1 && sa.0 <= sb.1 && cross(sa.2, sa.3, sb.2, sb.3) {
-                                hit = true;
-                                break 'outer;
-                            }
-                        }
-                    }
-                }
-                if hit {
-                    break;
-                }
-            }
+            let both = mono[i] && mono[j];
+            let hit = (s0..=s1).any(|sh| pair_cross(&segs[i], &segs[j], sh as f64, both));
             if hit {
                 out.push(v(
                     "topology.crossing",

@@ -223,7 +223,7 @@ pub fn measure(p: &Pattern, radius_mm: f64) -> Measures {
     }
     m.complete_lines = count.iter().copied().min().unwrap_or(0) as usize;
     if count.iter().any(|&c| c >= 2) {
-        xs.sort_by(|a, b| a.probe.cmp(&b.probe).then(a.y.total_cmp(&b.y)));
+        xs.sort_unstable_by(|a, b| a.probe.cmp(&b.probe).then(a.y.total_cmp(&b.y)));
         for w in xs.windows(2) {
             if w[0].probe == w[1].probe && !share_node(p, w[0].edge, w[1].edge) {
                 m.min_gap_r = m.min_gap_r.min(w[1].y - w[0].y);
@@ -283,38 +283,40 @@ impl Check {
     }
 }
 
+/// The values of measure `measure` (an index into [`MEASURES`], whose order
+/// this match follows; a unit test pins it).
 fn values(m: &Measures, measure: usize, f: &mut dyn FnMut(Option<usize>, f64)) {
-    match MEASURES[measure].0 {
-        "fragments" => f(None, m.fragments as f64),
-        "edges" => f(None, m.edges as f64),
-        "complete_lines" => f(None, m.complete_lines as f64),
-        "line_length_r" => m
+    match measure {
+        0 => f(None, m.fragments as f64),
+        1 => f(None, m.edges as f64),
+        2 => f(None, m.complete_lines as f64),
+        3 => m
             .line_length_r
             .iter()
             .enumerate()
             .for_each(|(i, v)| f(Some(i), *v)),
-        "line_length_mm" => m
+        4 => m
             .line_length_mm
             .iter()
             .enumerate()
             .for_each(|(i, v)| f(Some(i), *v)),
-        "total_line_length_r" => f(None, m.total_line_length_r),
-        "fragment_area_r2" => m
+        5 => f(None, m.total_line_length_r),
+        6 => m
             .fragment_area_r2
             .iter()
             .enumerate()
             .for_each(|(i, v)| f(Some(i + 2), *v)),
-        "fragment_centroid_r" => m
+        7 => m
             .fragment_centroid_r
             .iter()
             .enumerate()
             .for_each(|(i, v)| f(Some(i + 2), *v)),
-        "axial_extent_r" => f(None, m.axial_extent_r),
-        "contact_share" => f(None, m.contact_share),
-        "bevel_r" => f(None, m.bevel_r),
-        "line_angle_deg" => f(None, m.line_angle_deg),
-        "spiral_rise_r" => f(None, m.spiral_rise_r),
-        "min_gap_r" => f(None, m.min_gap_r),
+        8 => f(None, m.axial_extent_r),
+        9 => f(None, m.contact_share),
+        10 => f(None, m.bevel_r),
+        11 => f(None, m.line_angle_deg),
+        12 => f(None, m.spiral_rise_r),
+        13 => f(None, m.min_gap_r),
         _ => {}
     }
 }
@@ -358,5 +360,34 @@ pub fn validate(m: &Measures, checks: &[Check], out: &mut Vec<Violation>) {
                 });
             }
         });
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn measure_indices_follow_the_table() {
+        let names = [
+            "fragments",
+            "edges",
+            "complete_lines",
+            "line_length_r",
+            "line_length_mm",
+            "total_line_length_r",
+            "fragment_area_r2",
+            "fragment_centroid_r",
+            "axial_extent_r",
+            "contact_share",
+            "bevel_r",
+            "line_angle_deg",
+            "spiral_rise_r",
+            "min_gap_r",
+        ];
+        assert_eq!(MEASURES.len(), names.len());
+        for (i, n) in names.iter().enumerate() {
+            assert_eq!(MEASURES[i].0, *n);
+        }
     }
 }
