@@ -93,6 +93,8 @@ fn wedge_pattern(x0: f64, width: f64, height: f64, bevel: f64) -> Pattern {
             },
         ],
         params: vec![],
+        bone: None,
+        centre: None,
     }
 }
 
@@ -176,6 +178,8 @@ fn segmental_two_loops_gives_an_intermediate_fragment() {
             },
         ],
         params: vec![],
+        bone: None,
+        centre: None,
     };
     let f = fracture(&b, &p, &place(&b, 0.5, 1.0), &FractureOptions::default(), 5).unwrap();
     assert_eq!(f.fragments.len(), 3);

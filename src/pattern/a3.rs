@@ -106,5 +106,7 @@ pub fn sample_transverse<R: Rng + ?Sized>(p: &TransverseParams, rng: &mut R) -> 
             ("bevel_r".into(), bevel),
             ("phase_turns".into(), phase),
         ],
+        bone: None,
+        centre: None,
     }
 }
