@@ -1,16 +1,17 @@
 //! Cut + close + perturb on procedural femur shafts of the paper's sizes
-//! (33 k and 335 k triangles) and 1 M, one thread, A3 transverse.
+//! (33 k and 335 k triangles) and 1 M, one thread: an A3 transverse and a
+//! C3 fragmentary pattern from the rule tables.
 //! Run: `cargo bench --bench fracture`.
 
 use bonefrac::bone::{ShaftParams, shaft_bone};
 use bonefrac::fracture::{FractureOptions, Placement, fracture};
-use bonefrac::pattern::{TransverseParams, sample_transverse};
+use bonefrac::pattern::{AoType, Engine, Rules, TransverseParams, sample_transverse};
 use criterion::{Criterion, criterion_group, criterion_main};
 use rand::SeedableRng;
 use std::hint::black_box;
 
 fn bench(c: &mut Criterion) {
-    let mut g = c.benchmark_group("fracture_a3");
+    let mut g = c.benchmark_group("fracture");
     g.sample_size(20);
     for target in [33_000usize, 335_000, 1_000_000] {
         let bone = shaft_bone(&ShaftParams {

@@ -25,7 +25,7 @@ fn main() {
             let v = d0 + (0.35 + 0.3 * p.centre.unwrap_or(0.5)) * (d1 - d0);
             let placement = Placement {
                 v_center: v,
-                phi0: 0.3,
+                phi0: seed as f64 * 2.399,
                 radius: bone.profile_at(v).radius,
             };
             match fracture(&bone, &p, &placement, &FractureOptions::default(), seed) {
