@@ -1,5 +1,5 @@
 //! Run the A3 bench case many times, for a profiler:
-//! `cargo run --release --example profile_fracture -- 335000 50`.
+//! `cargo run --release --example profile_fracture -- 335000 50 [TYPE]`.
 use bonefrac::bone::{ShaftParams, shaft_bone};
 use bonefrac::fracture::{FractureOptions, Placement, fracture};
 use bonefrac::pattern::{TransverseParams, sample_transverse};
@@ -19,16 +19,34 @@ fn main() {
         ..ShaftParams::default()
     })
     .unwrap();
-    let pattern = sample_transverse(
-        &TransverseParams::default(),
-        &mut rand_pcg::Pcg64::seed_from_u64(1),
-    );
+    let ao = std::env::args()
+        .nth(3)
+        .and_then(|t| bonefrac::pattern::AoType::parse(&t));
+    let pattern = match ao {
+        None => sample_transverse(
+            &TransverseParams::default(),
+            &mut rand_pcg::Pcg64::seed_from_u64(1),
+        ),
+        Some(ao) => {
+            let rules = bonefrac::pattern::Rules::embedded().unwrap();
+            let e = bonefrac::pattern::Engine::new(&rules, bone.meta.kind, ao).unwrap();
+            e.sample_valid(&mut rand_pcg::Pcg64::seed_from_u64(1), 200)
+                .unwrap()
+                .0
+        }
+    };
     let v = 0.5 * (bone.diaphysis[0] + bone.diaphysis[1]);
     let placement = Placement {
         v_center: v,
         phi0: 0.4,
         radius: bone.profile_at(v).radius,
     };
+    eprintln!(
+        "pattern {:?}: {} regions, y range {:?}",
+        pattern.ao_type,
+        pattern.regions.len(),
+        pattern.y_range()
+    );
     let mut opts = FractureOptions::default();
     opts.check = false;
     let t = std::time::Instant::now();

@@ -254,7 +254,13 @@ pub fn fracture(
     // One pass over the faces: zone faces per shell; the rest go to the main
     // fragment on their side of the zone.
     let mut zone_faces: [Vec<usize>; 2] = [Vec::new(), Vec::new()];
-    let mut beyond: Vec<usize> = Vec::with_capacity(bone.mesh.triangles.len());
+    let origin = cl.frame_at(placement.v_center).0;
+    let nf = bone.mesh.triangles.len();
+    let mut mains = [
+        FragmentBuilder::new(0, nv, nf / 2, origin),
+        FragmentBuilder::new(1, nv, nf / 2, origin),
+    ];
+    let mut beyond = 0usize;
     for (f, t) in bone.mesh.triangles.iter().enumerate() {
         let layer = match bone.mesh.labels[f] {
             Label::OuterCortex => 0,
@@ -274,7 +280,9 @@ pub fn fracture(
                     "the fracture zone is thinner than a mesh edge: mesh too coarse".into(),
                 ));
             }
-            beyond.push(f);
+            let r = if c.contains(&Class::Proximal) { 0 } else { 1 };
+            mains[r].add(*t, bone.mesh.labels[f], &bone.mesh.positions);
+            beyond += 1;
         }
     }
     let mut cuts = Vec::with_capacity(2);
@@ -391,75 +399,31 @@ pub fn fracture(
         f64::NAN
     };
     let mut fragments = Vec::with_capacity(pattern.regions.len());
-    let mut remap = vec![u32::MAX; positions.len()];
-    // Shell faces bucketed by region once: beyond the zone by side, inside by the cut.
-    let mut by_region: Vec<Vec<([u32; 3], Label)>> = vec![Vec::new(); pattern.regions.len()];
-    for &f in &beyond {
-        let t = bone.mesh.triangles[f];
-        let r = if t.iter().any(|&v| class[v as usize] == Class::Proximal) {
-            0
-        } else {
-            1
-        };
-        by_region[r].push((t, bone.mesh.labels[f]));
+    let [main0, main1] = mains;
+    let mut builders: Vec<FragmentBuilder> = vec![main0, main1];
+    for ri in 2..pattern.regions.len() {
+        builders.push(FragmentBuilder::new(ri as u16, 0, 1024, origin));
+    }
+    for b in &mut builders {
+        b.remap.resize(positions.len(), u32::MAX);
     }
     for (cut, label) in [(outer, Label::OuterCortex), (inner, Label::Canal)] {
         for &(t, reg) in &cut.faces {
-            by_region[reg as usize].push((t, label));
+            builders[reg as usize].add(t, label, &positions);
         }
     }
-    for (ri, region) in pattern.regions.iter().enumerate() {
-        let ri = ri as u32;
-        let n_faces = by_region[ri as usize].len()
-            + bands
-                .iter()
-                .filter(|b| b.0 == ri || b.1 == ri)
-                .map(|b| b.2.len())
-                .sum::<usize>();
-        let mut fm = Mesh {
-            positions: Vec::with_capacity(n_faces / 2 + 16),
-            triangles: Vec::with_capacity(n_faces),
-            labels: Vec::with_capacity(n_faces),
-            fragments: Vec::with_capacity(n_faces),
-        };
-        let mut used: Vec<u32> = Vec::with_capacity(n_faces / 2 + 16);
-        let mut add = |fm: &mut Mesh, t: [u32; 3], label: Label| {
-            let lt = t.map(|v| {
-                let slot = &mut remap[v as usize];
-                if *slot == u32::MAX {
-                    *slot = fm.positions.len() as u32;
-                    fm.positions.push(positions[v as usize]);
-                    used.push(v);
-                }
-                *slot
-            });
-            fm.triangles.push(lt);
-            fm.labels.push(label);
-            fm.fragments.push(ri as u16);
-        };
-        for &(t, label) in &by_region[ri as usize] {
-            add(&mut fm, t, label);
+    for (fwd, other, tris) in &bands {
+        for t in tris {
+            builders[*fwd as usize].add([t[0], t[2], t[1]], Label::Fracture, &positions);
+            builders[*other as usize].add(*t, Label::Fracture, &positions);
         }
-        for (fwd, other, tris) in &bands {
-            if *fwd == ri {
-                for t in tris {
-                    add(&mut fm, [t[0], t[2], t[1]], Label::Fracture);
-                }
-            } else if *other == ri {
-                for t in tris {
-                    add(&mut fm, *t, Label::Fracture);
-                }
-            }
-        }
-        // Reset the remap slots this fragment used.
-        for v in used {
-            remap[v as usize] = u32::MAX;
-        }
-        let (volume, areas) = mesh::volume_and_areas(&fm);
+    }
+    for (b, region) in builders.into_iter().zip(&pattern.regions) {
+        let (region_id, volume, areas, mesh) = b.finish();
         fragments.push(Fragment {
-            region: ri,
+            region: region_id,
             role: region.role,
-            mesh: fm,
+            mesh,
             volume,
             areas,
         });
@@ -471,7 +435,7 @@ pub fn fracture(
             "fracture timing (ms, cumulative): {marks:?}; zone faces {} + {}, beyond {}",
             zone_faces[0].len(),
             zone_faces[1].len(),
-            beyond.len()
+            beyond
         );
     }
     let q = |v: &[f64]| {
@@ -523,6 +487,59 @@ pub fn fracture(
         check_fractured(&result, opts.volume_tolerance)?;
     }
     Ok(result)
+}
+
+/// One fragment's mesh as it is assembled from global vertex ids, with its
+/// volume and areas accumulated on the way.
+struct FragmentBuilder {
+    id: u16,
+    mesh: Mesh,
+    /// Global vertex id → local id (`u32::MAX` when not yet used).
+    remap: Vec<u32>,
+    origin: glam::DVec3,
+    volume6: f64,
+    areas: [f64; 4],
+}
+
+impl FragmentBuilder {
+    fn new(id: u16, n_vertices: usize, faces_hint: usize, origin: glam::DVec3) -> FragmentBuilder {
+        FragmentBuilder {
+            id,
+            mesh: Mesh {
+                positions: Vec::with_capacity(faces_hint / 2 + 16),
+                triangles: Vec::with_capacity(faces_hint),
+                labels: Vec::with_capacity(faces_hint),
+                fragments: Vec::with_capacity(faces_hint),
+            },
+            remap: vec![u32::MAX; n_vertices],
+            origin,
+            volume6: 0.0,
+            areas: [0.0; 4],
+        }
+    }
+
+    fn add(&mut self, t: [u32; 3], label: Label, positions: &[glam::DVec3]) {
+        let p = t.map(|v| positions[v as usize]);
+        let lt = [0, 1, 2].map(|k| {
+            let slot = &mut self.remap[t[k] as usize];
+            if *slot == u32::MAX {
+                *slot = self.mesh.positions.len() as u32;
+                self.mesh.positions.push(p[k]);
+            }
+            *slot
+        });
+        let [a, b, c] = p.map(|q| q - self.origin);
+        let n = b.cross(c);
+        self.volume6 += a.dot(n);
+        self.areas[label.code() as usize] += 0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length();
+        self.mesh.triangles.push(lt);
+        self.mesh.labels.push(label);
+        self.mesh.fragments.push(self.id);
+    }
+
+    fn finish(self) -> (u32, f64, [f64; 4], Mesh) {
+        (self.id as u32, self.volume6 / 6.0, self.areas, self.mesh)
+    }
 }
 
 /// A long edge of the mesh, mm: the largest per-shell 95th percentile of the
