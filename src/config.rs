@@ -166,6 +166,119 @@ pub struct PatternConfig {
     pub transverse: TransverseParams,
     /// Fracture centre range as a share of the diaphysis, from its proximal end. Default value: [0.2, 0.8].
     pub centre_range: [f64; 2],
+    /// Zone mix: relative weights of the proximal, middle and distal third of
+    /// the diaphysis. When set, each case draws a third by weight and its
+    /// fracture centre uniformly within that third (clamped so the pattern and
+    /// its margin fit in the diaphysis); `centre_range` is then not used.
+    /// Default value: none (uniform over `centre_range`). The per-bone zone
+    /// frequencies of the rule tables (`forensic_rules/frequencies.csv`) will
+    /// be the default later; this config key will then override them.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub zones: Option<ZoneWeights>,
+}
+
+/// Relative weights of the thirds of the diaphysis (unitless, ≥ 0, not all 0).
+/// A missing key is weight 0.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct ZoneWeights {
+    /// Proximal third. Default value: 0.
+    pub proximal: f64,
+    /// Middle third. Default value: 0.
+    pub middle: f64,
+    /// Distal third. Default value: 0.
+    pub distal: f64,
+}
+
+impl Default for ZoneWeights {
+    fn default() -> Self {
+        ZoneWeights {
+            proximal: 0.0,
+            middle: 0.0,
+            distal: 0.0,
+        }
+    }
+}
+
+impl ZoneWeights {
+    /// The weights in zone order (proximal, middle, distal).
+    pub fn weights(&self) -> [f64; 3] {
+        [self.proximal, self.middle, self.distal]
+    }
+}
+
+/// A fragment mesh format of `output.formats`: the mesh formats of
+/// [`crate::mesh::io`] and GLB (binary glTF 2.0, one primitive per face label).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum OutputFormat {
+    /// Binary PLY with per-face `label` and `fragment`.
+    Ply,
+    /// OBJ, faces grouped by label.
+    Obj,
+    /// Binary STL (geometry only).
+    Stl,
+    /// Binary glTF 2.0: one primitive per label (materials `outer_cortex`, `canal`, `fracture`).
+    Glb,
+}
+
+impl OutputFormat {
+    /// The file extension, without the dot.
+    pub fn extension(self) -> &'static str {
+        match self {
+            OutputFormat::Ply => "ply",
+            OutputFormat::Obj => "obj",
+            OutputFormat::Stl => "stl",
+            OutputFormat::Glb => "glb",
+        }
+    }
+
+    /// The [`Format`] of the mesh writers, `None` for GLB (written by [`crate::export::glb_bytes`]).
+    pub fn mesh_format(self) -> Option<Format> {
+        match self {
+            OutputFormat::Ply => Some(Format::Ply),
+            OutputFormat::Obj => Some(Format::Obj),
+            OutputFormat::Stl => Some(Format::Stl),
+            OutputFormat::Glb => None,
+        }
+    }
+}
+
+/// Displaced fragments: the distal main fragment moved by a clinically
+/// plausible rigid transform about the fracture centre, the proximal main
+/// fragment fixed, other fragments moved by smaller random rigid transforms.
+/// Each magnitude is drawn uniformly from its range per case, from the case's seed.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct DisplacementConfig {
+    /// Write displaced meshes (`fragment_KK_<role>.displaced.<ext>`) and poses. Default value: false.
+    pub enabled: bool,
+    /// Shortening (overlap) along the shaft axis, mm, range. Default value: [0, 20].
+    pub shortening_mm: [f64; 2],
+    /// Angulation about an axis perpendicular to the shaft, degrees, range
+    /// (the axis direction is uniform around the shaft). Default value: [0, 15].
+    pub angulation_deg: [f64; 2],
+    /// Rotation about the shaft axis, degrees, range (sign drawn at random). Default value: [0, 20].
+    pub rotation_deg: [f64; 2],
+    /// Lateral translation perpendicular to the shaft, mm, range (direction
+    /// uniform around the shaft). Default value: [0, 10].
+    pub translation_mm: [f64; 2],
+    /// Share of every range that wedge and intermediate fragments are moved
+    /// by (their own draw, about their own centroid). Unitless in [0, 1]. Default value: 0.5.
+    pub minor_scale: f64,
+}
+
+impl Default for DisplacementConfig {
+    fn default() -> Self {
+        DisplacementConfig {
+            enabled: false,
+            shortening_mm: [0.0, 20.0],
+            angulation_deg: [0.0, 15.0],
+            rotation_deg: [0.0, 20.0],
+            translation_mm: [0.0, 10.0],
+            minor_scale: 0.5,
+        }
+    }
 }
 
 impl Default for PatternConfig {
@@ -174,6 +287,7 @@ impl Default for PatternConfig {
             types: vec![TypeEntry::Code("A3".into())],
             transverse: TransverseParams::default(),
             centre_range: [0.2, 0.8],
+            zones: None,
         }
     }
 }
@@ -182,8 +296,8 @@ impl Default for PatternConfig {
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct OutputConfig {
-    /// Mesh formats for the fragments. Default value: `["ply"]`.
-    pub formats: Vec<Format>,
+    /// Mesh formats for the fragments: `ply`, `obj`, `stl`, `glb`. Default value: `["ply"]`.
+    pub formats: Vec<OutputFormat>,
     /// Also write the intact bone (`bones/<bone_id>.ply`). Default value: false.
     pub intact: bool,
     /// Points sampled per fragment (area-weighted, with normals and labels,
@@ -192,15 +306,18 @@ pub struct OutputConfig {
     /// Also write the fracture-assembly layout (`assembly/<case>/piece_i.<ext>`
     /// in assembled pose, `assembly/{train,val,test}.txt`). Default value: false.
     pub assembly: bool,
+    /// Displaced fragments with ground-truth poses. Default value: disabled.
+    pub displacement: DisplacementConfig,
 }
 
 impl Default for OutputConfig {
     fn default() -> Self {
         OutputConfig {
-            formats: vec![Format::Ply],
+            formats: vec![OutputFormat::Ply],
             intact: false,
             points_per_fragment: 0,
             assembly: false,
+            displacement: DisplacementConfig::default(),
         }
     }
 }
@@ -337,6 +454,18 @@ impl Config {
                 format!("[{a}, {b}] must be within [0, 1] and increasing"),
             ));
         }
+        if let Some(z) = &self.patterns.zones {
+            let w = z.weights();
+            if !w.iter().all(|x| x.is_finite() && *x >= 0.0) || w.iter().sum::<f64>() <= 0.0 {
+                return Err(bad(
+                    "patterns.zones",
+                    format!(
+                        "proximal = {}, middle = {}, distal = {} must be non-negative and not all 0",
+                        w[0], w[1], w[2]
+                    ),
+                ));
+            }
+        }
         let t = &self.patterns.transverse;
         if !(t.max_angle_deg > 0.0 && t.max_angle_deg < 30.0) {
             return Err(bad(
@@ -396,7 +525,7 @@ impl Config {
         if self.output.formats.is_empty() {
             return Err(bad(
                 "output.formats",
-                "list at least one of \"ply\", \"obj\", \"stl\"".into(),
+                "list at least one of \"ply\", \"obj\", \"stl\", \"glb\"".into(),
             ));
         }
         crate::bone::shaft_bone_check(&self.bone).map_err(|e| bad("bone", e.to_string()))?;
@@ -431,6 +560,26 @@ impl Config {
                     "train + val + test = {} must be 1",
                     s.train + s.val + s.test
                 ),
+            ));
+        }
+        let d = &self.output.displacement;
+        for (f, r, max) in [
+            ("shortening_mm", d.shortening_mm, 100.0),
+            ("angulation_deg", d.angulation_deg, 90.0),
+            ("rotation_deg", d.rotation_deg, 180.0),
+            ("translation_mm", d.translation_mm, 100.0),
+        ] {
+            if !(r.iter().all(|x| x.is_finite() && (0.0..=max).contains(x)) && r[0] <= r[1]) {
+                return Err(bad(
+                    &format!("output.displacement.{f}"),
+                    format!("{r:?} must be within [0, {max}] and increasing"),
+                ));
+            }
+        }
+        if !(d.minor_scale.is_finite() && (0.0..=1.0).contains(&d.minor_scale)) {
+            return Err(bad(
+                "output.displacement.minor_scale",
+                format!("{} must be within [0, 1]", d.minor_scale),
             ));
         }
         if self.output.points_per_fragment > 10_000_000 {

@@ -13,6 +13,7 @@
 
 pub mod bone;
 pub mod config;
+pub mod displace;
 pub mod export;
 pub mod fracture;
 pub mod fsutil;

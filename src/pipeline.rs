@@ -24,9 +24,10 @@
 //! ```
 
 use crate::bone::{Bone, BoneKind, ShaftParams, shaft_bone};
-use crate::config::{Config, SplitConfig};
+use crate::config::{Config, DisplacementConfig, OutputFormat, SplitConfig, ZoneWeights};
+use crate::displace::{apply_pose, draw_poses};
 use crate::export::{
-    CaseRecord, CaseTimings, FragmentRecord, RunColumns, point_cloud_ply, sample_points,
+    CaseRecord, CaseTimings, FragmentRecord, RunColumns, glb_bytes, point_cloud_ply, sample_points,
     write_cases_parquet, write_fragments_parquet, write_timings_parquet,
 };
 use crate::fracture::{FractureError, Fractured, Placement, fracture};
@@ -35,6 +36,7 @@ use crate::journal::{
     FileEntry, JournalEntry, JournalWriter, file_entry, read_journal, write_journal,
 };
 use crate::mesh::Label;
+use crate::mesh::Mesh;
 use crate::mesh::io::{Format, mesh_bytes, ply_bytes};
 use crate::pattern::{AoType, Pattern, pattern_svg, sample_transverse};
 use rand::{RngExt, SeedableRng};
@@ -60,6 +62,8 @@ pub fn case_seed(run_seed: u64, index: u64) -> u64 {
 const CHOICE_STREAM: u64 = u64::MAX;
 /// Stream index of the split order key.
 const SPLIT_STREAM: u64 = u64::MAX - 1;
+/// Stream index of the fragment displacements (`output.displacement`).
+const DISPLACE_STREAM: u64 = u64::MAX - 2;
 /// Stream indices of the point clouds count down from here, one per fragment.
 const POINTS_STREAM: u64 = u64::MAX - 16;
 
@@ -271,6 +275,8 @@ struct PlanBone {
     hash: String,
     /// Volume of the intact bone, mm³.
     intact_volume: f64,
+    /// A long mesh edge (95th percentile per label), mm: the fracture zone's minimum margin is three of them.
+    long_edge_mm: f64,
 }
 
 /// Everything resolved once per run.
@@ -351,14 +357,19 @@ impl Plan {
         let mut bones: Vec<PlanBone> = Vec::new();
         for (spec, weight) in entries {
             if let Some(same) = bones.iter().find(|b| b.spec == spec) {
-                let (bone, hash, intact_volume) =
-                    (same.bone.clone(), same.hash.clone(), same.intact_volume);
+                let (bone, hash, intact_volume, long_edge_mm) = (
+                    same.bone.clone(),
+                    same.hash.clone(),
+                    same.intact_volume,
+                    same.long_edge_mm,
+                );
                 bones.push(PlanBone {
                     spec,
                     bone,
                     weight,
                     hash,
                     intact_volume,
+                    long_edge_mm,
                 });
                 continue;
             }
@@ -384,12 +395,14 @@ impl Plan {
                 h.update(&[l.code()]);
             }
             let intact_volume = crate::mesh::signed_volume(&bone.mesh);
+            let long_edge_mm = long_edge(&bone.mesh);
             bones.push(PlanBone {
                 spec,
                 bone,
                 weight,
                 hash: h.finalize().to_hex().to_string(),
                 intact_volume,
+                long_edge_mm,
             });
         }
         let types = cfg
@@ -432,9 +445,14 @@ impl Plan {
             centre_range: [f64; 2],
             max_attempts: u32,
             fracture: &'a crate::fracture::FractureOptions,
-            formats: &'a [Format],
+            formats: &'a [OutputFormat],
             points_per_fragment: u32,
             rules_hash: &'a str,
+            // Only when set, so the input hash of a config without them is unchanged.
+            #[serde(skip_serializing_if = "Option::is_none")]
+            zones: Option<ZoneWeights>,
+            #[serde(skip_serializing_if = "Option::is_none")]
+            displacement: Option<&'a DisplacementConfig>,
         }
         let key = Key {
             tool_version: env!("CARGO_PKG_VERSION"),
@@ -450,6 +468,8 @@ impl Plan {
             formats: &cfg.output.formats,
             points_per_fragment: cfg.output.points_per_fragment,
             rules_hash: &self.run.rules_hash,
+            zones: cfg.patterns.zones,
+            displacement: Some(&cfg.output.displacement).filter(|d| d.enabled),
         };
         let input_hash = blake3::hash(serde_json::to_string(&key).unwrap_or_default().as_bytes())
             .to_hex()
@@ -492,15 +512,21 @@ fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
 /// Try patterns until one fractures. A panic in a stage (a bug, never the
 /// input's fault) is caught and recorded as that attempt's rejection, so one
 /// bad case never stops a run.
-fn run_case(cfg: &Config, bone: &Bone, inputs: &CaseInputs) -> CaseOutcome {
+fn run_case(cfg: &Config, pb: &PlanBone, inputs: &CaseInputs) -> CaseOutcome {
+    let bone = &pb.bone;
     let mut rejections = Vec::new();
     let [d0, d1] = bone.diaphysis;
     for attempt in 0..cfg.dataset.max_attempts {
         let tried = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
             let mut rng = rand_pcg::Pcg64::seed_from_u64(case_seed(inputs.seed, attempt as u64));
             let pattern = sample_pattern(inputs.ao_type, cfg, &mut rng);
-            let [a, b] = cfg.patterns.centre_range;
-            let share = if b > a { rng.random_range(a..b) } else { a };
+            let share = match &cfg.patterns.zones {
+                None => {
+                    let [a, b] = cfg.patterns.centre_range;
+                    if b > a { rng.random_range(a..b) } else { a }
+                }
+                Some(z) => zone_share(z, bone, &pattern, &cfg.fracture, pb.long_edge_mm, &mut rng),
+            };
             let v = d0 + share * (d1 - d0);
             let placement = Placement {
                 v_center: v,
@@ -531,6 +557,62 @@ fn run_case(cfg: &Config, bone: &Bone, inputs: &CaseInputs) -> CaseOutcome {
         attempts: cfg.dataset.max_attempts,
         rejections,
         result: None,
+    }
+}
+
+/// A long mesh edge (95th percentile over a sample of the faces, per label,
+/// the largest of the labels), mm: the same measure the fracture engine takes
+/// its minimum zone margin from.
+fn long_edge(mesh: &Mesh) -> f64 {
+    let n = mesh.triangles.len();
+    let stride = (n / 2000).max(1);
+    let mut per_label: [Vec<f64>; 4] = Default::default();
+    for f in (0..n).step_by(stride) {
+        let [a, b, c] = mesh.corners(f);
+        let e = a.distance(b).max(b.distance(c)).max(c.distance(a));
+        per_label[mesh.labels[f].code() as usize].push(e);
+    }
+    per_label
+        .iter_mut()
+        .filter(|v| !v.is_empty())
+        .map(|v| {
+            v.sort_by(f64::total_cmp);
+            v[(v.len() * 95 / 100).min(v.len() - 1)]
+        })
+        .fold(0.0, f64::max)
+}
+
+/// Draw the fracture centre (share of the diaphysis) by the zone mix: a third
+/// by weight, then uniform within it, clamped so the pattern and its margin fit
+/// in the diaphysis. When the pattern cannot fit in the third at all, the
+/// centre of the third is returned (the fracture engine then rejects the attempt).
+fn zone_share(
+    z: &ZoneWeights,
+    bone: &Bone,
+    pattern: &Pattern,
+    opts: &crate::fracture::FractureOptions,
+    long_edge_mm: f64,
+    rng: &mut rand_pcg::Pcg64,
+) -> f64 {
+    let w = z.weights();
+    let k = pick(w.iter().copied(), rng.random()) as f64;
+    let (t0, t1) = (k / 3.0, (k + 1.0) / 3.0);
+    let [d0, d1] = bone.diaphysis;
+    let len = d1 - d0;
+    if !(len > 0.0) {
+        return 0.5 * (t0 + t1);
+    }
+    let r = bone.profile_at(d0 + 0.5 * (t0 + t1) * len).radius;
+    let (ylo, yhi) = pattern.y_range();
+    let margin = (opts.zone_margin_r.max(0.0) * r).max(3.0 * long_edge_mm);
+    // 2 % of R slack for the change of R within the third.
+    let lo = ((-ylo * r + margin) * 1.02 / len).max(t0);
+    let hi = (1.0 - (yhi * r + margin) * 1.02 / len).min(t1);
+    let u: f64 = rng.random();
+    if lo.is_finite() && hi.is_finite() && lo <= hi {
+        lo + u * (hi - lo)
+    } else {
+        0.5 * (t0 + t1)
     }
 }
 
@@ -580,6 +662,7 @@ fn case_files(
         intact_volume_mm3: pb.intact_volume,
         pattern_path: String::new(),
         fragments: Vec::new(),
+        displacement: None,
         input_hash: inputs.input_hash.clone(),
         tool_version: version.into(),
     };
@@ -607,28 +690,52 @@ fn case_files(
                 neighbours.entry(e.right).or_default().insert(e.left);
             }
         }
-        for frag in &fr.fragments {
+        let disp = &cfg.output.displacement;
+        let poses = if disp.enabled {
+            let (c, t, a, b) = bone.centerline.frame_at(placement.v_center);
+            let mut rng = rand_pcg::Pcg64::seed_from_u64(case_seed(inputs.seed, DISPLACE_STREAM));
+            let roles: Vec<_> = fr.fragments.iter().map(|f| f.role).collect();
+            let meshes: Vec<&Mesh> = fr.fragments.iter().map(|f| &f.mesh).collect();
+            draw_poses(&roles, &meshes, c, (t, a, b), disp, &mut rng)
+        } else {
+            Vec::new()
+        };
+        let encode = |mesh: &Mesh, fmt: OutputFormat, what: String| -> Vec<u8> {
+            match fmt.mesh_format() {
+                Some(Format::Ply) => ply_bytes(
+                    mesh,
+                    &[
+                        format!("bonefrac {version} case {} {what}", inputs.case_id),
+                        "face label: 1 outer cortex, 2 canal, 3 fracture surface".into(),
+                    ],
+                ),
+                Some(other) => mesh_bytes(mesh, other),
+                None => glb_bytes(mesh, &format!("case_{:06} {what}", inputs.case_id)),
+            }
+        };
+        for (k, frag) in fr.fragments.iter().enumerate() {
             let stem = format!("{:02}_{}", frag.region, frag.role.name());
+            let what = format!("fragment {} {}", frag.region, frag.role.name());
             let mut names = Vec::new();
             for &fmt in &cfg.output.formats {
                 let file = format!("fragment_{stem}.{}", fmt.extension());
-                let bytes = match fmt {
-                    Format::Ply => ply_bytes(
-                        &frag.mesh,
-                        &[
-                            format!(
-                                "bonefrac {version} case {} fragment {} {}",
-                                inputs.case_id,
-                                frag.region,
-                                frag.role.name()
-                            ),
-                            "face label: 1 outer cortex, 2 canal, 3 fracture surface".into(),
-                        ],
-                    ),
-                    other => mesh_bytes(&frag.mesh, other),
-                };
+                let bytes = encode(&frag.mesh, fmt, what.clone());
                 names.push(format!("{rel}/{file}"));
                 files.push((file, bytes));
+            }
+            let pose = poses.get(k);
+            let mut displaced_files = Vec::new();
+            if let Some(p) = pose {
+                let moved = apply_pose(&frag.mesh, &p.pose);
+                for &fmt in &cfg.output.formats {
+                    let file = format!("fragment_{stem}.displaced.{}", fmt.extension());
+                    let bytes = encode(&moved, fmt, format!("{what} displaced"));
+                    displaced_files.push(format!("{rel}/{file}"));
+                    files.push((file, bytes));
+                }
+                if frag.role == crate::pattern::Role::DistalMain {
+                    rec.displacement = p.motion;
+                }
             }
             let mut points_path = String::new();
             if cfg.output.points_per_fragment > 0 {
@@ -672,6 +779,9 @@ fn case_files(
                     .get(&frag.region)
                     .map(|s| s.iter().copied().collect())
                     .unwrap_or_default(),
+                pose: pose.map(|p| p.pose),
+                motion: pose.and_then(|p| p.motion),
+                displaced_files,
             });
         }
     }
@@ -889,7 +999,7 @@ pub fn generate(
                 return Ok((e.clone(), true));
             }
             let t = Instant::now();
-            let outcome = run_case(cfg, &plan.bones[inputs.bone].bone, &inputs);
+            let outcome = run_case(cfg, &plan.bones[inputs.bone], &inputs);
             let generate_ms = t.elapsed().as_secs_f64() * 1e3;
             let t = Instant::now();
             let (rec, files) = case_files(cfg, &plan, &inputs, &outcome);

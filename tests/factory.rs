@@ -683,6 +683,7 @@ fn record(case_id: u32, ao_type: &str, bone_id: &str, ok: bool) -> CaseRecord {
         intact_volume_mm3: 1.0,
         pattern_path: String::new(),
         fragments: Vec::new(),
+        displacement: None,
         input_hash: String::new(),
         tool_version: String::new(),
     }

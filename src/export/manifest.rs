@@ -55,6 +55,9 @@ pub struct CaseRecord {
     pub pattern_path: String,
     /// The fragments.
     pub fragments: Vec<FragmentRecord>,
+    /// The distal main fragment's displacement (`output.displacement`), when enabled and ok.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub displacement: Option<crate::displace::Motion>,
     /// Hash of every input of the case (config sections that affect it, rule tables, tool version).
     pub input_hash: String,
     /// Tool version.
@@ -90,6 +93,16 @@ pub struct FragmentRecord {
     pub points_path: String,
     /// Fragments sharing a fracture surface with this one, ascending.
     pub neighbours: Vec<u32>,
+    /// Ground-truth pose, `displaced = pose · assembled`, row-major 4×4;
+    /// present when `output.displacement` is enabled.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pose: Option<[f64; 16]>,
+    /// The drawn motion (none for the fixed proximal main fragment).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub motion: Option<crate::displace::Motion>,
+    /// Displaced meshes (one per output format), relative to the dataset root.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub displaced_files: Vec<String>,
 }
 
 /// Run-level values added to every row when the manifests are built.
@@ -193,6 +206,11 @@ pub fn cases_frame(
         "config_hash" => vec![run.config_hash.clone(); n],
         "rules_hash" => vec![run.rules_hash.clone(); n],
         "tool_version" => s(&|r| r.tool_version.clone()),
+        "displaced" => records.iter().map(|r| r.displacement.is_some()).collect::<Vec<bool>>(),
+        "shortening_mm" => f(&|r| nan(r.displacement.map(|m| m.shortening_mm))),
+        "angulation_deg" => f(&|r| nan(r.displacement.map(|m| m.angulation_deg))),
+        "axial_rotation_deg" => f(&|r| nan(r.displacement.map(|m| m.rotation_deg))),
+        "translation_mm" => f(&|r| nan(r.displacement.map(|m| m.translation_mm))),
     )?;
     let reasons: Vec<Series> = records
         .iter()
@@ -247,6 +265,7 @@ pub fn fragments_frame(records: &[CaseRecord], splits: &[String]) -> PolarsResul
         "bbox_max_z" => f(&|g| g.bbox_max[2]),
         "path" => s(&|g| g.files.first().cloned().unwrap_or_default()),
         "points_path" => s(&|g| g.points_path.clone()),
+        "displaced_path" => s(&|g| g.displaced_files.first().cloned().unwrap_or_default()),
     )?;
     let list = if neighbours.is_empty() {
         Series::new_empty(
@@ -257,6 +276,24 @@ pub fn fragments_frame(records: &[CaseRecord], splits: &[String]) -> PolarsResul
         Series::new("neighbours".into(), neighbours)
     };
     df.with_column(list.into())?;
+    // Row-major 4×4 pose per fragment: the identity when not displaced.
+    let poses: Vec<Series> = rows
+        .iter()
+        .map(|r| {
+            Series::new(
+                "".into(),
+                r.1.pose
+                    .unwrap_or(crate::displace::IDENTITY_POSE)
+                    .as_slice(),
+            )
+        })
+        .collect();
+    let pose = if poses.is_empty() {
+        Series::new_empty("pose".into(), &DataType::List(Box::new(DataType::Float64)))
+    } else {
+        Series::new("pose".into(), poses)
+    };
+    df.with_column(pose.into())?;
     Ok(df)
 }
 

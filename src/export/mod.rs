@@ -1,10 +1,12 @@
-//! Export: fragment meshes, point clouds, pattern files, `case.json`, and the
+//! Export: fragment meshes (GLB here, the others in [`crate::mesh::io`]), point clouds, pattern files, `case.json`, and the
 //! Parquet manifests (`cases.parquet`, `fragments.parquet`, `timings.parquet`)
 //! written with polars.
 
+mod glb;
 mod manifest;
 mod points;
 
+pub use glb::glb_bytes;
 pub use manifest::{
     CaseRecord, CaseTimings, FragmentRecord, RunColumns, cases_frame, fragments_frame,
     read_parquet_rows, write_cases_parquet, write_fragments_parquet, write_timings_parquet,
