@@ -1,0 +1,382 @@
+//! The factory's optional outputs through the built binary: displaced
+//! fragments with ground-truth poses, GLB meshes, and the zone mix. Small
+//! bones (8000 triangles) keep it quick.
+
+use bonefrac::export::{CaseRecord, read_parquet_rows};
+use bonefrac::mesh::io::read_mesh;
+use bonefrac::mesh::{Label, signed_volume};
+use glam::{DMat3, DMat4, DVec3};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+const BIN: &str = env!("CARGO_BIN_EXE_bonefrac");
+
+fn scratch(name: &str) -> PathBuf {
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("outputs-{name}"));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn write_config(dir: &Path, file: &str, cases: u32, extra: &str) -> PathBuf {
+    let text = format!(
+        "[dataset]\nname = \"outputs\"\ncases = {cases}\nseed = 23\n\n[bone]\ntarget_triangles = 8000\n\n{extra}\n"
+    );
+    let p = dir.join(file);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn run(cfg: &Path, out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "generate",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    Command::new(BIN)
+        .args(&args)
+        .env_remove("JOB_COMPLETION_INDEX")
+        .env_remove("SLURM_ARRAY_TASK_ID")
+        .output()
+        .unwrap()
+}
+
+fn generate(cfg: &Path, out: &Path, extra: &[&str]) -> serde_json::Value {
+    let o = run(cfg, out, extra);
+    assert!(
+        o.status.success(),
+        "bonefrac generate failed: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let text = String::from_utf8_lossy(&o.stderr);
+    let line = text
+        .lines()
+        .rev()
+        .find(|l| l.contains("\"summary\""))
+        .expect("a summary line");
+    serde_json::from_str::<serde_json::Value>(line).unwrap()["summary"].clone()
+}
+
+/// Every visible file, relative path → bytes, without the wall-clock files.
+fn files(root: &Path) -> BTreeMap<String, Vec<u8>> {
+    let mut out = BTreeMap::new();
+    let mut stack = vec![root.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap().flatten() {
+            if e.file_name().to_string_lossy().starts_with('.') {
+                continue;
+            }
+            let p = e.path();
+            if p.is_dir() {
+                stack.push(p);
+                continue;
+            }
+            let rel = p
+                .strip_prefix(root)
+                .unwrap()
+                .to_string_lossy()
+                .replace('\\', "/");
+            if rel == "run.json" || rel == "timings.parquet" || rel == "journal.jsonl" {
+                continue;
+            }
+            out.insert(rel, std::fs::read(&p).unwrap());
+        }
+    }
+    out
+}
+
+fn records(out: &Path, cases: u32) -> Vec<CaseRecord> {
+    (0..cases)
+        .map(|i| {
+            let p = out.join(format!("cases/case_{i:06}/case.json"));
+            serde_json::from_slice(&std::fs::read(p).unwrap()).unwrap()
+        })
+        .collect()
+}
+
+fn in_range(x: f64, r: [f64; 2]) -> bool {
+    x >= r[0] - 1e-9 && x <= r[1] + 1e-9
+}
+
+const DISPLACEMENT: &str = "[output]\nformats = [\"ply\", \"glb\"]\n[output.displacement]\nenabled = true\nshortening_mm = [2.0, 12.0]\nangulation_deg = [3.0, 10.0]\nrotation_deg = [5.0, 15.0]\ntranslation_mm = [1.0, 6.0]\n";
+
+#[test]
+fn displaced_fragments_are_deterministic_rigid_and_within_the_ranges() {
+    let d = scratch("displaced");
+    let cfg = write_config(&d, "d.toml", 3, DISPLACEMENT);
+    let (a, b) = (d.join("t1"), d.join("t2"));
+    generate(&cfg, &a, &["--threads", "1"]);
+    generate(&cfg, &b, &["--threads", "2"]);
+    let (fa, fb) = (files(&a), files(&b));
+    assert_eq!(fa.keys().collect::<Vec<_>>(), fb.keys().collect::<Vec<_>>());
+    for (k, v) in &fa {
+        assert!(*v == fb[k], "{k} differs between --threads 1 and 2");
+    }
+    assert!(fa.keys().any(|k| k.ends_with("_distal.displaced.ply")));
+    assert!(fa.keys().any(|k| k.ends_with("_distal.displaced.glb")));
+
+    for rec in records(&a, 3).iter().filter(|r| r.status == "ok") {
+        let m = rec.displacement.expect("the distal motion in case.json");
+        assert!(in_range(m.shortening_mm, [2.0, 12.0]), "{m:?}");
+        assert!(in_range(m.angulation_deg, [3.0, 10.0]), "{m:?}");
+        assert!(in_range(m.rotation_deg.abs(), [5.0, 15.0]), "{m:?}");
+        assert!(in_range(m.translation_mm, [1.0, 6.0]), "{m:?}");
+        let axis = DVec3::from_array(m.shaft_axis);
+        let c = DVec3::from_array(m.pivot);
+        for f in &rec.fragments {
+            let pose = f.pose.expect("a pose per fragment");
+            let t = DMat4::from_cols_array(&pose).transpose();
+            assert_eq!(t.row(3).to_array(), [0.0, 0.0, 0.0, 1.0]);
+            let r = DMat3::from_mat4(t);
+            assert!(
+                (r * r.transpose()).abs_diff_eq(DMat3::IDENTITY, 1e-9),
+                "rotation not orthonormal: {r:?}"
+            );
+            assert!((r.determinant() - 1.0).abs() < 1e-9);
+            if f.role == "proximal" {
+                assert_eq!(t, DMat4::IDENTITY, "the proximal fragment stays fixed");
+                assert!(f.motion.is_none());
+            }
+            if f.role == "distal" {
+                // The pose is the recorded motion: tilt of the shaft axis, shortening, lateral shift.
+                let tilt = (r * axis).dot(axis).clamp(-1.0, 1.0).acos().to_degrees();
+                assert!((tilt - m.angulation_deg).abs() < 1e-6, "{tilt} vs {m:?}");
+                let moved = t.transform_point3(c) - c;
+                assert!((moved.dot(axis) + m.shortening_mm).abs() < 1e-9);
+                let lateral = moved - axis * moved.dot(axis);
+                assert!((lateral.length() - m.translation_mm).abs() < 1e-9);
+            }
+            // displaced = T · assembled, faces and labels unchanged, volume kept.
+            let assembled = read_mesh(&a.join(&f.files[0])).unwrap();
+            let displaced = read_mesh(&a.join(&f.displaced_files[0])).unwrap();
+            assert_eq!(assembled.triangles, displaced.triangles);
+            assert_eq!(assembled.labels, displaced.labels);
+            for (p, q) in assembled.positions.iter().zip(&displaced.positions) {
+                assert!(t.transform_point3(*p).distance(*q) < 1e-3);
+            }
+            let (va, vd) = (signed_volume(&assembled), signed_volume(&displaced));
+            assert!(((va - vd) / va).abs() < 1e-5, "volume {va} vs {vd}");
+            assert!(((vd - f.volume_mm3) / f.volume_mm3).abs() < 1e-5);
+        }
+    }
+    // The manifests carry the poses.
+    let frags = read_parquet_rows(&a.join("fragments.parquet")).unwrap();
+    let pose = frags
+        .column("pose")
+        .unwrap()
+        .list()
+        .unwrap()
+        .get_as_series(0)
+        .unwrap();
+    assert_eq!(pose.len(), 16);
+    let dp = frags
+        .column("displaced_path")
+        .unwrap()
+        .str()
+        .unwrap()
+        .get(1)
+        .unwrap()
+        .to_string();
+    assert!(a.join(dp).is_file());
+    let cases = read_parquet_rows(&a.join("cases.parquet")).unwrap();
+    for c in [
+        "shortening_mm",
+        "angulation_deg",
+        "axial_rotation_deg",
+        "translation_mm",
+    ] {
+        let v = cases.column(c).unwrap().f64().unwrap().get(0).unwrap();
+        assert!(v.is_finite(), "{c}");
+    }
+    // Resume keeps everything; new ranges regenerate every case.
+    assert_eq!(generate(&cfg, &a, &["--resume"])["generated"], 0);
+    let cfg2 = write_config(
+        &d,
+        "d2.toml",
+        3,
+        &DISPLACEMENT.replace("[2.0, 12.0]", "[2.0, 13.0]"),
+    );
+    assert_eq!(generate(&cfg2, &a, &["--resume"])["generated"], 3);
+}
+
+#[test]
+fn disabled_displacement_ranges_and_glb_only_change_what_they_affect() {
+    let d = scratch("hash");
+    let out = d.join("out");
+    let plain = write_config(&d, "a.toml", 2, "");
+    generate(&plain, &out, &[]);
+    assert!(!files(&out).keys().any(|k| k.contains("displaced")));
+    // Ranges of a disabled displacement write nothing: no case regenerated.
+    let off = write_config(
+        &d,
+        "b.toml",
+        2,
+        "[output.displacement]\nshortening_mm = [1.0, 2.0]\n",
+    );
+    assert_eq!(generate(&off, &out, &["--resume"])["generated"], 0);
+    // GLB is an output file: every case regenerated, with a .glb per fragment.
+    let glb = write_config(&d, "c.toml", 2, "[output]\nformats = [\"ply\", \"glb\"]\n");
+    assert_eq!(generate(&glb, &out, &["--resume"])["generated"], 2);
+    let rec = &records(&out, 2)[0];
+    assert!(rec.fragments[0].files[1].ends_with(".glb"));
+}
+
+/// Read a GLB: (JSON, BIN), checking the container.
+fn parse_glb(bytes: &[u8]) -> (serde_json::Value, Vec<u8>) {
+    let u32_at = |o: usize| u32::from_le_bytes(bytes[o..o + 4].try_into().unwrap()) as usize;
+    assert_eq!(&bytes[0..4], b"glTF");
+    assert_eq!(u32_at(4), 2, "glTF version");
+    assert_eq!(u32_at(8), bytes.len(), "GLB length");
+    let jlen = u32_at(12);
+    assert_eq!(u32_at(16), 0x4E4F_534A, "JSON chunk");
+    assert_eq!(jlen % 4, 0);
+    let json: serde_json::Value = serde_json::from_slice(&bytes[20..20 + jlen]).unwrap();
+    let b = 20 + jlen;
+    let blen = u32_at(b);
+    assert_eq!(u32_at(b + 4), 0x004E_4942, "BIN chunk");
+    assert_eq!(b + 8 + blen, bytes.len());
+    (json, bytes[b + 8..].to_vec())
+}
+
+#[test]
+fn glb_primitives_match_the_ply_labels() {
+    let d = scratch("glb");
+    let cfg = write_config(&d, "g.toml", 1, "[output]\nformats = [\"glb\", \"ply\"]\n");
+    let out = d.join("out");
+    generate(&cfg, &out, &[]);
+    let rec = &records(&out, 1)[0];
+    assert_eq!(rec.status, "ok");
+    for f in &rec.fragments {
+        let ply = read_mesh(&out.join(&f.files[1])).unwrap();
+        let (json, bin) = parse_glb(&std::fs::read(out.join(&f.files[0])).unwrap());
+        assert_eq!(json["asset"]["version"], "2.0");
+        let acc = &json["accessors"];
+        let views = &json["bufferViews"];
+        let view_of = |a: &serde_json::Value| -> (usize, usize) {
+            let v = &views[a["bufferView"].as_u64().unwrap() as usize];
+            (
+                v["byteOffset"].as_u64().unwrap() as usize,
+                v["byteLength"].as_u64().unwrap() as usize,
+            )
+        };
+        let prims = json["meshes"][0]["primitives"].as_array().unwrap();
+        let pos = &acc[prims[0]["attributes"]["POSITION"].as_u64().unwrap() as usize];
+        assert_eq!(pos["componentType"], 5126);
+        let n = pos["count"].as_u64().unwrap() as usize;
+        assert_eq!(n, ply.positions.len());
+        let (po, pl) = view_of(pos);
+        assert_eq!(pl, n * 12);
+        for (i, p) in ply.positions.iter().enumerate() {
+            for k in 0..3 {
+                let o = po + i * 12 + k * 4;
+                let x = f32::from_le_bytes(bin[o..o + 4].try_into().unwrap());
+                assert_eq!(x, p[k] as f32);
+            }
+        }
+        let mut names = Vec::new();
+        for prim in prims {
+            let mat = &json["materials"][prim["material"].as_u64().unwrap() as usize];
+            let name = mat["name"].as_str().unwrap().to_string();
+            let label = Label::ALL.into_iter().find(|l| l.name() == name).unwrap();
+            let ix = &acc[prim["indices"].as_u64().unwrap() as usize];
+            assert_eq!(ix["componentType"], 5125);
+            let count = ix["count"].as_u64().unwrap() as usize;
+            let ply_tris = ply.labels.iter().filter(|&&l| l == label).count();
+            assert_eq!(count, ply_tris * 3, "{name}: GLB vs PLY triangles");
+            let (io, il) = view_of(ix);
+            assert_eq!(il, count * 4);
+            let want: Vec<u32> = (0..ply.triangles.len())
+                .filter(|&t| ply.labels[t] == label)
+                .flat_map(|t| ply.triangles[t])
+                .collect();
+            let got: Vec<u32> = bin[io..io + il]
+                .chunks(4)
+                .map(|c| u32::from_le_bytes(c.try_into().unwrap()))
+                .collect();
+            assert_eq!(got, want, "{name}: indices");
+            names.push(name);
+        }
+        assert_eq!(names, ["outer_cortex", "canal", "fracture"]);
+    }
+}
+
+#[test]
+fn zone_mix_is_respected() {
+    let d = scratch("zones");
+    let cfg = write_config(
+        &d,
+        "z.toml",
+        60,
+        "[patterns]\nzones = { middle = 1.0, distal = 3.0 }\n",
+    );
+    let out = d.join("out");
+    generate(&cfg, &out, &[]);
+    let recs = records(&out, 60);
+    let mut count: BTreeMap<&str, usize> = BTreeMap::new();
+    for r in recs.iter().filter(|r| r.status == "ok") {
+        let share = r.centre_share.unwrap();
+        let third = match r.zone.as_str() {
+            "proximal" => 0.0,
+            "middle" => 1.0,
+            "distal" => 2.0,
+            z => panic!("zone {z}"),
+        };
+        assert!(
+            share >= third / 3.0 && share < (third + 1.0) / 3.0,
+            "{share} not in the {} third",
+            r.zone
+        );
+        *count.entry(r.zone.as_str()).or_default() += 1;
+    }
+    let ok: usize = count.values().sum();
+    assert!(ok >= 55, "{ok} ok cases of 60");
+    assert_eq!(count.get("proximal"), None, "weight 0: {count:?}");
+    // Expected a quarter middle (15 of 60); binomial sd ≈ 3.4.
+    let middle = *count.get("middle").unwrap_or(&0) as f64 / ok as f64;
+    assert!((0.1..0.4).contains(&middle), "{count:?}");
+    let cases = read_parquet_rows(&out.join("cases.parquet")).unwrap();
+    let zones: Vec<&str> = cases
+        .column("zone")
+        .unwrap()
+        .str()
+        .unwrap()
+        .iter()
+        .flatten()
+        .collect();
+    assert_eq!(zones.len(), 60);
+    assert_eq!(zones[0], recs[0].zone);
+}
+
+#[test]
+fn new_config_errors_name_the_field() {
+    let d = scratch("errors");
+    for (extra, field) in [
+        ("[patterns]\nzones = { proximal = 0.0 }\n", "patterns.zones"),
+        (
+            "[patterns]\nzones = { proximal = -1.0, middle = 2.0 }\n",
+            "patterns.zones",
+        ),
+        (
+            "[output.displacement]\nenabled = true\nshortening_mm = [5.0, 1.0]\n",
+            "output.displacement.shortening_mm",
+        ),
+        (
+            "[output.displacement]\nangulation_deg = [0.0, 400.0]\n",
+            "output.displacement.angulation_deg",
+        ),
+        (
+            "[output]\nformats = [\"gltf\"]\n",
+            "expected one of `ply`, `obj`, `stl`, `glb`",
+        ),
+    ] {
+        let cfg = write_config(&d, "e.toml", 1, extra);
+        let o = run(&cfg, &d.join("out"), &[]);
+        assert_eq!(o.status.code(), Some(1), "{extra}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(field), "{extra}: {err}");
+    }
+}
