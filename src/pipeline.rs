@@ -16,6 +16,7 @@
 //! dataset.json               config hash, rules hash, tool version
 //! journal.jsonl              one line per completed case: input hash, files, sizes, hashes, _ms timings
 //! cases/case_NNNNNN/         case.json, pattern.json, pattern.svg, fragment_KK_<role>.<ext>, points_KK_<role>.ply
+//!                            fragment_KK_<role>.displaced.<ext> (output.displacement; poses in case.json)
 //! bones/<bone_id>.ply        intact bones (output.intact)
 //! cases.parquet  fragments.parquet  timings.parquet
 //! splits/{train,val,test}.txt
