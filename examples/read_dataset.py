@@ -6,7 +6,8 @@
 
 Checks, for every ok case: each fragment loads, is watertight and has the
 volume the manifest records, and the fragments' volumes add up to the intact
-bone's volume. Exits 1 on the first failed check, 0 otherwise.
+bone's volume; with displaced fragments, each displaced mesh is its pose
+applied to the assembled mesh. Exits 1 on the first failed check, 0 otherwise.
 """
 
 import argparse
@@ -21,6 +22,16 @@ import trimesh
 # Meshes are stored with float32 positions: volumes agree to about 1e-6
 # relative in double precision inside bonefrac, to this after the round trip.
 VOLUME_RTOL = 1e-4
+
+
+def load_mesh(path: Path) -> trimesh.Trimesh:
+    mesh = trimesh.load(path, force="mesh", process=False)
+    if path.suffix == ".glb":
+        # One primitive per label (vertices repeated per primitive) under a node
+        # scale of 0.001 (metres): back to one shell in millimetres.
+        mesh.apply_scale(1000.0)
+        mesh.merge_vertices(merge_tex=True, merge_norm=True)
+    return mesh
 
 
 def fail(msg: str) -> None:
@@ -56,7 +67,7 @@ def main() -> None:
             fail(f"case {case['case_id']}: {rows.height} fragment rows, manifest says {case['fragments']}")
         total = 0.0
         for frag in rows.iter_rows(named=True):
-            mesh = trimesh.load(root / frag["path"], force="mesh", process=False)
+            mesh = load_mesh(root / frag["path"])
             # Welding is not needed: bonefrac writes shared vertices.
             if not mesh.is_watertight:
                 fail(f"{frag['path']}: not watertight")
@@ -66,6 +77,12 @@ def main() -> None:
             if not np.isclose(vol, frag["volume_mm3"], rtol=VOLUME_RTOL):
                 fail(f"{frag['path']}: volume {vol:.3f} mm³, manifest {frag['volume_mm3']:.3f} mm³")
             total += vol
+            if frag.get("displaced_path"):
+                # displaced = pose · assembled, pose row-major 4×4.
+                pose = np.asarray(frag["pose"], dtype=np.float64).reshape(4, 4)
+                moved = load_mesh(root / frag["displaced_path"])
+                if not np.allclose(trimesh.transform_points(mesh.vertices, pose), moved.vertices, atol=1e-2):
+                    fail(f"{frag['displaced_path']}: not the pose applied to {frag['path']}")
         intact = case["intact_volume_mm3"]
         if not np.isclose(total, intact, rtol=VOLUME_RTOL):
             fail(f"case {case['case_id']}: fragments sum to {total:.3f} mm³, intact {intact:.3f} mm³")
