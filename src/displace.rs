@@ -195,4 +195,45 @@ mod tests {
         assert_eq!(&p[12..], &[0.0, 0.0, 0.0, 1.0]);
         assert!((p[3] - t.translation.x).abs() < 1e-12);
     }
+
+    #[test]
+    fn proximal_fixed_minor_fragments_scaled_about_their_centroid() {
+        let cfg = DisplacementConfig {
+            shortening_mm: [10.0, 20.0],
+            minor_scale: 0.25,
+            ..DisplacementConfig::default()
+        };
+        let square = Mesh::new(
+            vec![
+                DVec3::new(0.0, 0.0, 100.0),
+                DVec3::new(2.0, 0.0, 100.0),
+                DVec3::new(2.0, 2.0, 100.0),
+                DVec3::new(0.0, 2.0, 100.0),
+            ],
+            vec![[0, 1, 2], [0, 2, 3]],
+            crate::mesh::Label::Fracture,
+        );
+        let roles = [Role::ProximalMain, Role::DistalMain, Role::Wedge(0)];
+        let meshes = [&square, &square, &square];
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(9);
+        let frame = (DVec3::Z, DVec3::X, DVec3::Y);
+        let poses = draw_poses(&roles, &meshes, DVec3::ZERO, frame, &cfg, &mut rng);
+        assert_eq!(poses[0].pose, IDENTITY_POSE);
+        assert!(poses[0].motion.is_none());
+        let distal = poses[1].motion.unwrap();
+        assert!((10.0..=20.0).contains(&distal.shortening_mm));
+        assert_eq!(distal.pivot, [0.0; 3]);
+        let wedge = poses[2].motion.unwrap();
+        assert!((2.5..=5.0).contains(&wedge.shortening_mm), "{wedge:?}");
+        assert!(wedge.angulation_deg <= 15.0 * 0.25 + 1e-12);
+        assert_eq!(wedge.pivot, [1.0, 1.0, 100.0]);
+        let moved = apply_pose(&square, &poses[2].pose);
+        assert_eq!(moved.triangles, square.triangles);
+        let v = |m: &Mesh| {
+            (m.corners(0)[1] - m.corners(0)[0])
+                .cross(m.corners(0)[2] - m.corners(0)[0])
+                .length()
+        };
+        assert!((v(&moved) - v(&square)).abs() < 1e-9);
+    }
 }
