@@ -12,8 +12,8 @@
 use super::classify::{Classification, classify};
 use super::geom::{InnerMap, NH, Saw, Wave, bump, smoothstep};
 use super::rules::{Dist, Rules, RulesError};
-use super::topology::check_topology;
-use super::validate::{Check, Measures, Violation, measure, validate};
+use super::topology::check_topology_with;
+use super::validate::{Check, Measures, Violation, measure_with, validate};
 use super::{AoType, Edge, Node, P2, Pattern, Region, Role, Zone};
 use crate::bone::BoneKind;
 use rand::{Rng, RngExt};
@@ -201,8 +201,9 @@ impl Engine {
     /// Check a pattern against this engine's rules: topology, measures,
     /// validation limits and the classifier (a class other than `self.ao` is a violation).
     pub fn evaluate(&self, p: &Pattern) -> Report {
-        let mut violations = check_topology(p);
-        let m = measure(p, self.radius_mm);
+        let mut xs = Vec::with_capacity(2 * super::validate::PROBES);
+        let mut violations = check_topology_with(p, &mut xs);
+        let m = measure_with(p, self.radius_mm, &mut xs);
         if violations.is_empty() {
             validate(&m, &self.checks, &mut violations);
         }

@@ -20,6 +20,14 @@ fn v(rule: &str, detail: String) -> Violation {
 
 /// Check the topology of a pattern; every problem found is returned.
 pub fn check_topology(p: &Pattern) -> Vec<Violation> {
+    let mut xs = Vec::new();
+    check_topology_with(p, &mut xs)
+}
+
+/// [`check_topology`], leaving the outer layer's probe crossings in `outer`
+/// (sorted by probe and height where a probe meets several lines) for reuse.
+pub(crate) fn check_topology_with(p: &Pattern, outer: &mut Vec<Crossing>) -> Vec<Violation> {
+    outer.clear();
     let mut out = Vec::new();
     if let Err(e) = p.check_structure() {
         out.push(v("topology.structure", e.0));
@@ -79,7 +87,12 @@ pub fn check_topology(p: &Pattern) -> Vec<Violation> {
     }
     for layer in [Layer::Outer, Layer::Inner] {
         crossings(p, layer, &mut out);
-        stacking(p, layer, &mut out);
+        if layer == Layer::Outer {
+            stacking(p, layer, &mut out, outer);
+        } else {
+            let mut xs = Vec::with_capacity(PROBES * 2);
+            stacking(p, layer, &mut out, &mut xs);
+        }
         if out.len() > 32 {
             break;
         }
@@ -103,11 +116,11 @@ pub fn check_topology(p: &Pattern) -> Vec<Violation> {
 
 /// Going up at any x the regions must stack consistently: proximal main
 /// first, distal main last, each line's lower side the previous line's upper side.
-fn stacking(p: &Pattern, layer: Layer, out: &mut Vec<Violation>) {
-    let mut xs: Vec<Crossing> = Vec::with_capacity(PROBES * 2);
-    probe_crossings(p, layer, PROBES, &mut xs);
+fn stacking(p: &Pattern, layer: Layer, out: &mut Vec<Violation>, xs: &mut Vec<Crossing>) {
+    xs.clear();
+    probe_crossings(p, layer, PROBES, xs);
     let mut count = [0u32; PROBES];
-    for c in &xs {
+    for c in xs.iter() {
         count[c.probe as usize] += 1;
     }
     // One line at every probe (a simple fracture): nothing to sort.

@@ -106,7 +106,11 @@ pub(crate) fn probe_crossings(p: &Pattern, layer: Layer, probes: usize, out: &mu
                 let x = (j as f64 + 0.5) / pf;
                 let t = (x - a[0]) / (b[0] - a[0]);
                 out.push(Crossing {
-                    probe: j.rem_euclid(probes as i64) as u32,
+                    probe: if probes.is_power_of_two() {
+                        (j as u64 & (probes as u64 - 1)) as u32
+                    } else {
+                        j.rem_euclid(probes as i64) as u32
+                    },
                     y: a[1] + t * (b[1] - a[1]),
                     edge: ei as u32,
                     below,
@@ -125,6 +129,11 @@ fn seg_len(a: [f64; 2], b: [f64; 2]) -> f64 {
 
 /// Measure a pattern for a bone of generalized radius `radius_mm`.
 pub fn measure(p: &Pattern, radius_mm: f64) -> Measures {
+    measure_with(p, radius_mm, &mut Vec::new())
+}
+
+/// [`measure`], reusing the outer layer's probe crossings when `xs` holds them.
+pub(crate) fn measure_with(p: &Pattern, radius_mm: f64, xs: &mut Vec<Crossing>) -> Measures {
     let mut m = Measures {
         fragments: p.regions.len(),
         edges: p.edges.len(),
@@ -140,6 +149,8 @@ pub fn measure(p: &Pattern, radius_mm: f64) -> Measures {
     for e in &p.edges {
         let line = &e.outer;
         let mut len = 0.0;
+        // (last x, last step, last (sin, cos), valid, (sin, cos) of the step)
+        let mut rot = (0.0f64, f64::NAN, (0.0f64, 1.0f64), false, (0.0f64, 1.0f64));
         let (mut ia, mut im) = (0.0, 0.0);
         let main = (e.left == 0 && e.right == 1) || (e.left == 1 && e.right == 0);
         // Orientation: walking +x with distal on the left is the main line's sense.
@@ -156,7 +167,18 @@ pub fn measure(p: &Pattern, radius_mm: f64) -> Measures {
                     m.spiral_rise_r += dy.abs();
                 }
                 let xm = 0.5 * (a[0] + b[0]);
-                let (s, c) = (TAU * xm).sin_cos();
+                // Rotate the previous (sin, cos) when the step repeats (uniform grids).
+                let delta = xm - rot.0;
+                let (s, c) = if rot.3 && (delta - rot.1).abs() < 1e-12 {
+                    let (ps, pc) = rot.2;
+                    let (ds, dc) = rot.4;
+                    (ps * dc + pc * ds, pc * dc - ps * ds)
+                } else {
+                    rot.4 = (TAU * delta).sin_cos();
+                    rot.1 = delta;
+                    (TAU * xm).sin_cos()
+                };
+                rot = (xm, rot.1, (s, c), true, rot.4);
                 let ym = 0.5 * (a[1] + b[1]);
                 s_sin += ym * s * dx * sense;
                 s_cos += ym * c * dx * sense;
@@ -215,10 +237,11 @@ pub fn measure(p: &Pattern, radius_mm: f64) -> Measures {
     let (lo, hi) = p.y_range();
     m.axial_extent_r = if hi >= lo { hi - lo } else { 0.0 };
     // Complete lines and gaps from the probes.
-    let mut xs = Vec::with_capacity(PROBES * 2);
-    probe_crossings(p, Layer::Outer, PROBES, &mut xs);
+    if xs.is_empty() {
+        probe_crossings(p, Layer::Outer, PROBES, xs);
+    }
     let mut count = [0u32; PROBES];
-    for c in &xs {
+    for c in xs.iter() {
         count[c.probe as usize] += 1;
     }
     m.complete_lines = count.iter().copied().min().unwrap_or(0) as usize;
