@@ -111,7 +111,8 @@ pub(crate) fn smoothstep(t: f64) -> f64 {
 /// The map from an outer-layer height to the inner layer: the line's shape
 /// scaled by the canal/outer radius ratio `k`, plus the bevel. For two lines
 /// (segmental types) at ±`half`, the scale applies about each line while the
-/// gap between them is kept: `T(y) = k y + (1 − k)·half·tanh(2y / L)`.
+/// gap between them is kept: `T(y) = k y + (1 − k)·half·g(y/half)/g(1)` with
+/// the sigmoid `g(u) = u / (1 + |u|)`, so both lines' bases map to themselves.
 /// Strictly increasing, so the order of lines at any x (the topology) is kept.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct InnerMap {
@@ -127,7 +128,8 @@ impl InnerMap {
             None => self.k * y + self.bevel,
             Some(h) => {
                 let h = h.max(1e-6);
-                self.k * y + (1.0 - self.k) * h * (y / h).tanh() / 1f64.tanh() + self.bevel
+                let u = y / h;
+                self.k * y + (1.0 - self.k) * h * 2.0 * u / (1.0 + u.abs()) + self.bevel
             }
         }
     }

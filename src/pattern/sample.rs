@@ -641,16 +641,25 @@ impl Builder {
             let ((nl, pl), (nu, pu)) = ends[i];
             let rising = xl < xu;
             let (x0s, x1s) = if rising { (xl, xu) } else { (xu, xl) };
-            let line = |x: f64| {
-                let t = smoothstep((x - x0s) / (x1s - x0s));
-                let s = if rising { t } else { 1.0 - t };
-                lower(x) + s * (upper(x) - lower(x))
-            };
-            let pts = if rising {
-                self.span(&line, x0s, x1s, pl, pu)
-            } else {
-                self.span(&line, x0s, x1s, pu, pl)
-            };
+            // Both lines on one uniform grid (recurrence), blended by a smooth step.
+            let mseg = (((x1s - x0s) * self.n as f64).ceil() as usize).max(2);
+            let dx = (x1s - x0s) / mseg as f64;
+            let (mut lo, mut up) = (Vec::with_capacity(mseg + 1), Vec::with_capacity(mseg + 1));
+            f1.grid(x0s, dx, mseg + 1, &mut lo);
+            f2.grid(x0s, dx, mseg + 1, &mut up);
+            let mut pts: Vec<P2> = lo
+                .iter()
+                .zip(&up)
+                .enumerate()
+                .map(|(j, (a, b))| {
+                    let t = smoothstep(j as f64 / mseg as f64);
+                    let s = if rising { t } else { 1.0 - t };
+                    [a[0], a[1] + s * (b[1] - a[1])]
+                })
+                .collect();
+            let (ps, pe) = if rising { (pl, pu) } else { (pu, pl) };
+            pts[0] = ps;
+            pts[mseg] = pe;
             if rising {
                 self.push_edge(Some(nl), Some(nu), pts, left_piece, right_piece);
             } else {

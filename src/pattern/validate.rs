@@ -246,7 +246,9 @@ pub(crate) fn measure_with(p: &Pattern, radius_mm: f64, xs: &mut Vec<Crossing>) 
     }
     m.complete_lines = count.iter().copied().min().unwrap_or(0) as usize;
     if count.iter().any(|&c| c >= 2) {
-        xs.sort_unstable_by(|a, b| a.probe.cmp(&b.probe).then(a.y.total_cmp(&b.y)));
+        if !xs.is_sorted_by(|a, b| (a.probe, a.y) <= (b.probe, b.y)) {
+            xs.sort_unstable_by(|a, b| a.probe.cmp(&b.probe).then(a.y.total_cmp(&b.y)));
+        }
         for w in xs.windows(2) {
             if w[0].probe == w[1].probe && !share_node(p, w[0].edge, w[1].edge) {
                 m.min_gap_r = m.min_gap_r.min(w[1].y - w[0].y);
