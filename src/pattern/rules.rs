@@ -943,7 +943,8 @@ fn parse_sampling(text: &str, issues: &mut Vec<RuleIssue>) -> Vec<SamplingRow> {
                 DistKind::IntUniform => {
                     if p1.fract() != 0.0
                         || p2.fract() != 0.0
-                        || !(p1 <= p2)
+                        || p2.is_nan()
+                        || p1 > p2
                         || p1.abs() > 1e9
                         || p2.abs() > 1e9
                     {
