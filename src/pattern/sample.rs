@@ -12,8 +12,8 @@
 use super::classify::{Classification, classify};
 use super::geom::{InnerMap, NH, Saw, Wave, bump, smoothstep};
 use super::rules::{Dist, Rules, RulesError};
-use super::topology::check_topology;
-use super::validate::{Check, Measures, Violation, measure, validate};
+use super::topology::check_topology_with;
+use super::validate::{Check, Measures, Violation, measure_with, validate};
 use super::{AoType, Edge, Node, P2, Pattern, Region, Role, Zone};
 use crate::bone::BoneKind;
 use rand::{Rng, RngExt};
@@ -201,8 +201,9 @@ impl Engine {
     /// Check a pattern against this engine's rules: topology, measures,
     /// validation limits and the classifier (a class other than `self.ao` is a violation).
     pub fn evaluate(&self, p: &Pattern) -> Report {
-        let mut violations = check_topology(p);
-        let m = measure(p, self.radius_mm);
+        let mut xs = Vec::with_capacity(2 * super::validate::PROBES);
+        let mut violations = check_topology_with(p, &mut xs);
+        let m = measure_with(p, self.radius_mm, &mut xs);
         if violations.is_empty() {
             validate(&m, &self.checks, &mut violations);
         }
@@ -640,16 +641,25 @@ impl Builder {
             let ((nl, pl), (nu, pu)) = ends[i];
             let rising = xl < xu;
             let (x0s, x1s) = if rising { (xl, xu) } else { (xu, xl) };
-            let line = |x: f64| {
-                let t = smoothstep((x - x0s) / (x1s - x0s));
-                let s = if rising { t } else { 1.0 - t };
-                lower(x) + s * (upper(x) - lower(x))
-            };
-            let pts = if rising {
-                self.span(&line, x0s, x1s, pl, pu)
-            } else {
-                self.span(&line, x0s, x1s, pu, pl)
-            };
+            // Both lines on one uniform grid (recurrence), blended by a smooth step.
+            let mseg = (((x1s - x0s) * self.n as f64).ceil() as usize).max(2);
+            let dx = (x1s - x0s) / mseg as f64;
+            let (mut lo, mut up) = (Vec::with_capacity(mseg + 1), Vec::with_capacity(mseg + 1));
+            f1.grid(x0s, dx, mseg + 1, &mut lo);
+            f2.grid(x0s, dx, mseg + 1, &mut up);
+            let mut pts: Vec<P2> = lo
+                .iter()
+                .zip(&up)
+                .enumerate()
+                .map(|(j, (a, b))| {
+                    let t = smoothstep(j as f64 / mseg as f64);
+                    let s = if rising { t } else { 1.0 - t };
+                    [a[0], a[1] + s * (b[1] - a[1])]
+                })
+                .collect();
+            let (ps, pe) = if rising { (pl, pu) } else { (pu, pl) };
+            pts[0] = ps;
+            pts[mseg] = pe;
             if rising {
                 self.push_edge(Some(nl), Some(nu), pts, left_piece, right_piece);
             } else {
