@@ -160,9 +160,14 @@ fn default_attempts() -> u32 {
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields, default)]
 pub struct PatternConfig {
-    /// AO/OTA types to draw from, each a code (weight 1) or `{ type, weight }`. Default value: `["A3"]`.
+    /// AO/OTA types to draw from, each a code (weight 1) or `{ type, weight }`.
+    /// Empty: each bone's type frequencies from the rule tables (`frequencies.csv`).
+    /// Default value: `[]` (the tables).
     pub types: Vec<TypeEntry>,
-    /// Parameters of the A3 transverse sampler.
+    /// Which sampler draws the patterns. Default value: `rules` (every
+    /// AO/OTA type from the rule tables, with the tables' zone frequencies).
+    pub sampler: SamplerKind,
+    /// Parameters of the legacy A3 transverse sampler (`sampler = "transverse"`).
     pub transverse: TransverseParams,
     /// Fracture centre range as a share of the diaphysis, from its proximal end. Default value: [0.2, 0.8].
     pub centre_range: [f64; 2],
@@ -284,7 +289,8 @@ impl Default for DisplacementConfig {
 impl Default for PatternConfig {
     fn default() -> Self {
         PatternConfig {
-            types: vec![TypeEntry::Code("A3".into())],
+            types: Vec::new(),
+            sampler: SamplerKind::Rules,
             transverse: TransverseParams::default(),
             centre_range: [0.2, 0.8],
             zones: None,
@@ -320,6 +326,16 @@ impl Default for OutputConfig {
             displacement: DisplacementConfig::default(),
         }
     }
+}
+
+/// Which sampler draws a run's patterns.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum SamplerKind {
+    /// The forensic pattern engine: every type, from the rule tables (`dataset.rules`, or the embedded tables).
+    Rules,
+    /// The first A3 sampler, parameterised by `[patterns.transverse]` (A3 only).
+    Transverse,
 }
 
 /// A configuration could not be read or is invalid.
@@ -413,10 +429,10 @@ impl Config {
         if self.dataset.max_attempts == 0 {
             return Err(bad("dataset.max_attempts", "must be at least 1".into()));
         }
-        if self.patterns.types.is_empty() {
+        if self.patterns.types.is_empty() && self.patterns.sampler == SamplerKind::Transverse {
             return Err(bad(
                 "patterns.types",
-                "list at least one AO/OTA type".into(),
+                "the transverse sampler needs types = [\"A3\"]; an empty list means the rule tables' type frequencies".into(),
             ));
         }
         for entry in &self.patterns.types {
@@ -430,15 +446,16 @@ impl Config {
             }
             match AoType::parse(t) {
                 Some(AoType::A3) => {}
-                Some(other) => {
+                Some(other) if self.patterns.sampler == SamplerKind::Transverse => {
                     return Err(bad(
                         "patterns.types",
                         format!(
-                            "type {} is not available in this version (A3 only)",
+                            "type {} needs sampler = \"rules\"; the transverse sampler draws A3 only",
                             other.code()
                         ),
                     ));
                 }
+                Some(_) => {}
                 None => {
                     return Err(bad(
                         "patterns.types",

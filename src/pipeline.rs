@@ -84,6 +84,9 @@ pub enum RunError {
     /// A bone could not be built.
     #[error("bone: {0}")]
     Bone(String),
+    /// The rule tables could not be loaded, or make a configured type impossible.
+    #[error("rule tables: {0}")]
+    Rules(String),
     /// Another run holds the output folder.
     #[error(
         "{0}: another bonefrac run is writing to this folder (lock file .lock is held); wait for it or choose another --out"
@@ -283,7 +286,10 @@ struct PlanBone {
 /// Everything resolved once per run.
 struct Plan {
     bones: Vec<PlanBone>,
-    types: Vec<(AoType, f64)>,
+    /// The type mix of each bone: the config's list, or the bone's rule-table frequencies.
+    types: Vec<Vec<(AoType, f64)>>,
+    /// Pattern engines by [bone][type] (with `sampler = "rules"`).
+    engines: Vec<Vec<Option<crate::pattern::Engine>>>,
     run: RunColumns,
 }
 
@@ -406,20 +412,59 @@ impl Plan {
                 long_edge_mm,
             });
         }
-        let types = cfg
+        let listed = cfg
             .patterns
             .types
             .iter()
             .filter_map(|t| AoType::parse(t.code()).map(|a| (a, t.weight())))
             .collect::<Vec<_>>();
+        let mut types = vec![listed; bones.len()];
         let rules_hash = match &cfg.dataset.rules {
             Some(dir) => hash_folder(dir)?,
-            None => String::new(),
+            None => {
+                use crate::pattern::rules::{
+                    EMBEDDED_FREQUENCIES, EMBEDDED_SAMPLING, EMBEDDED_VALIDATION,
+                };
+                let text = [EMBEDDED_SAMPLING, EMBEDDED_VALIDATION, EMBEDDED_FREQUENCIES].concat();
+                blake3::hash(text.as_bytes()).to_hex()[..16].to_string()
+            }
         };
+        let mut engines = Vec::with_capacity(bones.len());
+        if cfg.patterns.sampler == crate::config::SamplerKind::Rules {
+            let rules = match &cfg.dataset.rules {
+                Some(dir) => crate::pattern::Rules::load(dir),
+                None => crate::pattern::Rules::embedded(),
+            }
+            .map_err(|e| RunError::Rules(e.to_string()))?;
+            for (bi, b) in bones.iter().enumerate() {
+                if types[bi].is_empty() {
+                    types[bi] = rules
+                        .type_shares(b.bone.meta.kind)
+                        .into_iter()
+                        .filter(|t| t.1 > 0.0)
+                        .collect();
+                    if types[bi].is_empty() {
+                        return Err(RunError::Rules(format!(
+                            "{}: the frequency table gives no type for {}",
+                            b.spec,
+                            b.bone.meta.kind.name()
+                        )));
+                    }
+                }
+                let mut row = Vec::with_capacity(types[bi].len());
+                for &(ao, _) in &types[bi] {
+                    let e = crate::pattern::Engine::new(&rules, b.bone.meta.kind, ao)
+                        .map_err(|e| RunError::Rules(format!("{} {}: {e}", b.spec, ao.code())))?;
+                    row.push(Some(e));
+                }
+                engines.push(row);
+            }
+        }
         let config_hash = blake3::hash(canonical_config(cfg).as_bytes()).to_hex()[..16].to_string();
         Ok(Plan {
             bones,
             types,
+            engines,
             run: RunColumns {
                 config_hash,
                 rules_hash,
@@ -433,7 +478,8 @@ impl Plan {
         let seed = case_seed(cfg.dataset.seed, case_id as u64);
         let mut rng = rand_pcg::Pcg64::seed_from_u64(case_seed(seed, CHOICE_STREAM));
         let bone = pick(self.bones.iter().map(|b| b.weight), rng.random());
-        let ao_type = self.types[pick(self.types.iter().map(|t| t.1), rng.random())].0;
+        let mix = &self.types[bone];
+        let ao_type = mix[pick(mix.iter().map(|t| t.1), rng.random())].0;
         #[derive(Serialize)]
         struct Key<'a> {
             tool_version: &'a str,
@@ -442,7 +488,10 @@ impl Plan {
             bone_spec: &'a str,
             bone_hash: &'a str,
             ao_type: &'a str,
-            sampler: &'a crate::pattern::TransverseParams,
+            sampler: crate::config::SamplerKind,
+            // The transverse sampler's parameters, only when it is the sampler.
+            #[serde(skip_serializing_if = "Option::is_none")]
+            transverse: Option<&'a crate::pattern::TransverseParams>,
             centre_range: [f64; 2],
             max_attempts: u32,
             fracture: &'a crate::fracture::FractureOptions,
@@ -462,7 +511,9 @@ impl Plan {
             bone_spec: &self.bones[bone].spec,
             bone_hash: &self.bones[bone].hash,
             ao_type: ao_type.code(),
-            sampler: &cfg.patterns.transverse,
+            sampler: cfg.patterns.sampler,
+            transverse: (cfg.patterns.sampler == crate::config::SamplerKind::Transverse)
+                .then_some(&cfg.patterns.transverse),
             centre_range: cfg.patterns.centre_range,
             max_attempts: cfg.dataset.max_attempts,
             fracture: &cfg.fracture,
@@ -492,14 +543,25 @@ struct CaseOutcome {
     result: Option<(Pattern, Placement, f64, Fractured)>,
 }
 
-fn sample_pattern(ao_type: AoType, cfg: &Config, rng: &mut rand_pcg::Pcg64) -> Pattern {
-    // Extension point: one arm per AO/OTA sampler as they land. Config
-    // validation admits A3 only for now, so the fallback arm is never taken.
-    match ao_type {
-        AoType::A3 => sample_transverse(&cfg.patterns.transverse, rng),
-        _ => sample_transverse(&cfg.patterns.transverse, rng),
+/// Draw the attempt's pattern: from the rule-table engine (validated and
+/// classified back to its type, with a zone drawn from the tables), or from
+/// the legacy transverse sampler.
+fn sample_pattern(
+    engine: Option<&crate::pattern::Engine>,
+    cfg: &Config,
+    rng: &mut rand_pcg::Pcg64,
+) -> Result<Pattern, String> {
+    match engine {
+        Some(e) => e
+            .sample_valid(rng, PATTERN_ATTEMPTS)
+            .map(|(p, _)| p)
+            .map_err(|e| e.to_string()),
+        None => Ok(sample_transverse(&cfg.patterns.transverse, rng)),
     }
 }
+
+/// Patterns drawn per attempt before the attempt counts as rejected by the rules.
+const PATTERN_ATTEMPTS: u32 = 200;
 
 /// The message of a caught panic.
 fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
@@ -513,20 +575,29 @@ fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
 /// Try patterns until one fractures. A panic in a stage (a bug, never the
 /// input's fault) is caught and recorded as that attempt's rejection, so one
 /// bad case never stops a run.
-fn run_case(cfg: &Config, pb: &PlanBone, inputs: &CaseInputs) -> CaseOutcome {
+fn run_case(
+    cfg: &Config,
+    pb: &PlanBone,
+    engine: Option<&crate::pattern::Engine>,
+    inputs: &CaseInputs,
+) -> CaseOutcome {
     let bone = &pb.bone;
     let mut rejections = Vec::new();
     let [d0, d1] = bone.diaphysis;
     for attempt in 0..cfg.dataset.max_attempts {
         let tried = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
             let mut rng = rand_pcg::Pcg64::seed_from_u64(case_seed(inputs.seed, attempt as u64));
-            let pattern = sample_pattern(inputs.ao_type, cfg, &mut rng);
-            let share = match &cfg.patterns.zones {
-                None => {
+            let pattern = sample_pattern(engine, cfg, &mut rng).map_err(FractureError::Rejected)?;
+            let share = match (&cfg.patterns.zones, pattern.centre) {
+                (Some(z), _) => {
+                    zone_share(z, bone, &pattern, &cfg.fracture, pb.long_edge_mm, &mut rng)
+                }
+                // The rule tables drew the zone and the centre within it.
+                (None, Some(c)) => fit_share(c, bone, &pattern, &cfg.fracture, pb.long_edge_mm),
+                (None, None) => {
                     let [a, b] = cfg.patterns.centre_range;
                     if b > a { rng.random_range(a..b) } else { a }
                 }
-                Some(z) => zone_share(z, bone, &pattern, &cfg.fracture, pb.long_edge_mm, &mut rng),
             };
             let v = d0 + share * (d1 - d0);
             let placement = Placement {
@@ -614,6 +685,31 @@ fn zone_share(
         lo + u * (hi - lo)
     } else {
         0.5 * (t0 + t1)
+    }
+}
+
+/// `share` moved just enough that the pattern and its margin fit in the diaphysis.
+fn fit_share(
+    share: f64,
+    bone: &Bone,
+    pattern: &Pattern,
+    opts: &crate::fracture::FractureOptions,
+    long_edge_mm: f64,
+) -> f64 {
+    let [d0, d1] = bone.diaphysis;
+    let len = d1 - d0;
+    if !(len > 0.0) {
+        return share;
+    }
+    let r = bone.profile_at(d0 + share * len).radius;
+    let (ylo, yhi) = pattern.y_range();
+    let margin = (opts.zone_margin_r.max(0.0) * r).max(3.0 * long_edge_mm);
+    let lo = (-ylo * r + margin) * 1.02 / len;
+    let hi = 1.0 - (yhi * r + margin) * 1.02 / len;
+    if lo.is_finite() && hi.is_finite() && lo <= hi {
+        share.clamp(lo, hi)
+    } else {
+        share
     }
 }
 
@@ -1000,7 +1096,16 @@ pub fn generate(
                 return Ok((e.clone(), true));
             }
             let t = Instant::now();
-            let outcome = run_case(cfg, &plan.bones[inputs.bone], &inputs);
+            let engine = plan.types[inputs.bone]
+                .iter()
+                .position(|t| t.0 == inputs.ao_type)
+                .and_then(|ti| {
+                    plan.engines
+                        .get(inputs.bone)
+                        .and_then(|row| row.get(ti))
+                        .and_then(|e| e.as_ref())
+                });
+            let outcome = run_case(cfg, &plan.bones[inputs.bone], engine, &inputs);
             let generate_ms = t.elapsed().as_secs_f64() * 1e3;
             let t = Instant::now();
             let (rec, files) = case_files(cfg, &plan, &inputs, &outcome);

@@ -803,7 +803,7 @@ fn point_clouds_lie_on_the_surface_with_unit_normals() {
 fn failed_cases_are_recorded_and_exit_2() {
     let d = scratch("failed");
     // The centre at the very end of the diaphysis: every pattern leaves it.
-    let text = "[dataset]\nname = \"f\"\ncases = 2\nmax_attempts = 2\n[bone]\ntarget_triangles = 16000\n[patterns]\ncentre_range = [0.0, 0.0]\n";
+    let text = "[dataset]\nname = \"f\"\ncases = 2\nmax_attempts = 2\n[bone]\ntarget_triangles = 16000\n[patterns]\nsampler = \"transverse\"\ntypes = [\"A3\"]\ncentre_range = [0.0, 0.0]\n";
     let cfg = d.join("f.toml");
     std::fs::write(&cfg, text).unwrap();
     let out = d.join("out");

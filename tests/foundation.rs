@@ -300,7 +300,9 @@ fn quickstart_run_writes_meshes_and_manifests() {
     let frags = bonefrac::export::read_parquet_rows(&out.join("fragments.parquet")).unwrap();
     let cases = bonefrac::export::read_parquet_rows(&out.join("cases.parquet")).unwrap();
     assert_eq!(cases.height(), cfg.dataset.cases as usize);
-    assert_eq!(frags.height(), 2 * cfg.dataset.cases as usize);
+    let per_case: Vec<u32> = cases.column("fragments").unwrap().u32().unwrap().into_no_null_iter().collect();
+    assert!(per_case.iter().all(|&n| n >= 2), "{per_case:?}");
+    assert_eq!(frags.height(), per_case.iter().sum::<u32>() as usize);
     let paths = frags.column("path").unwrap().str().unwrap().clone();
     let vols = frags.column("volume_mm3").unwrap().f64().unwrap().clone();
     for (p, v) in paths.iter().zip(vols.iter()) {
