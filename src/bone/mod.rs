@@ -2,10 +2,17 @@
 //! one labelled mesh, the centerline with its frames, the radius and
 //! thickness profiles, the diaphysis interval and metadata.
 
+pub mod anthropometry;
+pub mod canal;
 mod centerline;
+pub mod picture;
+pub mod procedural;
 mod shaft;
+mod sweep;
 
+pub use canal::{CanalOptions, thinnest_wall};
 pub use centerline::{AxialCoord, Centerline};
+pub use procedural::{ProceduralError, ProceduralSpec, Resolution, procedural_bone};
 pub use shaft::{ShaftError, ShaftParams, shaft_bone};
 
 /// Check shaft parameters without building the bone.

@@ -1,0 +1,223 @@
+//! The bone library: procedural bones, imports of the shared real meshes,
+//! BONE specs, and that every bone can be fractured.
+
+use bonefrac::bone::{
+    Bone, BoneKind, ProceduralSpec, Resolution, Sex, Side, procedural_bone, thinnest_wall,
+};
+use bonefrac::fracture::{FractureOptions, Placement, fracture};
+use bonefrac::mesh::{Label, check_solid};
+use bonefrac::pattern::{TransverseParams, sample_transverse};
+use glam::DVec3;
+use rand::SeedableRng;
+
+fn spec(kind: BoneKind, sex: Sex, side: Side, seed: u64, tris: usize) -> ProceduralSpec {
+    let mut s = ProceduralSpec::new(kind);
+    s.sex = sex;
+    s.side = side;
+    s.seed = seed;
+    s.resolution = Resolution::Triangles(tris);
+    s
+}
+
+/// Both shells are closed and oriented, the canal is strictly inside with a wall of at least 1 mm.
+fn assert_bone_ok(b: &Bone) {
+    let report = check_solid(&b.mesh).unwrap_or_else(|e| panic!("{}: {e}", b.meta.id));
+    assert_eq!(report.components, 2, "{}: outer shell and canal", b.meta.id);
+    let outer = b
+        .mesh
+        .select_faces(|f| b.mesh.labels[f] == Label::OuterCortex);
+    let canal = b.mesh.select_faces(|f| b.mesh.labels[f] == Label::Canal);
+    let vo = bonefrac::mesh::signed_volume(&outer);
+    let vc = bonefrac::mesh::signed_volume(&canal);
+    assert!(
+        vo > 0.0 && vc < 0.0 && -vc < vo,
+        "{}: volumes {vo} {vc}",
+        b.meta.id
+    );
+    let (wall, _) = thinnest_wall(&b.mesh, 20.0);
+    assert!(wall >= 1.0, "{}: thinnest wall {wall} mm", b.meta.id);
+    let [d0, d1] = b.diaphysis;
+    assert!(d0 > 0.0 && d1 > d0 && d1 < b.centerline.length());
+    for k in 0..=20 {
+        let v = d0 + (d1 - d0) * k as f64 / 20.0;
+        let p = b.profile_at(v);
+        assert!(
+            p.thickness >= 1.0 && p.radius > p.thickness,
+            "{}: profile at {v}: {p:?}",
+            b.meta.id
+        );
+    }
+}
+
+/// An A3 transverse fracture at mid-diaphysis succeeds (the engine checks watertightness and volume).
+fn assert_fracturable(b: &Bone, seed: u64) {
+    let p = sample_transverse(
+        &TransverseParams::default(),
+        &mut rand_pcg::Pcg64::seed_from_u64(seed),
+    );
+    let v = 0.5 * (b.diaphysis[0] + b.diaphysis[1]);
+    let placement = Placement {
+        v_center: v,
+        phi0: 0.3,
+        radius: b.profile_at(v).radius,
+    };
+    let f = fracture(b, &p, &placement, &FractureOptions::default(), seed)
+        .unwrap_or_else(|e| panic!("{}: {e}", b.meta.id));
+    assert_eq!(f.fragments.len(), 2);
+}
+
+/// AP and ML extents of the outer shell's section in the normal plane at `v`.
+fn section_diameters(b: &Bone, v: f64) -> (f64, f64) {
+    let (c, t, a, bn) = b.centerline.frame_at(v);
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for f in 0..b.mesh.triangles.len() {
+        if b.mesh.labels[f] != Label::OuterCortex {
+            continue;
+        }
+        let p = b.mesh.corners(f);
+        let d: Vec<f64> = p.iter().map(|q| (*q - c).dot(t)).collect();
+        for k in 0..3 {
+            let (i, j) = (k, (k + 1) % 3);
+            if (d[i] < 0.0) != (d[j] < 0.0) {
+                let q: DVec3 = p[i] + (p[j] - p[i]) * (d[i] / (d[i] - d[j]));
+                let (x, y) = ((q - c).dot(a), (q - c).dot(bn));
+                x0 = x0.min(x);
+                x1 = x1.max(x);
+                y0 = y0.min(y);
+                y1 = y1.max(y);
+            }
+        }
+    }
+    (x1 - x0, y1 - y0)
+}
+
+fn max_length(b: &Bone) -> f64 {
+    let p0 = b.centerline.points[0];
+    let axis = (*b.centerline.points.last().unwrap() - p0).normalize();
+    let outer = b
+        .mesh
+        .select_faces(|f| b.mesh.labels[f] == Label::OuterCortex);
+    let (lo, hi) = outer
+        .positions
+        .iter()
+        .map(|p| (*p - p0).dot(axis))
+        .fold((f64::MAX, f64::MIN), |(l, h), x| (l.min(x), h.max(x)));
+    hi - lo
+}
+
+fn param(b: &Bone, name: &str) -> f64 {
+    b.meta
+        .params
+        .iter()
+        .find(|(k, _)| k == name)
+        .map(|x| x.1)
+        .unwrap()
+}
+
+#[test]
+fn procedural_every_kind_and_sex_passes_checks_and_fractures() {
+    for kind in BoneKind::ALL {
+        for (sex, side) in [(Sex::Male, Side::Right), (Sex::Female, Side::Left)] {
+            let b = procedural_bone(&spec(kind, sex, side, 1, 12_000)).unwrap();
+            assert_bone_ok(&b);
+            assert_fracturable(&b, 5);
+        }
+    }
+}
+
+#[test]
+fn procedural_three_resolutions() {
+    for kind in [BoneKind::Femur, BoneKind::Tibia, BoneKind::Ulna] {
+        let mut last = 0;
+        for tris in [10_000, 20_000, 40_000] {
+            let b = procedural_bone(&spec(kind, Sex::Female, Side::Right, 2, tris)).unwrap();
+            assert_bone_ok(&b);
+            let n = b.mesh.face_count();
+            assert!(n >= last, "{kind:?}: {n} faces at target {tris}");
+            assert!(
+                (n as f64) > 0.5 * tris as f64 && (n as f64) < 2.1 * tris as f64,
+                "{kind:?}: {n} faces for target {tris}"
+            );
+            last = n;
+        }
+    }
+    let b = procedural_bone(&{
+        let mut s = ProceduralSpec::new(BoneKind::Radius);
+        s.resolution = Resolution::EdgeLength(2.0);
+        s
+    })
+    .unwrap();
+    assert_bone_ok(&b);
+}
+
+#[test]
+fn procedural_dimensions_are_met() {
+    for kind in BoneKind::ALL {
+        let b = procedural_bone(&spec(kind, Sex::Male, Side::Right, 3, 20_000)).unwrap();
+        let (ap, ml) = section_diameters(&b, 0.5 * b.centerline.length());
+        let (tap, tml, tl) = (
+            param(&b, "midshaft_ap_diameter"),
+            param(&b, "midshaft_ml_diameter"),
+            param(&b, "length"),
+        );
+        assert!(
+            (ap / tap - 1.0).abs() < 0.02,
+            "{kind:?}: AP {ap:.2} vs {tap:.2}"
+        );
+        assert!(
+            (ml / tml - 1.0).abs() < 0.02,
+            "{kind:?}: ML {ml:.2} vs {tml:.2}"
+        );
+        let l = max_length(&b);
+        assert!(
+            (l / tl - 1.0).abs() < 0.01,
+            "{kind:?}: length {l:.1} vs {tl:.1}"
+        );
+    }
+}
+
+#[test]
+fn procedural_is_deterministic_and_left_mirrors_right() {
+    let a = procedural_bone(&spec(BoneKind::Tibia, Sex::Female, Side::Left, 9, 10_000)).unwrap();
+    let b = procedural_bone(&spec(BoneKind::Tibia, Sex::Female, Side::Left, 9, 10_000)).unwrap();
+    assert_eq!(a.mesh, b.mesh);
+    let r = procedural_bone(&spec(BoneKind::Tibia, Sex::Female, Side::Right, 9, 10_000)).unwrap();
+    assert_eq!(a.mesh.face_count(), r.mesh.face_count());
+    let va = bonefrac::mesh::signed_volume(&a.mesh);
+    let vr = bonefrac::mesh::signed_volume(&r.mesh);
+    assert!((va / vr - 1.0).abs() < 1e-9, "{va} vs {vr}");
+    let c = procedural_bone(&spec(BoneKind::Tibia, Sex::Female, Side::Left, 10, 10_000)).unwrap();
+    assert_ne!(param(&a, "length"), param(&c, "length"));
+}
+
+mod props {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 8, failure_persistence: None, rng_seed: proptest::test_runner::RngSeed::Fixed(20261213), ..ProptestConfig::default() })]
+        #[test]
+        fn any_seed_gives_a_valid_fracturable_bone(seed in 0u64..1_000_000, k in 0usize..6, female in any::<bool>(), left in any::<bool>()) {
+            let sex = if female { Sex::Female } else { Sex::Male };
+            let side = if left { Side::Left } else { Side::Right };
+            let b = procedural_bone(&spec(BoneKind::ALL[k], sex, side, seed, 10_000)).unwrap();
+            assert_bone_ok(&b);
+            assert_fracturable(&b, seed);
+        }
+    }
+}
+
+/// Once failed with "pattern edge 0 point 35 lies outside the charted fracture zone".
+#[test]
+fn regression_ulna_seed_331540_fractures() {
+    let b = procedural_bone(&spec(
+        BoneKind::Ulna,
+        Sex::Male,
+        Side::Right,
+        331540,
+        10_000,
+    ))
+    .unwrap();
+    assert_bone_ok(&b);
+    assert_fracturable(&b, 331540);
+}
