@@ -221,3 +221,70 @@ fn regression_ulna_seed_331540_fractures() {
     assert_bone_ok(&b);
     assert_fracturable(&b, 331540);
 }
+
+// ---------------------------------------------------------------- imports
+
+use bonefrac::bone::{ImportError, ImportOptions, import_bone};
+use std::path::{Path, PathBuf};
+
+fn shared(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/bones")
+        .join(name)
+}
+
+const SHARED: [&str; 8] = [
+    "opensim_femur_r.stl",
+    "opensim_tibia_r.stl",
+    "opensim_fibula_r.stl",
+    "opensim_humerus_r.stl",
+    "opensim_radius_r.stl",
+    "opensim_ulna_r.stl",
+    "llp26_femur_l_mean.ply",
+    "llp26_femur_l_sample1.ply",
+];
+
+#[test]
+fn every_shared_mesh_imports_gets_a_canal_and_fractures() {
+    let mut opts = ImportOptions::default();
+    opts.edge_length_mm = 2.0;
+    for name in SHARED {
+        let (b, r) = import_bone(&shared(name), &opts).unwrap_or_else(|e| panic!("{e}"));
+        assert_bone_ok(&b);
+        assert!(r.thinnest_wall_mm >= 1.0, "{name}: {r:?}");
+        assert!(
+            b.mesh.face_count() > 10 * 240.min(r.faces_read),
+            "{name}: refined to {} faces",
+            b.mesh.face_count()
+        );
+        assert_fracturable(&b, 11);
+    }
+    for c in 0..2 {
+        opts.component = Some(c);
+        let (b, r) = import_bone(&shared("llp26_tibia_fibula_l_mean.ply"), &opts)
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(r.components, 2);
+        assert_eq!(b.meta.kind, [BoneKind::Tibia, BoneKind::Fibula][c]);
+        assert_eq!(b.meta.side, Side::Left);
+        assert_bone_ok(&b);
+        assert_fracturable(&b, 12);
+    }
+}
+
+#[test]
+fn several_components_without_a_choice_is_a_clear_error() {
+    let e = import_bone(
+        &shared("llp26_tibia_fibula_l_mean.ply"),
+        &ImportOptions::default(),
+    )
+    .unwrap_err();
+    assert!(
+        matches!(e, ImportError::SeveralComponents { count: 2, .. }),
+        "{e}"
+    );
+    let msg = e.to_string();
+    assert!(
+        msg.contains("llp26_tibia_fibula_l_mean.ply") && msg.contains("--component"),
+        "{msg}"
+    );
+}

@@ -5,6 +5,7 @@
 pub mod anthropometry;
 pub mod canal;
 mod centerline;
+pub mod import;
 pub mod picture;
 pub mod procedural;
 mod shaft;
@@ -12,6 +13,7 @@ mod sweep;
 
 pub use canal::{CanalOptions, thinnest_wall};
 pub use centerline::{AxialCoord, Centerline};
+pub use import::{ImportError, ImportOptions, ImportReport, Unit, import_all, import_bone};
 pub use procedural::{ProceduralError, ProceduralSpec, Resolution, procedural_bone};
 pub use shaft::{ShaftError, ShaftParams, shaft_bone};
 
