@@ -41,6 +41,11 @@ enum Command {
         #[command(subcommand)]
         command: MeshCommand,
     },
+    /// Bone library: list, inspect, import and export bones.
+    Bones {
+        #[command(subcommand)]
+        command: bonefrac::bone::cli::BonesCommand,
+    },
 }
 
 #[derive(Subcommand)]
@@ -133,6 +138,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
             eprintln!("{}: ok", file.display());
             Ok(ExitCode::SUCCESS)
         }
+        Command::Bones { command } => bonefrac::bone::cli::run(command),
         Command::Mesh { command: MeshCommand::Check { file } } => {
             let mesh = read_mesh(&file)?;
             let report = check_mesh(&mesh, &CheckOptions::default());

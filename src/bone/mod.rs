@@ -5,7 +5,9 @@
 pub mod anthropometry;
 pub mod canal;
 mod centerline;
+pub mod cli;
 pub mod import;
+pub mod library;
 pub mod picture;
 pub mod procedural;
 mod shaft;
@@ -14,6 +16,7 @@ mod sweep;
 pub use canal::{CanalOptions, thinnest_wall};
 pub use centerline::{AxialCoord, Centerline};
 pub use import::{ImportError, ImportOptions, ImportReport, Unit, import_all, import_bone};
+pub use library::{BoneError, BoneSpec, Library, parse_spec, resolve};
 pub use procedural::{ProceduralError, ProceduralSpec, Resolution, procedural_bone};
 pub use shaft::{ShaftError, ShaftParams, shaft_bone};
 

@@ -1,0 +1,329 @@
+//! The bone library: BONE specs and the listing in `configs/bones.toml`.
+//!
+//! A BONE is one of
+//! - a procedural spec: a bone name with optional `:`-separated fields, e.g.
+//!   `femur`, `tibia:female:left:seed=3`, `ulna:mean:tris=100000`. Fields:
+//!   `male|female|m|f`, `left|right|l|r`, `seed=N`, `mean`, `tris=N` (target
+//!   triangles), `edge=MM` (target edge length), and dimension overrides in mm
+//!   `length=`, `ap=`, `ml=`, `breadth=`, `head=`, `thickness=`;
+//! - a mesh file path (`.stl`, `.obj`, `.ply`) with optional fields:
+//!   `bones/x.stl:component=1:unit=cm:kind=tibia:side=left:repair:edge=1.5`;
+//! - a name listed in the library.
+
+use super::import::{ImportError, ImportOptions, Unit, import_bone};
+use super::procedural::{ProceduralError, ProceduralSpec, Resolution, procedural_bone};
+use super::{Bone, BoneKind, Sex, Side};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// The embedded library listing (`configs/bones.toml`).
+pub const EMBEDDED_LIBRARY: &str = include_str!("../../configs/bones.toml");
+
+/// Why a BONE could not be resolved.
+#[derive(Debug, thiserror::Error)]
+pub enum BoneError {
+    /// The spec does not parse.
+    #[error("bone spec '{spec}': {detail}")]
+    Spec {
+        /// The spec as given.
+        spec: String,
+        /// What is wrong.
+        detail: String,
+    },
+    /// Building a procedural bone failed.
+    #[error("bone spec '{spec}': {source}")]
+    Procedural {
+        /// The spec.
+        spec: String,
+        /// Why.
+        source: ProceduralError,
+    },
+    /// Importing a mesh file failed.
+    #[error(transparent)]
+    Import(#[from] ImportError),
+    /// The library file is unreadable or malformed.
+    #[error("bone library {path}: {detail}")]
+    Library {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        detail: String,
+    },
+}
+
+/// A parsed BONE.
+#[derive(Clone, Debug, PartialEq)]
+pub enum BoneSpec {
+    /// A procedural bone.
+    Procedural(ProceduralSpec),
+    /// A mesh file with import options.
+    File {
+        /// The file.
+        path: PathBuf,
+        /// How to import it.
+        options: ImportOptions,
+    },
+    /// A name to look up in the library.
+    Named(String),
+}
+
+/// One library entry.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct LibraryEntry {
+    /// The name used as BONE.
+    pub name: String,
+    /// A procedural spec or a file spec (relative paths from the library's base folder).
+    pub spec: String,
+    /// A line for `bones list`.
+    #[serde(default)]
+    pub description: String,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct LibraryFile {
+    #[serde(default)]
+    bone: Vec<LibraryEntry>,
+}
+
+/// A bone library: named entries and the folder their relative paths start from.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Library {
+    /// The entries, in file order.
+    pub entries: Vec<LibraryEntry>,
+    /// Relative file paths in entries are taken from here.
+    pub base: PathBuf,
+    /// Where the listing came from (a path or `<embedded configs/bones.toml>`).
+    pub origin: String,
+}
+
+impl Library {
+    /// Parse a listing; relative paths in it start at `base`.
+    pub fn parse(text: &str, base: &Path, origin: &str) -> Result<Library, BoneError> {
+        let f: LibraryFile = toml::from_str(text).map_err(|e| BoneError::Library {
+            path: origin.into(),
+            detail: e.to_string(),
+        })?;
+        let mut seen = std::collections::HashSet::new();
+        for e in &f.bone {
+            if !seen.insert(e.name.clone()) {
+                return Err(BoneError::Library {
+                    path: origin.into(),
+                    detail: format!("the name '{}' is listed twice", e.name),
+                });
+            }
+            if BoneKind::parse(&e.name).is_some() {
+                return Err(BoneError::Library {
+                    path: origin.into(),
+                    detail: format!("the name '{}' is a bone kind; choose another", e.name),
+                });
+            }
+        }
+        Ok(Library {
+            entries: f.bone,
+            base: base.to_path_buf(),
+            origin: origin.to_string(),
+        })
+    }
+
+    /// Read a listing from a file; relative paths start at the file's folder.
+    pub fn load(path: &Path) -> Result<Library, BoneError> {
+        let text = std::fs::read_to_string(path).map_err(|e| BoneError::Library {
+            path: path.to_path_buf(),
+            detail: e.to_string(),
+        })?;
+        Library::parse(
+            &text,
+            path.parent().unwrap_or(Path::new(".")),
+            &path.display().to_string(),
+        )
+    }
+
+    /// The embedded listing; its relative paths start at `configs/` under the current folder.
+    pub fn embedded() -> Library {
+        Library::parse(
+            EMBEDDED_LIBRARY,
+            Path::new("configs"),
+            "<embedded configs/bones.toml>",
+        )
+        .expect("the embedded library parses")
+    }
+
+    /// The entry called `name`.
+    pub fn get(&self, name: &str) -> Option<&LibraryEntry> {
+        self.entries.iter().find(|e| e.name == name)
+    }
+}
+
+fn is_mesh_path(s: &str) -> bool {
+    let l = s.to_ascii_lowercase();
+    l.ends_with(".stl") || l.ends_with(".obj") || l.ends_with(".ply")
+}
+
+/// Parse a BONE string.
+pub fn parse_spec(spec: &str) -> Result<BoneSpec, BoneError> {
+    let err = |detail: String| BoneError::Spec {
+        spec: spec.to_string(),
+        detail,
+    };
+    let s = spec.trim();
+    if s.is_empty() {
+        return Err(err("empty".into()));
+    }
+    // A file path: the longest prefix ending in a mesh extension.
+    let parts: Vec<&str> = s.split(':').collect();
+    for k in (1..=parts.len()).rev() {
+        let head = parts[..k].join(":");
+        if is_mesh_path(&head) {
+            let mut o = ImportOptions::default();
+            for f in &parts[k..] {
+                let (key, val) = f
+                    .split_once('=')
+                    .map(|(a, b)| (a.trim(), Some(b.trim())))
+                    .unwrap_or((f.trim(), None));
+                let num = |v: Option<&str>| -> Result<f64, BoneError> {
+                    v.and_then(|x| x.parse::<f64>().ok())
+                        .ok_or_else(|| err(format!("field '{key}' needs a number")))
+                };
+                match key {
+                    "component" => o.component = Some(num(val)? as usize),
+                    "unit" => {
+                        o.unit = Some(
+                            val.and_then(Unit::parse)
+                                .ok_or_else(|| err("unit must be m, cm or mm".into()))?,
+                        )
+                    }
+                    "kind" => {
+                        o.kind = Some(
+                            val.and_then(BoneKind::parse)
+                                .ok_or_else(|| err("kind must be a bone name".into()))?,
+                        )
+                    }
+                    "side" => {
+                        o.side = Some(
+                            parse_side(val.unwrap_or(""))
+                                .ok_or_else(|| err("side must be left or right".into()))?,
+                        )
+                    }
+                    "left" | "l" => o.side = Some(Side::Left),
+                    "right" | "r" => o.side = Some(Side::Right),
+                    "repair" => o.repair = true,
+                    "edge" => o.edge_length_mm = num(val)?,
+                    _ => {
+                        return Err(err(format!(
+                            "unknown file field '{key}' (expected component=, unit=, kind=, side=, repair, edge=)"
+                        )));
+                    }
+                }
+            }
+            return Ok(BoneSpec::File {
+                path: PathBuf::from(head),
+                options: o,
+            });
+        }
+    }
+    let Some(kind) = BoneKind::parse(parts[0]) else {
+        if parts.len() == 1 && !s.contains('/') {
+            return Ok(BoneSpec::Named(s.to_string()));
+        }
+        return Err(err(format!(
+            "'{}' is not a bone (femur, tibia, fibula, humerus, radius, ulna), a mesh file or a library name",
+            parts[0]
+        )));
+    };
+    let mut p = ProceduralSpec::new(kind);
+    for f in &parts[1..] {
+        let f = f.trim();
+        let (key, val) = f
+            .split_once('=')
+            .map(|(a, b)| (a.trim(), Some(b.trim())))
+            .unwrap_or((f, None));
+        let num = |v: Option<&str>| -> Result<f64, BoneError> {
+            v.and_then(|x| x.parse::<f64>().ok())
+                .ok_or_else(|| err(format!("field '{key}' needs a number")))
+        };
+        match key.to_ascii_lowercase().as_str() {
+            "male" | "m" => p.sex = Sex::Male,
+            "female" | "f" => p.sex = Sex::Female,
+            "left" | "l" => p.side = Side::Left,
+            "right" | "r" => p.side = Side::Right,
+            "mean" => p.mean = true,
+            "seed" => {
+                p.seed = val
+                    .and_then(|x| x.parse::<u64>().ok())
+                    .ok_or_else(|| err("seed needs a whole number".into()))?
+            }
+            "sex" => {
+                p.sex = match val.unwrap_or("") {
+                    "male" | "m" => Sex::Male,
+                    "female" | "f" => Sex::Female,
+                    _ => return Err(err("sex must be male or female".into())),
+                }
+            }
+            "side" => {
+                p.side = parse_side(val.unwrap_or(""))
+                    .ok_or_else(|| err("side must be left or right".into()))?
+            }
+            "tris" | "triangles" => p.resolution = Resolution::Triangles(num(val)? as usize),
+            "edge" => p.resolution = Resolution::EdgeLength(num(val)?),
+            "length" | "ap" | "ml" | "breadth" | "head" | "thickness" => {
+                p.overrides.push((key.to_string(), num(val)?))
+            }
+            _ => return Err(err(format!("unknown field '{key}'"))),
+        }
+    }
+    Ok(BoneSpec::Procedural(p))
+}
+
+fn parse_side(s: &str) -> Option<Side> {
+    match s.to_ascii_lowercase().as_str() {
+        "left" | "l" => Some(Side::Left),
+        "right" | "r" => Some(Side::Right),
+        _ => None,
+    }
+}
+
+/// Build the bone a BONE string stands for: procedural, imported, or from the library.
+pub fn resolve(spec: &str, library: &Library) -> Result<Bone, BoneError> {
+    resolve_depth(spec, library, 0)
+}
+
+fn resolve_depth(spec: &str, library: &Library, depth: usize) -> Result<Bone, BoneError> {
+    match parse_spec(spec)? {
+        BoneSpec::Procedural(p) => procedural_bone(&p).map_err(|source| BoneError::Procedural {
+            spec: spec.to_string(),
+            source,
+        }),
+        BoneSpec::File { path, options } => {
+            let path = if depth > 0 && path.is_relative() {
+                library.base.join(path)
+            } else {
+                path
+            };
+            Ok(import_bone(&path, &options)?.0)
+        }
+        BoneSpec::Named(name) => {
+            let Some(e) = library.get(&name) else {
+                let known: Vec<&str> = library.entries.iter().map(|e| e.name.as_str()).collect();
+                return Err(BoneError::Spec {
+                    spec: spec.to_string(),
+                    detail: format!(
+                        "not a bone kind, mesh file or library name (library {}: {})",
+                        library.origin,
+                        known.join(", ")
+                    ),
+                });
+            };
+            if depth > 4 {
+                return Err(BoneError::Spec {
+                    spec: spec.to_string(),
+                    detail: "library entries refer to each other in a loop".into(),
+                });
+            }
+            let mut b = resolve_depth(&e.spec, library, depth + 1)?;
+            b.meta.id = e.name.clone();
+            Ok(b)
+        }
+    }
+}
