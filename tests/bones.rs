@@ -288,3 +288,165 @@ fn several_components_without_a_choice_is_a_clear_error() {
         "{msg}"
     );
 }
+
+// ---------------------------------------------------------------- specs, library, bad input
+
+use bonefrac::bone::{BoneSpec, Library, parse_spec, resolve};
+use bonefrac::mesh::Mesh;
+use bonefrac::mesh::io::{Format, mesh_bytes};
+
+#[test]
+fn bone_specs_parse() {
+    match parse_spec("tibia:female:left:seed=3").unwrap() {
+        BoneSpec::Procedural(p) => {
+            assert_eq!(
+                (p.kind, p.sex, p.side, p.seed),
+                (BoneKind::Tibia, Sex::Female, Side::Left, 3)
+            );
+        }
+        s => panic!("{s:?}"),
+    }
+    match parse_spec("femur:mean:tris=50000:length=420").unwrap() {
+        BoneSpec::Procedural(p) => {
+            assert!(p.mean);
+            assert_eq!(p.resolution, Resolution::Triangles(50_000));
+            assert_eq!(p.overrides, vec![("length".to_string(), 420.0)]);
+        }
+        s => panic!("{s:?}"),
+    }
+    match parse_spec("../shared/bones/llp26_tibia_fibula_l_mean.ply:component=1:repair").unwrap() {
+        BoneSpec::File { path, options } => {
+            assert!(path.ends_with("llp26_tibia_fibula_l_mean.ply"));
+            assert_eq!(options.component, Some(1));
+            assert!(options.repair);
+        }
+        s => panic!("{s:?}"),
+    }
+    assert!(matches!(
+        parse_spec("femur_male_mean").unwrap(),
+        BoneSpec::Named(_)
+    ));
+    for bad in ["", "femur:seed=x", "femur:colour=red", "x.stl:unit=inch"] {
+        assert!(parse_spec(bad).is_err(), "{bad}");
+    }
+}
+
+#[test]
+fn library_names_and_procedural_overrides_resolve() {
+    let lib =
+        Library::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/bones.toml")).unwrap();
+    assert!(lib.entries.len() >= 10);
+    let b = resolve("ulna_male_mean", &lib).unwrap();
+    assert_eq!(b.meta.id, "ulna_male_mean");
+    assert_bone_ok(&b);
+    let b = resolve("llp26_fibula_l_mean", &lib).unwrap();
+    assert_eq!(b.meta.kind, BoneKind::Fibula);
+    let b = resolve("radius:length=230:ap=11:ml=15:tris=12000", &lib).unwrap();
+    assert!((param(&b, "length") - 230.0).abs() < 1e-9);
+    let e = resolve("no_such_bone", &lib).unwrap_err().to_string();
+    assert!(e.contains("no_such_bone"), "{e}");
+    let e = resolve("femur:length=5000", &lib).unwrap_err().to_string();
+    assert!(e.contains("length"), "{e}");
+}
+
+fn tmp(name: &str, mesh: &Mesh, format: Format) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("bonefrac-bones-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join(name);
+    std::fs::write(&p, mesh_bytes(mesh, format)).unwrap();
+    p
+}
+
+/// The opensim tibia, as a mesh to break in various ways.
+fn tibia() -> Mesh {
+    bonefrac::mesh::io::read_mesh(&shared("opensim_tibia_r.stl")).unwrap()
+}
+
+#[test]
+fn bad_input_gets_clear_errors_naming_the_file() {
+    let opts = ImportOptions::default();
+    // Unreadable.
+    let e = import_bone(Path::new("/nonexistent/tibia.stl"), &opts)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("/nonexistent/tibia.stl"), "{e}");
+    // Open: drop a face.
+    let mut m = tibia();
+    m.triangles.pop();
+    m.labels.pop();
+    m.fragments.pop();
+    let p = tmp("open_tibia.ply", &m, Format::Ply);
+    let e = import_bone(&p, &opts).unwrap_err().to_string();
+    assert!(
+        e.contains("open_tibia.ply") && e.contains("open edge"),
+        "{e}"
+    );
+    // NaN coordinates (OBJ text).
+    let dir = p.parent().unwrap().to_path_buf();
+    let nan = dir.join("nan_tibia.obj");
+    std::fs::write(&nan, "v 0 0 0\nv 1 0 0\nv NaN 1 0\nf 1 2 3\n").unwrap();
+    let e = import_bone(&nan, &opts).unwrap_err().to_string();
+    assert!(e.contains("nan_tibia.obj"), "{e}");
+    // Absurd size: scale by 100 (mm → neither unit fits).
+    let mut m = tibia();
+    for q in &mut m.positions {
+        *q *= 100.0;
+    }
+    let p = tmp("huge_tibia.ply", &m, Format::Ply);
+    let e = import_bone(&p, &opts).unwrap_err().to_string();
+    assert!(
+        e.contains("huge_tibia.ply") && e.contains("absurd size"),
+        "{e}"
+    );
+    // Inverted: fails, and --repair reverses it.
+    let mut m = tibia();
+    m.flip();
+    let p = tmp("inverted_tibia.ply", &m, Format::Ply);
+    let e = import_bone(&p, &opts).unwrap_err().to_string();
+    assert!(
+        e.contains("inverted_tibia.ply") && e.contains("inwards"),
+        "{e}"
+    );
+    let mut o = ImportOptions::default();
+    o.repair = true;
+    o.edge_length_mm = 2.5;
+    let (b, r) = import_bone(&p, &o).unwrap();
+    assert!(
+        r.repairs.iter().any(|s| s.contains("reversed")),
+        "{:?}",
+        r.repairs
+    );
+    assert_bone_ok(&b);
+    // Duplicate face: fails, repaired.
+    let mut m = tibia();
+    m.triangles.push(m.triangles[0]);
+    m.labels.push(m.labels[0]);
+    m.fragments.push(0);
+    let p = tmp("dup_tibia.ply", &m, Format::Ply);
+    assert!(import_bone(&p, &opts).is_err());
+    let (_, r) = import_bone(&p, &o).unwrap();
+    assert!(
+        r.repairs.iter().any(|s| s.contains("duplicate")),
+        "{:?}",
+        r.repairs
+    );
+}
+
+#[test]
+fn units_are_inferred_from_the_length() {
+    let mut m = tibia();
+    for q in &mut m.positions {
+        *q *= 0.1;
+    }
+    let p = tmp("tibia_cm_r.ply", &m, Format::Ply);
+    let mut o = ImportOptions::default();
+    o.edge_length_mm = 2.5;
+    let (b, r) = import_bone(&p, &o).unwrap();
+    assert_eq!(r.unit, bonefrac::bone::Unit::Cm);
+    assert!(
+        r.length_mm > 300.0 && r.length_mm < 450.0,
+        "{}",
+        r.length_mm
+    );
+    assert_eq!(b.meta.kind, BoneKind::Tibia);
+}
