@@ -34,7 +34,7 @@ fn assert_bone_ok(b: &Bone) {
         "{}: volumes {vo} {vc}",
         b.meta.id
     );
-    let (wall, _) = thinnest_wall(&b.mesh, 20.0);
+    let (wall, _) = thinnest_wall(&b.mesh, 3.0);
     assert!(wall >= 1.0, "{}: thinnest wall {wall} mm", b.meta.id);
     let [d0, d1] = b.diaphysis;
     assert!(d0 > 0.0 && d1 > d0 && d1 < b.centerline.length());

@@ -117,7 +117,7 @@ pub fn inspect_json(bone: &Bone) -> serde_json::Value {
         .filter(|l| **l == Label::Canal)
         .count();
     let check = check_solid(&bone.mesh);
-    let (wall, _) = thinnest_wall(&bone.mesh, 30.0);
+    let (wall, _) = thinnest_wall(&bone.mesh, 2.0 * super::canal::WALL_SEARCH_MM);
     let (lo, hi) = bone.mesh.bounding_box().unwrap_or_default();
     serde_json::json!({
         "id": bone.meta.id,

@@ -9,7 +9,7 @@
 //! checked against the outer shell.
 
 use super::canal::{
-    CanalError, CanalOptions, OuterIndex, build_canal, enforce_wall, thinnest_wall,
+    CanalError, CanalOptions, OuterIndex, WALL_SEARCH_MM, build_canal, enforce_wall, thinnest_wall,
 };
 use super::sweep::{Ring, ring_points, round_segments, smooth_circular};
 use super::{Bone, BoneKind, BoneMeta, Centerline, ProfileSample, Side};
@@ -1091,13 +1091,13 @@ pub fn import_mesh(
     let mut canal = build_canal(&cl, n_seg, body, cap, &outer_r, &thickness, &opts.canal)
         .map_err(|source| ImportError::Canal { path: pb(), source })?;
     {
-        let idx = OuterIndex::new(&outer, 4.0 * t_mid);
+        let idx = OuterIndex::new(&outer, WALL_SEARCH_MM);
         enforce_wall(&cl, &mut canal.mesh, &idx, 1.25 * opts.canal.min_wall_mm);
     }
     let outer_faces = outer.face_count();
     let mut bone_mesh = outer;
     bone_mesh.append(&canal.mesh);
-    let (wall, at) = thinnest_wall(&bone_mesh, 4.0 * t_mid);
+    let (wall, at) = thinnest_wall(&bone_mesh, WALL_SEARCH_MM);
     if wall < opts.canal.min_wall_mm {
         let v = cl.locate(at, 0.0, arc).map(|a| a.v).unwrap_or(f64::NAN);
         return Err(ImportError::Canal {

@@ -13,7 +13,9 @@
 //! ([`super::canal`]). Left bones are the mirror images of right ones.
 
 use super::anthropometry::{self, Dimensions};
-use super::canal::{CanalOptions, OuterIndex, build_canal, enforce_wall, thinnest_wall};
+use super::canal::{
+    CanalOptions, OuterIndex, WALL_SEARCH_MM, build_canal, enforce_wall, thinnest_wall,
+};
 use super::sweep::{Ring, round_segments, sweep};
 use super::{Bone, BoneKind, BoneMeta, Centerline, ProfileSample, Sex, Side};
 use crate::mesh::Label;
@@ -881,7 +883,7 @@ pub fn procedural_bone(spec: &ProceduralSpec) -> Result<Bone, ProceduralError> {
     let mut canal = build_canal(&cl, n_seg, body, cap, &outer_r, &thickness, &copts)
         .map_err(|e| chk(e.to_string()))?;
     {
-        let idx = OuterIndex::new(&mesh, 4.0 * t_mid);
+        let idx = OuterIndex::new(&mesh, WALL_SEARCH_MM);
         enforce_wall(&cl, &mut canal.mesh, &idx, 1.25 * copts.min_wall_mm);
     }
     mesh.append(&canal.mesh);
@@ -913,7 +915,7 @@ pub fn procedural_bone(spec: &ProceduralSpec) -> Result<Bone, ProceduralError> {
             thickness,
         });
     }
-    let (wall, at) = thinnest_wall(&mesh, 4.0 * t_mid);
+    let (wall, at) = thinnest_wall(&mesh, WALL_SEARCH_MM);
     if wall < copts.min_wall_mm {
         let v = cl.locate(at, 0.0, arc).map(|a| a.v).unwrap_or(f64::NAN);
         return Err(chk(format!(

@@ -1,0 +1,68 @@
+//! Bone library benchmarks: procedural generation at 100 k and 1 M
+//! triangles, and import + refine + canal for each shared mesh. Prints the
+//! median wall time of a few runs of each case (a plain timing harness, so a
+//! 1 M-triangle case does not need criterion's ten samples).
+//!
+//! `cargo bench --bench bones [-- FILTER]` (add `--profile dev` on a shared machine).
+
+use bonefrac::bone::{
+    BoneKind, ImportOptions, ProceduralSpec, Resolution, import_bone, procedural_bone,
+};
+use std::path::Path;
+use std::time::Instant;
+
+fn median_ms(runs: usize, mut f: impl FnMut() -> usize) -> (f64, usize) {
+    let mut t = Vec::with_capacity(runs);
+    let mut n = 0;
+    for _ in 0..runs {
+        let t0 = Instant::now();
+        n = std::hint::black_box(f());
+        t.push(t0.elapsed().as_secs_f64() * 1e3);
+    }
+    t.sort_by(f64::total_cmp);
+    (t[t.len() / 2], n)
+}
+
+fn main() {
+    let filter: Option<String> = std::env::args().skip(1).find(|a| !a.starts_with('-'));
+    let want = |name: &str| filter.as_deref().is_none_or(|f| name.contains(f));
+    for kind in [BoneKind::Femur, BoneKind::Tibia, BoneKind::Ulna] {
+        for (tris, runs) in [(100_000usize, 5), (1_000_000, 3)] {
+            let name = format!("procedural/{}_{}k", kind.name(), tris / 1000);
+            if !want(&name) {
+                continue;
+            }
+            let mut s = ProceduralSpec::new(kind);
+            s.resolution = Resolution::Triangles(tris);
+            let (ms, n) = median_ms(runs, || procedural_bone(&s).unwrap().mesh.face_count());
+            println!("{name:<48} median {ms:>9.1} ms over {runs} runs, {n} triangles");
+        }
+    }
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/bones");
+    let files = [
+        ("opensim_femur_r.stl", None),
+        ("opensim_tibia_r.stl", None),
+        ("opensim_fibula_r.stl", None),
+        ("opensim_humerus_r.stl", None),
+        ("opensim_radius_r.stl", None),
+        ("opensim_ulna_r.stl", None),
+        ("llp26_femur_l_mean.ply", None),
+        ("llp26_femur_l_sample1.ply", None),
+        ("llp26_tibia_fibula_l_mean.ply", Some(0)),
+        ("llp26_tibia_fibula_l_mean.ply", Some(1)),
+    ];
+    for (file, comp) in files {
+        let name = match comp {
+            Some(c) => format!("import/{file}:component={c}"),
+            None => format!("import/{file}"),
+        };
+        if !want(&name) {
+            continue;
+        }
+        let mut o = ImportOptions::default();
+        o.component = comp;
+        let path = dir.join(file);
+        let (ms, n) = median_ms(5, || import_bone(&path, &o).unwrap().0.mesh.face_count());
+        println!("{name:<48} median {ms:>9.1} ms over 5 runs, {n} triangles (edge 1.5 mm)");
+    }
+}
