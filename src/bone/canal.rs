@@ -278,29 +278,42 @@ pub(crate) fn enforce_wall(
     outer: &OuterIndex,
     target: f64,
 ) -> f64 {
-    let mut thinnest = f64::MAX;
     let (lo, hi) = (0.0, cl.length());
-    for _round in 0..6 {
-        thinnest = f64::MAX;
-        let mut moved = false;
-        for p in canal.positions.iter_mut() {
-            let d = outer.distance(*p);
-            thinnest = thinnest.min(d);
-            if d < target {
-                if let Some(ax) = cl.locate(*p, lo, hi) {
-                    let (c, _, _, _) = cl.frame_at(ax.v);
-                    let r = (*p - c).length();
-                    if r > 1e-9 {
-                        let nr = (r - 1.5 * (target - d) - 0.05).max(0.05 * r);
-                        *p = c + (*p - c) * (nr / r);
-                        moved = true;
-                    }
+    let mut thinnest = f64::MAX;
+    let mut active: Vec<usize> = Vec::new();
+    for (i, p) in canal.positions.iter().enumerate() {
+        let d = outer.distance(*p);
+        thinnest = thinnest.min(d);
+        if d < target {
+            active.push(i);
+        }
+    }
+    for _round in 0..40 {
+        if active.is_empty() {
+            break;
+        }
+        let mut still = Vec::new();
+        for &i in &active {
+            let p = canal.positions[i];
+            let d = outer.distance(p);
+            if d >= target {
+                continue;
+            }
+            if let Some(ax) = cl.locate(p, lo, hi) {
+                let (c, _, _, _) = cl.frame_at(ax.v);
+                let r = (p - c).length();
+                if r > 1e-9 {
+                    let nr = (r - 2.0 * (target - d) - 0.05).max(0.05 * r);
+                    canal.positions[i] = c + (p - c) * (nr / r);
+                    still.push(i);
                 }
             }
         }
-        if !moved {
-            break;
-        }
+        active = still;
+    }
+    thinnest = f64::MAX;
+    for p in &canal.positions {
+        thinnest = thinnest.min(outer.distance(*p));
     }
     thinnest
 }
