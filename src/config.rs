@@ -551,14 +551,29 @@ impl Config {
             if !(b.weight.is_finite() && b.weight > 0.0) {
                 return Err(bad(&field, format!("weight {} must be positive", b.weight)));
             }
-            if crate::bone::BoneKind::parse(&b.spec).is_none() {
-                return Err(bad(
-                    &field,
-                    format!(
-                        "spec '{}' is not a bone kind (femur, tibia, fibula, humerus, radius, ulna)",
-                        b.spec
-                    ),
-                ));
+            let shaft = b.spec == "shaft"
+                || b.spec
+                    .strip_prefix("shaft:")
+                    .is_some_and(|k| crate::bone::BoneKind::parse(k).is_some());
+            if !shaft {
+                let parsed = crate::bone::parse_spec(&b.spec).map_err(|e| {
+                    bad(
+                        &field,
+                        format!("{e} (or shaft / shaft:KIND for the [bone] section's shaft)"),
+                    )
+                })?;
+                if let crate::bone::BoneSpec::Named(name) = parsed {
+                    if crate::bone::Library::embedded().get(&name).is_none() {
+                        return Err(bad(
+                            &field,
+                            format!(
+                                "spec '{}' is not a bone kind (femur, tibia, fibula, humerus, radius, ulna), a mesh file, \
+                                 a name in configs/bones.toml, or shaft / shaft:KIND",
+                                b.spec
+                            ),
+                        ));
+                    }
+                }
             }
         }
         let s = &self.dataset.splits;

@@ -103,6 +103,11 @@ enum Command {
         #[command(subcommand)]
         command: bonefrac::pattern::cli::RulesCommand,
     },
+    /// Bone library: list, inspect, import and export bones.
+    Bones {
+        #[command(subcommand)]
+        command: bonefrac::bone::cli::BonesCommand,
+    },
 }
 
 #[derive(Subcommand)]
@@ -344,6 +349,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
         }
         Command::Patterns { command } => Ok(bonefrac::pattern::cli::run_patterns(command)?),
         Command::Rules { command } => Ok(bonefrac::pattern::cli::run_rules(command)?),
+        Command::Bones { command } => bonefrac::bone::cli::run(command),
         Command::Mesh {
             command: MeshCommand::Check { file },
         } => {

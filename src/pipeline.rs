@@ -256,18 +256,28 @@ impl Progress for NoProgress {
 
 /// Build the bone a `[[bones]]` spec names.
 ///
-/// For now every spec is a bone kind name (`femur`, `tibia`, …) and resolves
-/// to the procedural swept shaft of `base` with that kind. The bone library
-/// (procedural bones from population statistics and imported meshes) will
-/// replace this function; the pipeline calls nothing else to get a bone.
+/// `shaft` or `shaft:KIND` is the `[bone]` section's swept shaft (`base`);
+/// every other spec goes to the bone library ([`crate::bone::resolve`]): a
+/// procedural bone (`femur`, `tibia:female:left:seed=3`), a mesh file
+/// (`../shared/bones/opensim_femur_r.stl`) or a name in `configs/bones.toml`.
 pub fn resolve_bone(spec: &str, base: &ShaftParams) -> Result<Bone, RunError> {
-    let kind = BoneKind::parse(spec)
-        .ok_or_else(|| RunError::Bone(format!("spec '{spec}' is not a bone kind")))?;
-    let params = ShaftParams {
-        kind,
-        ..base.clone()
-    };
-    shaft_bone(&params).map_err(|e| RunError::Bone(format!("{spec}: {e}")))
+    // `shaft` or `shaft:KIND`: the [bone] section's swept shaft.
+    if spec == "shaft" || spec.starts_with("shaft:") {
+        let kind = match spec.strip_prefix("shaft:") {
+            Some(k) => BoneKind::parse(k).ok_or_else(|| {
+                RunError::Bone(format!("spec '{spec}': '{k}' is not a bone kind"))
+            })?,
+            None => base.kind,
+        };
+        let params = ShaftParams {
+            kind,
+            ..base.clone()
+        };
+        return shaft_bone(&params).map_err(|e| RunError::Bone(format!("{spec}: {e}")));
+    }
+    // Anything else through the bone library: procedural specs, mesh files, library names.
+    let library = crate::bone::Library::embedded();
+    crate::bone::resolve(spec, &library).map_err(|e| RunError::Bone(e.to_string()))
 }
 
 /// A bone a run draws cases on.

@@ -883,7 +883,7 @@ fn bones_and_types_are_drawn_by_weight() {
     let cfg = write_config(
         &d,
         6,
-        "[[bones]]\nspec = \"femur\"\n[[bones]]\nspec = \"tibia\"\nweight = 2.0\n[patterns]\ntypes = [{ type = \"A3\", weight = 1 }]\n",
+        "[[bones]]\nspec = \"shaft:femur\"\n[[bones]]\nspec = \"shaft:tibia\"\nweight = 2.0\n[patterns]\ntypes = [{ type = \"A3\", weight = 1 }]\n",
     );
     let out = d.join("out");
     generate(&cfg, &out, &[]);
@@ -915,4 +915,39 @@ fn bones_and_types_are_drawn_by_weight() {
         let segment = if *b == "femur" { "32" } else { "42" };
         assert_eq!(*c, format!("{segment}A3"));
     }
+}
+
+/// The bone library behind `[[bones]]`: a procedural anatomical bone and a
+/// real, coarse shared mesh (refined, canal synthesised on import) both run
+/// through the whole factory with every type, fragments checked.
+#[test]
+fn procedural_and_imported_bones_run_end_to_end() {
+    let d = scratch("library-bones");
+    let mesh = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/bones/opensim_tibia_r.stl");
+    let extra = format!(
+        "[[bones]]\nspec = \"femur:female:left:seed=3:tris=30000\"\n[[bones]]\nspec = \"{}\"\n",
+        mesh.display()
+    );
+    let cfg = write_config(&d, 8, &extra);
+    let out = d.join("out");
+    generate(&cfg, &out, &[]);
+    let cases = read_parquet_rows(&out.join("cases.parquet")).unwrap();
+    let status: Vec<&str> = cases
+        .column("status")
+        .unwrap()
+        .str()
+        .unwrap()
+        .iter()
+        .flatten()
+        .collect();
+    assert!(status.iter().all(|s| *s == "ok"), "{status:?}");
+    let bones: std::collections::BTreeSet<&str> = cases
+        .column("bone")
+        .unwrap()
+        .str()
+        .unwrap()
+        .iter()
+        .flatten()
+        .collect();
+    assert_eq!(bones.len(), 2, "{bones:?}");
 }

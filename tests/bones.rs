@@ -1,0 +1,452 @@
+//! The bone library: procedural bones, imports of the shared real meshes,
+//! BONE specs, and that every bone can be fractured.
+
+use bonefrac::bone::{
+    Bone, BoneKind, ProceduralSpec, Resolution, Sex, Side, procedural_bone, thinnest_wall,
+};
+use bonefrac::fracture::{FractureOptions, Placement, fracture};
+use bonefrac::mesh::{Label, check_solid};
+use bonefrac::pattern::{TransverseParams, sample_transverse};
+use glam::DVec3;
+use rand::SeedableRng;
+
+fn spec(kind: BoneKind, sex: Sex, side: Side, seed: u64, tris: usize) -> ProceduralSpec {
+    let mut s = ProceduralSpec::new(kind);
+    s.sex = sex;
+    s.side = side;
+    s.seed = seed;
+    s.resolution = Resolution::Triangles(tris);
+    s
+}
+
+/// Both shells are closed and oriented, the canal is strictly inside with a wall of at least 1 mm.
+fn assert_bone_ok(b: &Bone) {
+    let report = check_solid(&b.mesh).unwrap_or_else(|e| panic!("{}: {e}", b.meta.id));
+    assert_eq!(report.components, 2, "{}: outer shell and canal", b.meta.id);
+    let outer = b
+        .mesh
+        .select_faces(|f| b.mesh.labels[f] == Label::OuterCortex);
+    let canal = b.mesh.select_faces(|f| b.mesh.labels[f] == Label::Canal);
+    let vo = bonefrac::mesh::signed_volume(&outer);
+    let vc = bonefrac::mesh::signed_volume(&canal);
+    assert!(
+        vo > 0.0 && vc < 0.0 && -vc < vo,
+        "{}: volumes {vo} {vc}",
+        b.meta.id
+    );
+    let (wall, _) = thinnest_wall(&b.mesh, 3.0);
+    assert!(wall >= 1.0, "{}: thinnest wall {wall} mm", b.meta.id);
+    let [d0, d1] = b.diaphysis;
+    assert!(d0 > 0.0 && d1 > d0 && d1 < b.centerline.length());
+    for k in 0..=20 {
+        let v = d0 + (d1 - d0) * k as f64 / 20.0;
+        let p = b.profile_at(v);
+        assert!(
+            p.thickness >= 1.0 && p.radius > p.thickness,
+            "{}: profile at {v}: {p:?}",
+            b.meta.id
+        );
+    }
+}
+
+/// An A3 transverse fracture at mid-diaphysis succeeds (the engine checks watertightness and volume).
+fn assert_fracturable(b: &Bone, seed: u64) {
+    let p = sample_transverse(
+        &TransverseParams::default(),
+        &mut rand_pcg::Pcg64::seed_from_u64(seed),
+    );
+    let v = 0.5 * (b.diaphysis[0] + b.diaphysis[1]);
+    let placement = Placement {
+        v_center: v,
+        phi0: 0.3,
+        radius: b.profile_at(v).radius,
+    };
+    let f = fracture(b, &p, &placement, &FractureOptions::default(), seed)
+        .unwrap_or_else(|e| panic!("{}: {e}", b.meta.id));
+    assert_eq!(f.fragments.len(), 2);
+}
+
+/// AP and ML extents of the outer shell's section in the normal plane at `v`.
+fn section_diameters(b: &Bone, v: f64) -> (f64, f64) {
+    let (c, t, a, bn) = b.centerline.frame_at(v);
+    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for f in 0..b.mesh.triangles.len() {
+        if b.mesh.labels[f] != Label::OuterCortex {
+            continue;
+        }
+        let p = b.mesh.corners(f);
+        let d: Vec<f64> = p.iter().map(|q| (*q - c).dot(t)).collect();
+        for k in 0..3 {
+            let (i, j) = (k, (k + 1) % 3);
+            if (d[i] < 0.0) != (d[j] < 0.0) {
+                let q: DVec3 = p[i] + (p[j] - p[i]) * (d[i] / (d[i] - d[j]));
+                let (x, y) = ((q - c).dot(a), (q - c).dot(bn));
+                x0 = x0.min(x);
+                x1 = x1.max(x);
+                y0 = y0.min(y);
+                y1 = y1.max(y);
+            }
+        }
+    }
+    (x1 - x0, y1 - y0)
+}
+
+fn max_length(b: &Bone) -> f64 {
+    let p0 = b.centerline.points[0];
+    let axis = (*b.centerline.points.last().unwrap() - p0).normalize();
+    let outer = b
+        .mesh
+        .select_faces(|f| b.mesh.labels[f] == Label::OuterCortex);
+    let (lo, hi) = outer
+        .positions
+        .iter()
+        .map(|p| (*p - p0).dot(axis))
+        .fold((f64::MAX, f64::MIN), |(l, h), x| (l.min(x), h.max(x)));
+    hi - lo
+}
+
+fn param(b: &Bone, name: &str) -> f64 {
+    b.meta
+        .params
+        .iter()
+        .find(|(k, _)| k == name)
+        .map(|x| x.1)
+        .unwrap()
+}
+
+#[test]
+fn procedural_every_kind_and_sex_passes_checks_and_fractures() {
+    for kind in BoneKind::ALL {
+        for (sex, side) in [(Sex::Male, Side::Right), (Sex::Female, Side::Left)] {
+            let b = procedural_bone(&spec(kind, sex, side, 1, 12_000)).unwrap();
+            assert_bone_ok(&b);
+            assert_fracturable(&b, 5);
+        }
+    }
+}
+
+#[test]
+fn procedural_three_resolutions() {
+    for kind in [BoneKind::Femur, BoneKind::Tibia, BoneKind::Ulna] {
+        let mut last = 0;
+        for tris in [10_000, 20_000, 40_000] {
+            let b = procedural_bone(&spec(kind, Sex::Female, Side::Right, 2, tris)).unwrap();
+            assert_bone_ok(&b);
+            let n = b.mesh.face_count();
+            assert!(n >= last, "{kind:?}: {n} faces at target {tris}");
+            assert!(
+                (n as f64) > 0.5 * tris as f64 && (n as f64) < 2.1 * tris as f64,
+                "{kind:?}: {n} faces for target {tris}"
+            );
+            last = n;
+        }
+    }
+    let b = procedural_bone(&{
+        let mut s = ProceduralSpec::new(BoneKind::Radius);
+        s.resolution = Resolution::EdgeLength(2.0);
+        s
+    })
+    .unwrap();
+    assert_bone_ok(&b);
+}
+
+#[test]
+fn procedural_dimensions_are_met() {
+    for kind in BoneKind::ALL {
+        let b = procedural_bone(&spec(kind, Sex::Male, Side::Right, 3, 20_000)).unwrap();
+        let (ap, ml) = section_diameters(&b, 0.5 * b.centerline.length());
+        let (tap, tml, tl) = (
+            param(&b, "midshaft_ap_diameter"),
+            param(&b, "midshaft_ml_diameter"),
+            param(&b, "length"),
+        );
+        assert!(
+            (ap / tap - 1.0).abs() < 0.02,
+            "{kind:?}: AP {ap:.2} vs {tap:.2}"
+        );
+        assert!(
+            (ml / tml - 1.0).abs() < 0.02,
+            "{kind:?}: ML {ml:.2} vs {tml:.2}"
+        );
+        let l = max_length(&b);
+        assert!(
+            (l / tl - 1.0).abs() < 0.01,
+            "{kind:?}: length {l:.1} vs {tl:.1}"
+        );
+    }
+}
+
+#[test]
+fn procedural_is_deterministic_and_left_mirrors_right() {
+    let a = procedural_bone(&spec(BoneKind::Tibia, Sex::Female, Side::Left, 9, 10_000)).unwrap();
+    let b = procedural_bone(&spec(BoneKind::Tibia, Sex::Female, Side::Left, 9, 10_000)).unwrap();
+    assert_eq!(a.mesh, b.mesh);
+    let r = procedural_bone(&spec(BoneKind::Tibia, Sex::Female, Side::Right, 9, 10_000)).unwrap();
+    assert_eq!(a.mesh.face_count(), r.mesh.face_count());
+    let va = bonefrac::mesh::signed_volume(&a.mesh);
+    let vr = bonefrac::mesh::signed_volume(&r.mesh);
+    assert!((va / vr - 1.0).abs() < 1e-9, "{va} vs {vr}");
+    let c = procedural_bone(&spec(BoneKind::Tibia, Sex::Female, Side::Left, 10, 10_000)).unwrap();
+    assert_ne!(param(&a, "length"), param(&c, "length"));
+}
+
+mod props {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 8, failure_persistence: None, rng_seed: proptest::test_runner::RngSeed::Fixed(20261213), ..ProptestConfig::default() })]
+        #[test]
+        fn any_seed_gives_a_valid_fracturable_bone(seed in 0u64..1_000_000, k in 0usize..6, female in any::<bool>(), left in any::<bool>()) {
+            let sex = if female { Sex::Female } else { Sex::Male };
+            let side = if left { Side::Left } else { Side::Right };
+            let b = procedural_bone(&spec(BoneKind::ALL[k], sex, side, seed, 10_000)).unwrap();
+            assert_bone_ok(&b);
+            assert_fracturable(&b, seed);
+        }
+    }
+}
+
+/// Once failed with "pattern edge 0 point 35 lies outside the charted fracture zone".
+#[test]
+fn regression_ulna_seed_331540_fractures() {
+    let b = procedural_bone(&spec(
+        BoneKind::Ulna,
+        Sex::Male,
+        Side::Right,
+        331540,
+        10_000,
+    ))
+    .unwrap();
+    assert_bone_ok(&b);
+    assert_fracturable(&b, 331540);
+}
+
+// ---------------------------------------------------------------- imports
+
+use bonefrac::bone::{ImportError, ImportOptions, import_bone};
+use std::path::{Path, PathBuf};
+
+fn shared(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/bones")
+        .join(name)
+}
+
+const SHARED: [&str; 8] = [
+    "opensim_femur_r.stl",
+    "opensim_tibia_r.stl",
+    "opensim_fibula_r.stl",
+    "opensim_humerus_r.stl",
+    "opensim_radius_r.stl",
+    "opensim_ulna_r.stl",
+    "llp26_femur_l_mean.ply",
+    "llp26_femur_l_sample1.ply",
+];
+
+#[test]
+fn every_shared_mesh_imports_gets_a_canal_and_fractures() {
+    let mut opts = ImportOptions::default();
+    opts.edge_length_mm = 2.0;
+    for name in SHARED {
+        let (b, r) = import_bone(&shared(name), &opts).unwrap_or_else(|e| panic!("{e}"));
+        assert_bone_ok(&b);
+        assert!(r.thinnest_wall_mm >= 1.0, "{name}: {r:?}");
+        assert!(
+            b.mesh.face_count() > 10 * 240.min(r.faces_read),
+            "{name}: refined to {} faces",
+            b.mesh.face_count()
+        );
+        assert_fracturable(&b, 11);
+    }
+    for c in 0..2 {
+        opts.component = Some(c);
+        let (b, r) = import_bone(&shared("llp26_tibia_fibula_l_mean.ply"), &opts)
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(r.components, 2);
+        assert_eq!(b.meta.kind, [BoneKind::Tibia, BoneKind::Fibula][c]);
+        assert_eq!(b.meta.side, Side::Left);
+        assert_bone_ok(&b);
+        assert_fracturable(&b, 12);
+    }
+}
+
+#[test]
+fn several_components_without_a_choice_is_a_clear_error() {
+    let e = import_bone(
+        &shared("llp26_tibia_fibula_l_mean.ply"),
+        &ImportOptions::default(),
+    )
+    .unwrap_err();
+    assert!(
+        matches!(e, ImportError::SeveralComponents { count: 2, .. }),
+        "{e}"
+    );
+    let msg = e.to_string();
+    assert!(
+        msg.contains("llp26_tibia_fibula_l_mean.ply") && msg.contains("--component"),
+        "{msg}"
+    );
+}
+
+// ---------------------------------------------------------------- specs, library, bad input
+
+use bonefrac::bone::{BoneSpec, Library, parse_spec, resolve};
+use bonefrac::mesh::Mesh;
+use bonefrac::mesh::io::{Format, mesh_bytes};
+
+#[test]
+fn bone_specs_parse() {
+    match parse_spec("tibia:female:left:seed=3").unwrap() {
+        BoneSpec::Procedural(p) => {
+            assert_eq!(
+                (p.kind, p.sex, p.side, p.seed),
+                (BoneKind::Tibia, Sex::Female, Side::Left, 3)
+            );
+        }
+        s => panic!("{s:?}"),
+    }
+    match parse_spec("femur:mean:tris=50000:length=420").unwrap() {
+        BoneSpec::Procedural(p) => {
+            assert!(p.mean);
+            assert_eq!(p.resolution, Resolution::Triangles(50_000));
+            assert_eq!(p.overrides, vec![("length".to_string(), 420.0)]);
+        }
+        s => panic!("{s:?}"),
+    }
+    match parse_spec("../shared/bones/llp26_tibia_fibula_l_mean.ply:component=1:repair").unwrap() {
+        BoneSpec::File { path, options } => {
+            assert!(path.ends_with("llp26_tibia_fibula_l_mean.ply"));
+            assert_eq!(options.component, Some(1));
+            assert!(options.repair);
+        }
+        s => panic!("{s:?}"),
+    }
+    assert!(matches!(
+        parse_spec("femur_male_mean").unwrap(),
+        BoneSpec::Named(_)
+    ));
+    for bad in ["", "femur:seed=x", "femur:colour=red", "x.stl:unit=inch"] {
+        assert!(parse_spec(bad).is_err(), "{bad}");
+    }
+}
+
+#[test]
+fn library_names_and_procedural_overrides_resolve() {
+    let lib =
+        Library::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/bones.toml")).unwrap();
+    assert!(lib.entries.len() >= 10);
+    let b = resolve("ulna_male_mean", &lib).unwrap();
+    assert_eq!(b.meta.id, "ulna_male_mean");
+    assert_bone_ok(&b);
+    let b = resolve("llp26_fibula_l_mean", &lib).unwrap();
+    assert_eq!(b.meta.kind, BoneKind::Fibula);
+    let b = resolve("radius:length=230:ap=11:ml=15:tris=12000", &lib).unwrap();
+    assert!((param(&b, "length") - 230.0).abs() < 1e-9);
+    let e = resolve("no_such_bone", &lib).unwrap_err().to_string();
+    assert!(e.contains("no_such_bone"), "{e}");
+    let e = resolve("femur:length=5000", &lib).unwrap_err().to_string();
+    assert!(e.contains("length"), "{e}");
+}
+
+fn tmp(name: &str, mesh: &Mesh, format: Format) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("bonefrac-bones-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join(name);
+    std::fs::write(&p, mesh_bytes(mesh, format)).unwrap();
+    p
+}
+
+/// The opensim tibia, as a mesh to break in various ways.
+fn tibia() -> Mesh {
+    bonefrac::mesh::io::read_mesh(&shared("opensim_tibia_r.stl")).unwrap()
+}
+
+#[test]
+fn bad_input_gets_clear_errors_naming_the_file() {
+    let opts = ImportOptions::default();
+    // Unreadable.
+    let e = import_bone(Path::new("/nonexistent/tibia.stl"), &opts)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("/nonexistent/tibia.stl"), "{e}");
+    // Open: drop a face.
+    let mut m = tibia();
+    m.triangles.pop();
+    m.labels.pop();
+    m.fragments.pop();
+    let p = tmp("open_tibia.ply", &m, Format::Ply);
+    let e = import_bone(&p, &opts).unwrap_err().to_string();
+    assert!(
+        e.contains("open_tibia.ply") && e.contains("open edge"),
+        "{e}"
+    );
+    // NaN coordinates (OBJ text).
+    let dir = p.parent().unwrap().to_path_buf();
+    let nan = dir.join("nan_tibia.obj");
+    std::fs::write(&nan, "v 0 0 0\nv 1 0 0\nv NaN 1 0\nf 1 2 3\n").unwrap();
+    let e = import_bone(&nan, &opts).unwrap_err().to_string();
+    assert!(e.contains("nan_tibia.obj"), "{e}");
+    // Absurd size: scale by 100 (mm → neither unit fits).
+    let mut m = tibia();
+    for q in &mut m.positions {
+        *q *= 100.0;
+    }
+    let p = tmp("huge_tibia.ply", &m, Format::Ply);
+    let e = import_bone(&p, &opts).unwrap_err().to_string();
+    assert!(
+        e.contains("huge_tibia.ply") && e.contains("absurd size"),
+        "{e}"
+    );
+    // Inverted: fails, and --repair reverses it.
+    let mut m = tibia();
+    m.flip();
+    let p = tmp("inverted_tibia.ply", &m, Format::Ply);
+    let e = import_bone(&p, &opts).unwrap_err().to_string();
+    assert!(
+        e.contains("inverted_tibia.ply") && e.contains("inwards"),
+        "{e}"
+    );
+    let mut o = ImportOptions::default();
+    o.repair = true;
+    o.edge_length_mm = 2.5;
+    let (b, r) = import_bone(&p, &o).unwrap();
+    assert!(
+        r.repairs.iter().any(|s| s.contains("reversed")),
+        "{:?}",
+        r.repairs
+    );
+    assert_bone_ok(&b);
+    // Duplicate face: fails, repaired.
+    let mut m = tibia();
+    m.triangles.push(m.triangles[0]);
+    m.labels.push(m.labels[0]);
+    m.fragments.push(0);
+    let p = tmp("dup_tibia.ply", &m, Format::Ply);
+    assert!(import_bone(&p, &opts).is_err());
+    let (_, r) = import_bone(&p, &o).unwrap();
+    assert!(
+        r.repairs.iter().any(|s| s.contains("duplicate")),
+        "{:?}",
+        r.repairs
+    );
+}
+
+#[test]
+fn units_are_inferred_from_the_length() {
+    let mut m = tibia();
+    for q in &mut m.positions {
+        *q *= 0.1;
+    }
+    let p = tmp("tibia_cm_r.ply", &m, Format::Ply);
+    let mut o = ImportOptions::default();
+    o.edge_length_mm = 2.5;
+    let (b, r) = import_bone(&p, &o).unwrap();
+    assert_eq!(r.unit, bonefrac::bone::Unit::Cm);
+    assert!(
+        r.length_mm > 300.0 && r.length_mm < 450.0,
+        "{}",
+        r.length_mm
+    );
+    assert_eq!(b.meta.kind, BoneKind::Tibia);
+}
