@@ -61,7 +61,9 @@ enum Command {
     },
     /// Fracture one bone with one pattern file (the manual route).
     Fracture {
-        /// The bone: a bone kind (`femur`, `tibia`, …) built as a procedural shaft.
+        /// The bone: a procedural spec (`femur`, `tibia:female:left:seed=3`), a
+        /// mesh file (STL, OBJ, PLY), a name in configs/bones.toml, or
+        /// `shaft:KIND` for the simple swept shaft.
         #[arg(long, default_value = "femur")]
         bone: String,
         /// Pattern JSON (as `generate` writes it, or drawn by hand).
@@ -79,7 +81,7 @@ enum Command {
         /// Seed of the roughness field.
         #[arg(long, default_value_t = 0)]
         seed: u64,
-        /// Shaft resolution, triangles (both shells).
+        /// Resolution of `shaft:KIND`, triangles (both shells); procedural specs take `:tris=N`.
         #[arg(long, default_value_t = 60_000)]
         triangles: usize,
     },
@@ -294,20 +296,15 @@ fn run(cli: Cli) -> Result<ExitCode> {
             seed,
             triangles,
         } => {
-            let kind = bonefrac::bone::BoneKind::parse(&bone).with_context(|| {
-                format!(
-                    "--bone '{bone}': expected one of femur, tibia, fibula, humerus, radius, ulna"
-                )
-            })?;
             if !(0.0..=1.0).contains(&at) {
                 bail!("--at {at}: expected a share of the diaphysis in [0, 1]");
             }
-            let params = bonefrac::bone::ShaftParams {
-                kind,
+            let base = bonefrac::bone::ShaftParams {
                 target_triangles: triangles,
                 ..Default::default()
             };
-            let bone = bonefrac::bone::shaft_bone(&params)?;
+            let bone = bonefrac::pipeline::resolve_bone(&bone, &base)
+                .with_context(|| format!("--bone '{bone}'"))?;
             let pattern = bonefrac::manual::read_pattern(&pattern)?;
             match bonefrac::manual::fracture_at(
                 &bone,
