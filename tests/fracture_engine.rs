@@ -354,3 +354,101 @@ mod every_type {
         }
     }
 }
+
+/// Every AO/OTA type on every procedural bone kind (both sexes) and on every
+/// real shared mesh (refined, canal synthesised): the engine's invariant checks
+/// pass for each case. This is the (type × bone × seed) property sweep.
+mod every_bone {
+    use super::*;
+    use bonefrac::bone::{Library, resolve};
+    use bonefrac::pattern::{AoType, Engine, Rules};
+    use rand::SeedableRng;
+
+    fn sweep(spec: &str, seeds: u64) {
+        let b = resolve(spec, &Library::embedded()).unwrap_or_else(|e| panic!("{spec}: {e}"));
+        let rules = Rules::embedded().unwrap();
+        let mut failures = Vec::new();
+        for ao in AoType::ALL {
+            let e = Engine::new(&rules, b.meta.kind, ao).unwrap();
+            for seed in 0..seeds {
+                let mut rng = rand_pcg::Pcg64::seed_from_u64(seed * 31 + ao as u64);
+                let (p, _) = e.sample_valid(&mut rng, 200).unwrap();
+                let share = p.centre.unwrap_or(0.5).clamp(0.3, 0.7);
+                if let Err(err) = fracture(
+                    &b,
+                    &p,
+                    &place(&b, share, seed as f64 * 1.3),
+                    &FractureOptions::default(),
+                    seed,
+                ) {
+                    failures.push(format!("{} seed {seed}: {err}", ao.code()));
+                }
+            }
+        }
+        // Rejections with a reason are allowed (a long pattern on a short bone), but rare.
+        let cases = AoType::ALL.len() as u64 * seeds;
+        eprintln!(
+            "{spec}: {} of {cases} rejected {failures:?}",
+            failures.len()
+        );
+        assert!(
+            failures.iter().all(|f| f.contains("rejected"))
+                && (failures.len() as u64) * 10 <= cases,
+            "{spec}: {} of {cases} cases failed: {failures:#?}",
+            failures.len()
+        );
+    }
+
+    #[test]
+    fn procedural_femur_and_tibia() {
+        for spec in [
+            "femur:male:tris=30000",
+            "femur:female:left:seed=4:tris=30000",
+            "tibia:tris=30000",
+            "tibia:female:seed=9:tris=30000",
+        ] {
+            sweep(spec, 2);
+        }
+    }
+
+    #[test]
+    fn procedural_humerus_radius_ulna_fibula() {
+        for spec in [
+            "humerus:tris=30000",
+            "radius:female:tris=30000",
+            "ulna:left:tris=30000",
+            "fibula:seed=2:tris=30000",
+        ] {
+            sweep(spec, 2);
+        }
+    }
+
+    #[test]
+    fn real_opensim_meshes() {
+        for name in [
+            "opensim_femur_r",
+            "opensim_tibia_r",
+            "opensim_fibula_r",
+            "opensim_humerus_r",
+            "opensim_radius_r",
+            "opensim_ulna_r",
+        ] {
+            sweep(name, 1);
+        }
+    }
+
+    #[test]
+    fn real_llp26_meshes() {
+        let lib = Library::embedded();
+        let names: Vec<String> = lib
+            .entries
+            .iter()
+            .map(|e| e.name.clone())
+            .filter(|n| n.starts_with("llp26"))
+            .collect();
+        assert!(!names.is_empty());
+        for name in names {
+            sweep(&name, 1);
+        }
+    }
+}
