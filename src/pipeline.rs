@@ -412,7 +412,7 @@ impl Plan {
                 h.update(&[l.code()]);
             }
             let intact_volume = crate::mesh::signed_volume(&bone.mesh);
-            let long_edge_mm = long_edge(&bone.mesh);
+            let long_edge_mm = crate::fracture::long_edge(&bone.mesh);
             bones.push(PlanBone {
                 spec,
                 bone,
@@ -642,28 +642,6 @@ fn run_case(
     }
 }
 
-/// A long mesh edge (95th percentile over a sample of the faces, per label,
-/// the largest of the labels), mm: the same measure the fracture engine takes
-/// its minimum zone margin from.
-fn long_edge(mesh: &Mesh) -> f64 {
-    let n = mesh.triangles.len();
-    let stride = (n / 2000).max(1);
-    let mut per_label: [Vec<f64>; 4] = Default::default();
-    for f in (0..n).step_by(stride) {
-        let [a, b, c] = mesh.corners(f);
-        let e = a.distance(b).max(b.distance(c)).max(c.distance(a));
-        per_label[mesh.labels[f].code() as usize].push(e);
-    }
-    per_label
-        .iter_mut()
-        .filter(|v| !v.is_empty())
-        .map(|v| {
-            v.sort_by(f64::total_cmp);
-            v[(v.len() * 95 / 100).min(v.len() - 1)]
-        })
-        .fold(0.0, f64::max)
-}
-
 /// Draw the fracture centre (share of the diaphysis) by the zone mix: a third
 /// by weight, then uniform within it, clamped so the pattern and its margin fit
 /// in the diaphysis. When the pattern cannot fit in the third at all, the
@@ -686,7 +664,7 @@ fn zone_share(
     }
     let r = bone.profile_at(d0 + 0.5 * (t0 + t1) * len).radius;
     let (ylo, yhi) = pattern.y_range();
-    let margin = (opts.zone_margin_r.max(0.0) * r).max(3.0 * long_edge_mm);
+    let margin = crate::fracture::zone_margin_mm(opts, r, long_edge_mm);
     // 2 % of R slack for the change of R within the third.
     let lo = ((-ylo * r + margin) * 1.02 / len).max(t0);
     let hi = (1.0 - (yhi * r + margin) * 1.02 / len).min(t1);
@@ -713,7 +691,7 @@ fn fit_share(
     }
     let r = bone.profile_at(d0 + share * len).radius;
     let (ylo, yhi) = pattern.y_range();
-    let margin = (opts.zone_margin_r.max(0.0) * r).max(3.0 * long_edge_mm);
+    let margin = crate::fracture::zone_margin_mm(opts, r, long_edge_mm);
     let lo = (-ylo * r + margin) * 1.02 / len;
     let hi = 1.0 - (yhi * r + margin) * 1.02 / len;
     if lo.is_finite() && hi.is_finite() && lo <= hi {

@@ -184,7 +184,7 @@ pub fn fracture(
     }
     let (ylo, yhi) = pattern.y_range();
     // Margin: the configured share of R, but at least three long mesh edges.
-    let margin_mm = (opts.zone_margin_r.max(0.0) * r).max(3.0 * long_edge(&bone.mesh));
+    let margin_mm = zone_margin_mm(opts, r, long_edge(&bone.mesh));
     let v_lo = placement.v_center + ylo * r - margin_mm;
     let v_hi = placement.v_center + yhi * r + margin_mm;
     let [d0, d1] = bone.diaphysis;
@@ -489,6 +489,12 @@ pub fn fracture(
     Ok(result)
 }
 
+/// Height charted beyond the pattern on each side, mm: `zone_margin_r` of
+/// `radius`, but at least three long mesh edges (`long_edge_mm`).
+pub fn zone_margin_mm(opts: &FractureOptions, radius: f64, long_edge_mm: f64) -> f64 {
+    (opts.zone_margin_r.max(0.0) * radius).max(3.0 * long_edge_mm)
+}
+
 /// One fragment's mesh as it is assembled from global vertex ids, with its
 /// volume and areas accumulated on the way.
 struct FragmentBuilder {
@@ -544,7 +550,7 @@ impl FragmentBuilder {
 
 /// A long edge of the mesh, mm: the largest per-shell 95th percentile of the
 /// longest edge of up to 2,000 faces sampled evenly.
-fn long_edge(mesh: &Mesh) -> f64 {
+pub fn long_edge(mesh: &Mesh) -> f64 {
     let n = mesh.triangles.len();
     let stride = (n / 2000).max(1);
     let mut per_label: [Vec<f64>; 4] = Default::default();
