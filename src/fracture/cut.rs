@@ -472,35 +472,6 @@ pub(crate) fn cut_layer(
                 "re-triangulation of face {f} does not cover it (area {area1} vs {area0})"
             )));
         }
-        if std::env::var_os("BONEFRAC_DEBUG_QUALITY").is_some() {
-            for st in &tris {
-                let q = quality(
-                    positions[st[0] as usize],
-                    positions[st[1] as usize],
-                    positions[st[2] as usize],
-                );
-                if q < 1e-3 {
-                    let info: Vec<String> = (0..3)
-                        .map(|i| {
-                            let j = (i + 1) % 3;
-                            let key = (t[i].min(t[j]), t[i].max(t[j]));
-                            format!(
-                                "{:?}",
-                                crossings
-                                    .get(&key)
-                                    .map(|v| v.iter().map(|x| x.0).collect::<Vec<_>>())
-                            )
-                        })
-                        .collect();
-                    eprintln!(
-                        "{lname} sliver q={q:.2e} face {f}: edges {info:?} interior {:?} threshold {threshold}",
-                        interior
-                            .get(&k)
-                            .map(|v| v.iter().map(|x| x.1).collect::<Vec<_>>())
-                    );
-                }
-            }
-        }
         for st in tris {
             quality_after.push(quality(
                 positions[st[0] as usize],

@@ -202,14 +202,6 @@ pub fn fracture(
         }
     }
 
-    let timing = std::env::var_os("BONEFRAC_DEBUG_TIMING").is_some();
-    let t0 = std::time::Instant::now();
-    let mut marks: Vec<(&str, f64)> = Vec::new();
-    let mut mark = |name: &'static str| {
-        if timing {
-            marks.push((name, t0.elapsed().as_secs_f64() * 1e3));
-        }
-    };
     // Classify and chart the vertices (one linear pass; only zone vertices are located).
     let cl = &bone.centerline;
     let (c_lo, t_lo, _, _) = cl.frame_at(v_lo);
@@ -249,7 +241,6 @@ pub fn fracture(
             }
         }
     }
-    mark("chart");
     let mut positions = bone.mesh.positions.clone();
     // One pass over the faces: zone faces per shell; the rest go to the main
     // fragment on their side of the zone.
@@ -260,7 +251,6 @@ pub fn fracture(
         FragmentBuilder::new(0, nv, nf / 2, origin),
         FragmentBuilder::new(1, nv, nf / 2, origin),
     ];
-    let mut beyond = 0usize;
     for (f, t) in bone.mesh.triangles.iter().enumerate() {
         let layer = match bone.mesh.labels[f] {
             Label::OuterCortex => 0,
@@ -282,7 +272,6 @@ pub fn fracture(
             }
             let r = if c.contains(&Class::Proximal) { 0 } else { 1 };
             mains[r].add(*t, bone.mesh.labels[f], &bone.mesh.positions);
-            beyond += 1;
         }
     }
     let mut cuts = Vec::with_capacity(2);
@@ -310,7 +299,6 @@ pub fn fracture(
         };
         cuts.push(cut);
     }
-    mark("cut");
     let (outer, inner) = (&cuts[0], &cuts[1]);
 
     // Surface spacing: the median cut segment length unless given.
@@ -390,7 +378,6 @@ pub fn fracture(
         bands.push((fwd, other, tris));
     }
 
-    mark("close");
     // Assemble fragments.
     // The intact volume is only needed to check conservation; otherwise report the fragments' total.
     let intact_volume = if opts.check {
@@ -429,15 +416,6 @@ pub fn fracture(
         });
     }
 
-    mark("assemble");
-    if timing {
-        eprintln!(
-            "fracture timing (ms, cumulative): {marks:?}; zone faces {} + {}, beyond {}",
-            zone_faces[0].len(),
-            zone_faces[1].len(),
-            beyond
-        );
-    }
     let q = |v: &[f64]| {
         if v.is_empty() {
             (0.0, 0.0)
