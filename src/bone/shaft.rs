@@ -147,8 +147,8 @@ fn capped_rings(v0: f64, v1: f64, cap: f64, h: f64, axes: &dyn Fn(f64) -> (f64, 
     rings
 }
 
-/// Sweep rings around the centerline into a closed, outward-oriented mesh
-/// with a pole vertex at each end.
+/// Sweep elliptical rings around the centerline with the bone library's
+/// sweep (poles at arc lengths `first_pole` and `last_pole`).
 fn sweep(
     cl: &Centerline,
     rings: &[Ring],
@@ -157,45 +157,26 @@ fn sweep(
     n_seg: usize,
     label: Label,
 ) -> Mesh {
-    let mut pos = Vec::with_capacity(rings.len() * n_seg + 2);
-    pos.push(cl.point(first_pole, 0.0, 0.0));
-    for r in rings {
-        let (c, _, a, b) = cl.frame_at(r.v);
-        for j in 0..n_seg {
-            let phi = j as f64 / n_seg as f64 * std::f64::consts::TAU;
-            pos.push(c + a * (r.a * phi.cos()) + b * (r.b * phi.sin()));
-        }
-    }
-    pos.push(cl.point(last_pole, 0.0, 0.0));
-    let n = n_seg as u32;
-    let ring = |i: usize, j: usize| 1 + (i as u32) * n + (j as u32 % n);
-    let mut tri = Vec::with_capacity(2 * n_seg * rings.len());
-    for j in 0..n_seg {
-        tri.push([0, ring(0, j + 1), ring(0, j)]);
-    }
-    for i in 0..rings.len() - 1 {
-        for j in 0..n_seg {
-            let (a, b, c, d) = (
-                ring(i, j),
-                ring(i, j + 1),
-                ring(i + 1, j + 1),
-                ring(i + 1, j),
-            );
-            if (i + j) % 2 == 0 {
-                tri.push([a, b, c]);
-                tri.push([a, c, d]);
-            } else {
-                tri.push([a, b, d]);
-                tri.push([b, c, d]);
-            }
-        }
-    }
-    let last = pos.len() as u32 - 1;
-    let i = rings.len() - 1;
-    for j in 0..n_seg {
-        tri.push([ring(i, j), ring(i, j + 1), last]);
-    }
-    Mesh::new(pos, tri, label)
+    // Polar radius of the ellipse with semi-axes (a, b) at angle φ.
+    let polar =
+        |a: f64, b: f64, phi: f64| 1.0 / ((phi.cos() / a).powi(2) + (phi.sin() / b).powi(2)).sqrt();
+    let rings: Vec<super::sweep::Ring> = rings
+        .iter()
+        .map(|r| super::sweep::Ring {
+            v: r.v,
+            center: [0.0, 0.0],
+            r: (0..n_seg)
+                .map(|j| polar(r.a, r.b, j as f64 / n_seg as f64 * std::f64::consts::TAU))
+                .collect(),
+        })
+        .collect();
+    super::sweep::sweep(
+        cl,
+        &rings,
+        cl.point(first_pole, 0.0, 0.0),
+        cl.point(last_pole, 0.0, 0.0),
+        label,
+    )
 }
 
 /// Build the hollow shaft. The long axis runs along −z from the proximal end
