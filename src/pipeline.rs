@@ -364,7 +364,7 @@ pub fn canonical_config(cfg: &Config) -> String {
 impl Plan {
     fn new(cfg: &Config) -> Result<Plan, RunError> {
         let entries: Vec<(String, f64)> = if cfg.bones.is_empty() {
-            vec![(cfg.bone.kind.name().to_string(), 1.0)]
+            vec![("shaft".to_string(), 1.0)]
         } else {
             cfg.bones
                 .iter()
