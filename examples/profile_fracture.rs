@@ -1,7 +1,7 @@
 //! Run the A3 bench case many times, for a profiler:
 //! `cargo run --release --example profile_fracture -- 335000 50 [TYPE]`.
 use bonefrac::bone::{ShaftParams, shaft_bone};
-use bonefrac::fracture::{FractureOptions, Placement, fracture};
+use bonefrac::fracture::{FractureOptions, Placement, PreparedBone};
 use bonefrac::pattern::{TransverseParams, sample_transverse};
 use rand::SeedableRng;
 
@@ -50,8 +50,23 @@ fn main() {
     let mut opts = FractureOptions::default();
     opts.check = false;
     let t = std::time::Instant::now();
+    let prepared = PreparedBone::new(bone.clone()).unwrap();
+    eprintln!(
+        "prepare (sort along the centerline): {:.2} ms",
+        t.elapsed().as_secs_f64() * 1e3
+    );
+    let one = prepared.fracture(&pattern, &placement, &opts, 1).unwrap();
+    eprintln!(
+        "{:?}; fragment faces {:?}",
+        one.quality,
+        one.fragments
+            .iter()
+            .map(|f| f.mesh.face_count())
+            .collect::<Vec<_>>()
+    );
+    let t = std::time::Instant::now();
     for _ in 0..n {
-        std::hint::black_box(fracture(&bone, &pattern, &placement, &opts, 1).unwrap());
+        std::hint::black_box(prepared.fracture(&pattern, &placement, &opts, 1).unwrap());
     }
     println!(
         "{} triangles: {:.2} ms per case",

@@ -31,7 +31,7 @@ use crate::export::{
     CaseRecord, CaseTimings, FragmentRecord, RunColumns, glb_bytes, point_cloud_ply, sample_points,
     write_cases_parquet, write_fragments_parquet, write_timings_parquet,
 };
-use crate::fracture::{FractureError, Fractured, Placement, fracture};
+use crate::fracture::{FractureError, Fractured, Placement, PreparedBone};
 use crate::fsutil::{lock_dir, sync_dir, write_atomic, write_if_changed};
 use crate::journal::{
     FileEntry, JournalEntry, JournalWriter, file_entry, read_journal, write_journal,
@@ -283,7 +283,8 @@ pub fn resolve_bone(spec: &str, base: &ShaftParams) -> Result<Bone, RunError> {
 /// A bone a run draws cases on.
 struct PlanBone {
     spec: String,
-    bone: Bone,
+    /// The bone, sorted along its centerline once for all its cases.
+    prepared: std::sync::Arc<PreparedBone>,
     weight: f64,
     /// BLAKE3 of the spec, metadata and geometry: what a case depends on.
     hash: String,
@@ -291,6 +292,12 @@ struct PlanBone {
     intact_volume: f64,
     /// A long mesh edge (95th percentile per label), mm: the fracture zone's minimum margin is three of them.
     long_edge_mm: f64,
+}
+
+impl PlanBone {
+    fn bone(&self) -> &Bone {
+        self.prepared.bone()
+    }
 }
 
 /// Everything resolved once per run.
@@ -374,15 +381,15 @@ impl Plan {
         let mut bones: Vec<PlanBone> = Vec::new();
         for (spec, weight) in entries {
             if let Some(same) = bones.iter().find(|b| b.spec == spec) {
-                let (bone, hash, intact_volume, long_edge_mm) = (
-                    same.bone.clone(),
+                let (prepared, hash, intact_volume, long_edge_mm) = (
+                    same.prepared.clone(),
                     same.hash.clone(),
                     same.intact_volume,
                     same.long_edge_mm,
                 );
                 bones.push(PlanBone {
                     spec,
-                    bone,
+                    prepared,
                     weight,
                     hash,
                     intact_volume,
@@ -413,9 +420,11 @@ impl Plan {
             }
             let intact_volume = crate::mesh::signed_volume(&bone.mesh);
             let long_edge_mm = crate::fracture::long_edge(&bone.mesh);
+            let prepared =
+                PreparedBone::new(bone).map_err(|e| RunError::Bone(format!("{spec}: {e}")))?;
             bones.push(PlanBone {
                 spec,
-                bone,
+                prepared: std::sync::Arc::new(prepared),
                 weight,
                 hash: h.finalize().to_hex().to_string(),
                 intact_volume,
@@ -449,7 +458,7 @@ impl Plan {
             for (bi, b) in bones.iter().enumerate() {
                 if types[bi].is_empty() {
                     types[bi] = rules
-                        .type_shares(b.bone.meta.kind)
+                        .type_shares(b.bone().meta.kind)
                         .into_iter()
                         .filter(|t| t.1 > 0.0)
                         .collect();
@@ -457,13 +466,13 @@ impl Plan {
                         return Err(RunError::Rules(format!(
                             "{}: the frequency table gives no type for {}",
                             b.spec,
-                            b.bone.meta.kind.name()
+                            b.bone().meta.kind.name()
                         )));
                     }
                 }
                 let mut row = Vec::with_capacity(types[bi].len());
                 for &(ao, _) in &types[bi] {
-                    let e = crate::pattern::Engine::new(&rules, b.bone.meta.kind, ao)
+                    let e = crate::pattern::Engine::new(&rules, b.bone().meta.kind, ao)
                         .map_err(|e| RunError::Rules(format!("{} {}: {e}", b.spec, ao.code())))?;
                     row.push(Some(e));
                 }
@@ -591,7 +600,7 @@ fn run_case(
     engine: Option<&crate::pattern::Engine>,
     inputs: &CaseInputs,
 ) -> CaseOutcome {
-    let bone = &pb.bone;
+    let bone = pb.bone();
     let mut rejections = Vec::new();
     let [d0, d1] = bone.diaphysis;
     for attempt in 0..cfg.dataset.max_attempts {
@@ -615,7 +624,8 @@ fn run_case(
                 phi0: rng.random_range(0.0..std::f64::consts::TAU),
                 radius: bone.profile_at(v).radius,
             };
-            fracture(bone, &pattern, &placement, &cfg.fracture, rng.random())
+            pb.prepared
+                .fracture(&pattern, &placement, &cfg.fracture, rng.random())
                 .map(|f| (pattern, placement, share, f))
         }));
         match tried {
@@ -720,7 +730,7 @@ fn case_files(
 ) -> (CaseRecord, Vec<(String, Vec<u8>)>) {
     let version = env!("CARGO_PKG_VERSION");
     let pb = &plan.bones[inputs.bone];
-    let bone = &pb.bone;
+    let bone = pb.bone();
     let rel = format!("cases/case_{:06}", inputs.case_id);
     let mut files: Vec<(String, Vec<u8>)> = Vec::new();
     let mut rec = CaseRecord {
@@ -1037,13 +1047,13 @@ pub fn generate(
     if cfg.output.intact {
         std::fs::create_dir_all(out.join("bones")).map_err(|e| werr(out, e))?;
         for b in &plan.bones {
-            let p = out.join("bones").join(format!("{}.ply", b.bone.meta.id));
+            let p = out.join("bones").join(format!("{}.ply", b.bone().meta.id));
             let bytes = ply_bytes(
-                &b.bone.mesh,
+                &b.bone().mesh,
                 &[format!(
                     "bonefrac {} intact bone {}",
                     env!("CARGO_PKG_VERSION"),
-                    b.bone.meta.id
+                    b.bone().meta.id
                 )],
             );
             write_if_changed(&p, &bytes).map_err(|e| werr(&p, e))?;
@@ -1054,7 +1064,7 @@ pub fn generate(
         let want: BTreeSet<String> = if cfg.output.intact {
             plan.bones
                 .iter()
-                .map(|b| format!("{}.ply", b.bone.meta.id))
+                .map(|b| format!("{}.ply", b.bone().meta.id))
                 .collect()
         } else {
             BTreeSet::new()

@@ -69,15 +69,65 @@ fn side(ids: (u32, u32), pi: DVec2, pj: DVec2, p: DVec2) -> i32 {
     flip * if o < 0.0 { -1 } else { 1 }
 }
 
+/// Zone faces bucketed by the cells of a grid over the chart (x wraps).
 struct Grid {
     nx: usize,
     ny: usize,
     y0: f64,
     dy: f64,
-    cells: Vec<Vec<u32>>, // zone-face indices
+    /// Cell c holds `faces[start[c]..start[c + 1]]` (zone-face indices).
+    start: Vec<u32>,
+    faces: Vec<u32>,
 }
 
 impl Grid {
+    fn new(nx: usize, ny: usize, y0: f64, dy: f64, charts: &[[DVec2; 3]]) -> Grid {
+        let mut g = Grid {
+            nx,
+            ny,
+            y0,
+            dy,
+            start: Vec::new(),
+            faces: Vec::new(),
+        };
+        let boxes: Vec<[f64; 4]> = charts
+            .iter()
+            .map(|c| {
+                let (mut b0, mut b1) = (c[0], c[0]);
+                for p in &c[1..] {
+                    b0 = b0.min(*p);
+                    b1 = b1.max(*p);
+                }
+                [b0.x, b1.x, b0.y, b1.y]
+            })
+            .collect();
+        let mut start = vec![0u32; nx * ny + 1];
+        for b in &boxes {
+            for cell in g.cells_of(b[0], b[1], b[2], b[3]) {
+                start[cell + 1] += 1;
+            }
+        }
+        for c in 0..nx * ny {
+            start[c + 1] += start[c];
+        }
+        let mut fill = start.clone();
+        let mut faces = vec![0; start[nx * ny] as usize];
+        for (k, b) in boxes.iter().enumerate() {
+            for cell in g.cells_of(b[0], b[1], b[2], b[3]) {
+                faces[fill[cell] as usize] = k as u32;
+                fill[cell] += 1;
+            }
+        }
+        g.start = start;
+        g.faces = faces;
+        g
+    }
+
+    /// The zone faces whose box touches cell `c`.
+    fn cell(&self, c: usize) -> &[u32] {
+        &self.faces[self.start[c] as usize..self.start[c + 1] as usize]
+    }
+
     fn cells_of(&self, xlo: f64, xhi: f64, ylo: f64, yhi: f64) -> impl Iterator<Item = usize> + '_ {
         let ix0 = (xlo * self.nx as f64).floor() as i64;
         let ix1 = (xhi * self.nx as f64).floor() as i64;
@@ -154,49 +204,14 @@ pub(crate) fn cut_layer(
     let aspect = (yhi - ylo).max(1e-9);
     let nx = ((n as f64 / aspect).sqrt().ceil() as usize).clamp(1, 4096);
     let ny = ((n as f64 * aspect).sqrt().ceil() as usize).clamp(1, 4096);
-    let mut grid = Grid {
-        nx,
-        ny,
-        y0: ylo,
-        dy: aspect / ny as f64 * (1.0 + 1e-12),
-        cells: vec![Vec::new(); nx * ny],
-    };
-    for (k, c) in charts.iter().enumerate() {
-        let xl = c.iter().map(|p| p.x).fold(f64::INFINITY, f64::min);
-        let xh = c.iter().map(|p| p.x).fold(f64::NEG_INFINITY, f64::max);
-        let yl = c.iter().map(|p| p.y).fold(f64::INFINITY, f64::min);
-        let yh = c.iter().map(|p| p.y).fold(f64::NEG_INFINITY, f64::max);
-        let cells: Vec<usize> = grid.cells_of(xl, xh, yl, yh).collect();
-        for cell in cells {
-            grid.cells[cell].push(k as u32);
-        }
-    }
-    // Zone-face index by mesh face, and the zone faces of each undirected edge.
-    let mut edge_faces: HashMap<(u32, u32), Vec<u32>> =
-        HashMap::with_capacity_and_hasher(n * 2, Default::default());
-    for (k, &f) in zf.iter().enumerate() {
-        let t = mesh.triangles[f];
-        for i in 0..3 {
-            let (a, b) = (t[i], t[(i + 1) % 3]);
-            edge_faces
-                .entry((a.min(b), a.max(b)))
-                .or_default()
-                .push(k as u32);
-        }
-    }
-
-    let mut vertex_faces: HashMap<u32, Vec<u32>> =
-        HashMap::with_capacity_and_hasher(n, Default::default());
-    for (k, &f) in zf.iter().enumerate() {
-        for v in mesh.triangles[f] {
-            vertex_faces.entry(v).or_default().push(k as u32);
-        }
-    }
+    let ztris: Vec<[u32; 3]> = zf.iter().map(|&f| mesh.triangles[f]).collect();
+    let grid = Grid::new(nx, ny, ylo, aspect / ny as f64 * (1.0 + 1e-12), &charts);
+    let vertex_faces = VertexFaces::new(&ztris, mesh.positions.len());
     let locate = |p: DVec2| -> Option<u32> {
         let x = crate::pattern::wrap01(p.x);
         for cell in grid.cells_of(x, x, p.y, p.y) {
-            for &k in &grid.cells[cell] {
-                let t = mesh.triangles[zf[k as usize]];
+            for &k in grid.cell(cell) {
+                let t = ztris[k as usize];
                 let c = charts[k as usize];
                 let shift = (x - c[0].x).round();
                 let q = DVec2::new(x - shift, p.y);
@@ -261,8 +276,8 @@ pub(crate) fn cut_layer(
             let mut seen: Vec<(u32, u32)> = Vec::new();
             let mut hits: Vec<(f64, (u32, u32), f64)> = Vec::new(); // (τ along p→q, edge, t along lo→hi)
             for cell in grid.cells_of(xl - base, xh - base, p.y.min(q.y), p.y.max(q.y)) {
-                for &k in &grid.cells[cell] {
-                    let t = mesh.triangles[zf[k as usize]];
+                for &k in grid.cell(cell) {
+                    let t = ztris[k as usize];
                     for j in 0..3 {
                         let (a, b) = (t[j], t[(j + 1) % 3]);
                         let key = (a.min(b), a.max(b));
@@ -316,7 +331,7 @@ pub(crate) fn cut_layer(
                     &pinned,
                 );
                 let items: Vec<Proto> = snapped.iter().map(|x| x.0).collect();
-                match first_bad_link(&items, &edge_faces, &vertex_faces) {
+                match first_bad_link(&items, &vertex_faces) {
                     None => {
                         chain = items;
                         break;
@@ -330,7 +345,7 @@ pub(crate) fn cut_layer(
                 }
             }
         }
-        let Some(links) = chain_faces(&chain, &edge_faces, &vertex_faces) else {
+        let Some(links) = chain_faces(&chain, &vertex_faces) else {
             return Err(reject(format!(
                 "pattern edge {ei}: consecutive cut points do not share a face: degenerate geometry or the line leaves the zone"
             )));
@@ -385,21 +400,23 @@ pub(crate) fn cut_layer(
     }
 
     // Split every zone face that the cut touches.
+    let mut touched = vec![false; zf.len()];
+    for &k in constraints.keys().chain(interior.keys()) {
+        touched[k as usize] = true;
+    }
+    for edge in crossings.keys() {
+        for k in vertex_faces.of_edge(edge.0, edge.1) {
+            touched[k as usize] = true;
+        }
+    }
     let mut out_faces: Vec<[u32; 3]> = Vec::with_capacity(zf.len() + 4 * constraints.len());
-    let mut zone_out: Vec<bool> = Vec::with_capacity(out_faces.capacity());
     let mut quality_before = Vec::new();
     let mut quality_after = Vec::new();
     for (k, &f) in zf.iter().enumerate() {
-        let t = mesh.triangles[f];
+        let t = ztris[k];
         let k = k as u32;
-        let touched = constraints.contains_key(&k)
-            || interior.contains_key(&k)
-            || (0..3).any(|i| {
-                crossings.contains_key(&(t[i].min(t[(i + 1) % 3]), t[i].max(t[(i + 1) % 3])))
-            });
-        if !touched {
+        if !touched[k as usize] {
             out_faces.push(t);
-            zone_out.push(true);
             continue;
         }
         let [a, b, c] = mesh.corners(f);
@@ -479,18 +496,19 @@ pub(crate) fn cut_layer(
                 positions[st[2] as usize],
             ));
             out_faces.push(st);
-            zone_out.push(true);
         }
     }
 
     // Flood fill the zone faces across uncut edges.
     let mut is_cut: HashMap<(u32, u32), (u32, u32)> =
         HashMap::with_capacity_and_hasher(sides.len(), Default::default());
+    let mut on_cut = vec![false; positions.len()];
     for &(a, b, l, r) in &sides {
         is_cut.insert((a, b), (l, r));
+        on_cut[a as usize] = true;
+        on_cut[b as usize] = true;
     }
-    let zone_idx: Vec<usize> = (0..out_faces.len()).filter(|&i| zone_out[i]).collect();
-    let mut parent: Vec<usize> = (0..zone_idx.len()).collect();
+    let mut parent: Vec<usize> = (0..out_faces.len()).collect();
     fn find(p: &mut [usize], mut x: usize) -> usize {
         while p[x] != x {
             p[x] = p[p[x]];
@@ -498,36 +516,33 @@ pub(crate) fn cut_layer(
         }
         x
     }
-    let mut edge_use: HashMap<(u32, u32), Vec<(usize, bool)>> =
-        HashMap::with_capacity_and_hasher(zone_idx.len() * 2, Default::default());
-    for (zi, &oi) in zone_idx.iter().enumerate() {
-        let t = out_faces[oi];
-        for i in 0..3 {
-            let (a, b) = (t[i], t[(i + 1) % 3]);
-            edge_use
-                .entry((a.min(b), a.max(b)))
-                .or_default()
-                .push((zi, a < b));
-        }
-    }
-    // Region requirements per face: (zone index, region).
+    let edges = EdgeUses::new(&out_faces, positions.len());
+    // Region requirements per face: (face index, region).
     let mut wants: Vec<(usize, u32)> = Vec::new();
-    for (key, uses) in &edge_use {
-        let cut = is_cut
-            .get(key)
-            .map(|&(l, r)| (key.0, l, r))
-            .or_else(|| is_cut.get(&(key.1, key.0)).map(|&(l, r)| (key.1, l, r)));
+    let mut result = Ok(());
+    edges.for_each(|key, uses| {
+        let cut = if on_cut[key.0 as usize] && on_cut[key.1 as usize] {
+            is_cut
+                .get(&key)
+                .map(|&(l, r)| (key.0, l, r))
+                .or_else(|| is_cut.get(&(key.1, key.0)).map(|&(l, r)| (key.1, l, r)))
+        } else {
+            None
+        };
         match (cut, uses.len()) {
             (Some((from, l, r)), 2) => {
                 for &(zi, lo_to_hi) in uses {
                     // Does this face traverse the cut in the pattern direction (from → other)?
                     let forward = (from == key.0) == lo_to_hi;
                     let left_side = (sigma > 0) == forward;
-                    wants.push((zi, if left_side { l } else { r }));
+                    wants.push((zi as usize, if left_side { l } else { r }));
                 }
             }
             (None, 2) => {
-                let (a, b) = (find(&mut parent, uses[0].0), find(&mut parent, uses[1].0));
+                let (a, b) = (
+                    find(&mut parent, uses[0].0 as usize),
+                    find(&mut parent, uses[1].0 as usize),
+                );
                 if a != b {
                     parent[a.max(b)] = a.min(b);
                 }
@@ -535,57 +550,51 @@ pub(crate) fn cut_layer(
             (None, 1) => {
                 // Zone border: the face beyond is outside the pattern's y range.
                 let y = 0.5 * (chart.y[key.0 as usize] + chart.y[key.1 as usize]);
-                wants.push((uses[0].0, if y < 0.0 { 0 } else { 1 }));
+                wants.push((uses[0].0 as usize, if y < 0.0 { 0 } else { 1 }));
             }
-            (Some(_), m) => return Err(reject(format!("a cut edge is used by {m} faces"))),
+            (Some(_), m) => {
+                result = result
+                    .clone()
+                    .and(Err(format!("a cut edge is used by {m} faces")));
+            }
             (None, m) => {
-                let fs: Vec<[u32; 3]> = uses.iter().map(|u| out_faces[zone_idx[u.0]]).collect();
-                return Err(reject(format!(
-                    "a mesh edge {key:?} in the fracture zone is used by {m} faces: not manifold {fs:?} nv0={}",
-                    mesh.positions.len()
+                result = result.clone().and(Err(format!(
+                    "a mesh edge {key:?} in the fracture zone is used by {m} faces: not manifold"
                 )));
             }
         }
-    }
-    let mut comp_region: HashMap<usize, u32> = HashMap::default();
+    });
+    result.map_err(reject)?;
+    let mut comp_region = vec![u32::MAX; out_faces.len()];
     for &(zi, r) in &wants {
         let root = find(&mut parent, zi);
-        match comp_region.get(&root) {
-            Some(&r0) if r0 != r => {
-                return Err(reject(format!(
-                    "a flood-fill component meets pattern regions {r0} and {r}: the cut does not separate them"
-                )));
-            }
-            _ => {
-                comp_region.insert(root, r);
-            }
+        let r0 = comp_region[root];
+        if r0 != u32::MAX && r0 != r {
+            return Err(reject(format!(
+                "a flood-fill component meets pattern regions {r0} and {r}: the cut does not separate them"
+            )));
         }
+        comp_region[root] = r;
     }
     let mut region_of_out = vec![u32::MAX; out_faces.len()];
-    for (zi, &oi) in zone_idx.iter().enumerate() {
-        let root = find(&mut parent, zi);
-        let r = match comp_region.get(&root) {
-            Some(&r) => r,
-            None => {
-                let t = out_faces[oi];
-                // An island touching no cut and no border: place it by its first vertex's chart.
-                let v = t[0] as usize;
-                let (x, y) = if v < chart.x.len() {
-                    (chart.x[v], chart.y[v])
-                } else {
-                    (f64::NAN, f64::NAN)
-                };
-                if !x.is_finite() {
-                    return Err(reject(
-                        "an isolated island of faces in the zone cannot be placed".into(),
-                    ));
-                }
-                let r = pattern.region_at(layer, x, y);
-                comp_region.insert(root, r);
-                r
+    for (oi, t) in out_faces.iter().enumerate() {
+        let root = find(&mut parent, oi);
+        if comp_region[root] == u32::MAX {
+            // An island touching no cut and no border: place it by its first vertex's chart.
+            let v = t[0] as usize;
+            let (x, y) = if v < chart.x.len() {
+                (chart.x[v], chart.y[v])
+            } else {
+                (f64::NAN, f64::NAN)
+            };
+            if !x.is_finite() {
+                return Err(reject(
+                    "an isolated island of faces in the zone cannot be placed".into(),
+                ));
             }
-        };
-        region_of_out[oi] = r;
+            comp_region[root] = pattern.region_at(layer, x, y);
+        }
+        region_of_out[oi] = comp_region[root];
     }
     let mut out = Vec::with_capacity(out_faces.len());
     // The main fragments also own every face beyond the zone.
@@ -606,12 +615,10 @@ pub(crate) fn cut_layer(
     // Band orientation reference: which region's face runs along the first cut segment forwards.
     for (ei, vids) in lines.iter().enumerate() {
         let (a, b) = (vids[0], vids[1]);
-        let key = (a.min(b), a.max(b));
-        let uses = &edge_use[&key];
         let mut found = None;
-        for &(zi, lo_to_hi) in uses {
+        for (zi, lo_to_hi) in edges.uses(a, b) {
             if (a < b) == lo_to_hi {
-                found = Some(region_of_out[zone_idx[zi]]);
+                found = Some(region_of_out[zi as usize]);
             }
         }
         forward_region[ei] = found.ok_or_else(|| {
@@ -717,40 +724,141 @@ fn snap(
     out
 }
 
+/// The faces on each undirected edge, grouped by the edge's smaller vertex id
+/// (dense ids: the zone's vertices, then the ones the cut created).
+struct EdgeUses {
+    /// Edges at lower vertex v: `uses[start[v]..start[v + 1]]`, sorted by the other vertex.
+    start: Vec<u32>,
+    /// (other vertex, face index, whether the face runs lo → hi along it).
+    uses: Vec<(u32, u32, bool)>,
+}
+
+impl EdgeUses {
+    fn new(tris: &[[u32; 3]], n_vertices: usize) -> EdgeUses {
+        let mut start = vec![0u32; n_vertices + 1];
+        for t in tris {
+            for i in 0..3 {
+                start[t[i].min(t[(i + 1) % 3]) as usize + 1] += 1;
+            }
+        }
+        for v in 0..n_vertices {
+            start[v + 1] += start[v];
+        }
+        let mut fill = start.clone();
+        let mut uses = vec![(0u32, 0u32, false); tris.len() * 3];
+        for (k, t) in tris.iter().enumerate() {
+            for i in 0..3 {
+                let (a, b) = (t[i], t[(i + 1) % 3]);
+                let lo = a.min(b) as usize;
+                uses[fill[lo] as usize] = (a.max(b), k as u32, a < b);
+                fill[lo] += 1;
+            }
+        }
+        for v in 0..n_vertices {
+            uses[start[v] as usize..start[v + 1] as usize].sort_unstable();
+        }
+        EdgeUses { start, uses }
+    }
+
+    /// Call `f((lo, hi), uses)` for every edge, with its (face, lo → hi) uses.
+    fn for_each(&self, mut f: impl FnMut((u32, u32), &[(u32, bool)])) {
+        let mut group: Vec<(u32, bool)> = Vec::with_capacity(4);
+        for lo in 0..self.start.len() - 1 {
+            let list = &self.uses[self.start[lo] as usize..self.start[lo + 1] as usize];
+            let mut i = 0;
+            while i < list.len() {
+                let hi = list[i].0;
+                group.clear();
+                while i < list.len() && list[i].0 == hi {
+                    group.push((list[i].1, list[i].2));
+                    i += 1;
+                }
+                f((lo as u32, hi), &group);
+            }
+        }
+    }
+
+    /// The (face, lo → hi) uses of the edge (a, b).
+    fn uses(&self, a: u32, b: u32) -> impl Iterator<Item = (u32, bool)> + '_ {
+        let (lo, hi) = (a.min(b) as usize, a.max(b));
+        self.uses[self.start[lo] as usize..self.start[lo + 1] as usize]
+            .iter()
+            .filter(move |u| u.0 == hi)
+            .map(|u| (u.1, u.2))
+    }
+}
+
+/// The zone faces around each vertex, over the dense zone-local vertex ids.
+struct VertexFaces<'a> {
+    tris: &'a [[u32; 3]],
+    /// Vertex v's faces are `faces[start[v]..start[v + 1]]` (zone-face indices).
+    start: Vec<u32>,
+    faces: Vec<u32>,
+}
+
+impl<'a> VertexFaces<'a> {
+    fn new(tris: &'a [[u32; 3]], n_vertices: usize) -> VertexFaces<'a> {
+        let mut start = vec![0u32; n_vertices + 1];
+        for t in tris {
+            for &v in t {
+                start[v as usize + 1] += 1;
+            }
+        }
+        for v in 0..n_vertices {
+            start[v + 1] += start[v];
+        }
+        let mut fill = start.clone();
+        let mut faces = vec![0u32; tris.len() * 3];
+        for (k, t) in tris.iter().enumerate() {
+            for &v in t {
+                faces[fill[v as usize] as usize] = k as u32;
+                fill[v as usize] += 1;
+            }
+        }
+        VertexFaces { tris, start, faces }
+    }
+
+    /// The zone faces at vertex `v` (none for a vertex created by the cut).
+    fn of(&self, v: u32) -> &[u32] {
+        let v = v as usize;
+        if v + 1 >= self.start.len() {
+            return &[];
+        }
+        &self.faces[self.start[v] as usize..self.start[v + 1] as usize]
+    }
+
+    /// The zone faces on the mesh edge (a, b).
+    fn of_edge(&self, a: u32, b: u32) -> Vec<u32> {
+        self.of(a)
+            .iter()
+            .copied()
+            .filter(|&k| self.tris[k as usize].contains(&b))
+            .collect()
+    }
+}
+
 /// Index of the first consecutive pair that shares no face, if any.
-fn first_bad_link(
-    chain: &[Proto],
-    edge_faces: &HashMap<(u32, u32), Vec<u32>>,
-    vertex_faces: &HashMap<u32, Vec<u32>>,
-) -> Option<usize> {
-    (0..chain.len().saturating_sub(1))
-        .find(|&k| chain_faces(&chain[k..k + 2], edge_faces, vertex_faces).is_none())
+fn first_bad_link(chain: &[Proto], faces: &VertexFaces) -> Option<usize> {
+    (0..chain.len().saturating_sub(1)).find(|&k| chain_faces(&chain[k..k + 2], faces).is_none())
 }
 
 /// For each consecutive pair of cut points, the zone face holding the
 /// segment between them, or `None` when the segment is an existing mesh edge.
 /// `None` overall when some pair shares no face (an invalid chain).
-fn chain_faces(
-    chain: &[Proto],
-    edge_faces: &HashMap<(u32, u32), Vec<u32>>,
-    vertex_faces: &HashMap<u32, Vec<u32>>,
-) -> Option<Vec<Option<u32>>> {
+fn chain_faces(chain: &[Proto], faces: &VertexFaces) -> Option<Vec<Option<u32>>> {
     let faces_of = |p: &Proto| -> Vec<u32> {
         match *p {
             Proto::Point { zf, .. } => vec![zf],
-            Proto::Cross { edge, .. } => edge_faces.get(&edge).cloned().unwrap_or_default(),
-            Proto::Vertex { w } => vertex_faces.get(&w).cloned().unwrap_or_default(),
+            Proto::Cross { edge, .. } => faces.of_edge(edge.0, edge.1),
+            Proto::Vertex { w } => faces.of(w).to_vec(),
         }
     };
     let mut out = Vec::with_capacity(chain.len());
     for w in chain.windows(2) {
         if let (Proto::Vertex { w: a }, Proto::Vertex { w: b }) = (w[0], w[1]) {
-            if a == b {
+            if a == b || faces.of_edge(a, b).len() != 2 {
                 return None;
             }
-            edge_faces
-                .get(&(a.min(b), a.max(b)))
-                .filter(|f| f.len() == 2)?;
             out.push(None);
             continue;
         }

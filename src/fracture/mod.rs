@@ -8,6 +8,7 @@
 
 mod close;
 mod cut;
+mod index;
 mod split;
 
 pub use close::{PerturbMethod, Perturbation};
@@ -15,6 +16,7 @@ pub use close::{PerturbMethod, Perturbation};
 use crate::bone::Bone;
 use crate::mesh::{self, Label, Mesh};
 use crate::pattern::{Layer, Pattern, Role, wrap01};
+use index::AxisIndex;
 use rand::SeedableRng;
 use rustc_hash::FxHashMap as HashMap;
 use serde::{Deserialize, Serialize};
@@ -157,17 +159,61 @@ pub struct Fractured {
     pub perturbation_amplitude_mm: f64,
 }
 
-#[derive(Clone, Copy, PartialEq)]
-enum Class {
-    Proximal,
-    Zone,
-    Distal,
+/// A bone made ready for many fractures: its mesh sorted along the
+/// centerline once ([`AxisIndex`]), so that each case costs one bulk copy of
+/// the untouched parts plus work that grows with the fracture zone.
+#[derive(Clone, Debug)]
+pub struct PreparedBone {
+    bone: Bone,
+    index: AxisIndex,
+}
+
+impl PreparedBone {
+    /// Sort `bone` along its centerline. Fails (rejected) when a face of the
+    /// bone is not on one of the two cortical shells.
+    pub fn new(bone: Bone) -> Result<PreparedBone, FractureError> {
+        let index = AxisIndex::new(&bone)?;
+        Ok(PreparedBone { bone, index })
+    }
+
+    /// The bone.
+    pub fn bone(&self) -> &Bone {
+        &self.bone
+    }
+
+    /// The bone, giving up the index.
+    pub fn into_bone(self) -> Bone {
+        self.bone
+    }
+
+    /// Fracture the bone: see [`fracture`].
+    pub fn fracture(
+        &self,
+        pattern: &Pattern,
+        placement: &Placement,
+        opts: &FractureOptions,
+        seed: u64,
+    ) -> Result<Fractured, FractureError> {
+        fracture_indexed(&self.bone, &self.index, pattern, placement, opts, seed)
+    }
 }
 
 /// Fracture `bone` along `pattern` placed at `placement`. Pure: the same
-/// inputs and `seed` give the same fragments, bit for bit.
+/// inputs and `seed` give the same fragments, bit for bit. Sorts the bone
+/// first; for many cases on one bone use [`PreparedBone`].
 pub fn fracture(
     bone: &Bone,
+    pattern: &Pattern,
+    placement: &Placement,
+    opts: &FractureOptions,
+    seed: u64,
+) -> Result<Fractured, FractureError> {
+    fracture_indexed(bone, &AxisIndex::new(bone)?, pattern, placement, opts, seed)
+}
+
+fn fracture_indexed(
+    bone: &Bone,
+    index: &AxisIndex,
     pattern: &Pattern,
     placement: &Placement,
     opts: &FractureOptions,
@@ -184,7 +230,7 @@ pub fn fracture(
     }
     let (ylo, yhi) = pattern.y_range();
     // Margin: the configured share of R, but at least three long mesh edges.
-    let margin_mm = zone_margin_mm(opts, r, long_edge(&bone.mesh));
+    let margin_mm = zone_margin_mm(opts, r, index.long_edge);
     let v_lo = placement.v_center + ylo * r - margin_mm;
     let v_hi = placement.v_center + yhi * r + margin_mm;
     let [d0, d1] = bone.diaphysis;
@@ -202,98 +248,80 @@ pub fn fracture(
         }
     }
 
-    // Classify and chart the vertices (one linear pass; only zone vertices are located).
+    let idx = index;
+    // The zone's vertices and the faces between the untouched prefix and suffix.
+    let zlo = idx.key.partition_point(|&k| k < v_lo);
+    let zhi = idx.key.partition_point(|&k| k <= v_hi);
+    let fp = idx.face_min.partition_point(|&k| k < v_lo);
+    let fq = idx.face_min.partition_point(|&k| k <= v_hi);
+    if idx.reach[fp] > v_hi {
+        return Err(FractureError::Rejected(
+            "the fracture zone is thinner than a mesh edge: mesh too coarse".into(),
+        ));
+    }
     let cl = &bone.centerline;
-    let (c_lo, t_lo, _, _) = cl.frame_at(v_lo);
-    let (c_hi, t_hi, _, _) = cl.frame_at(v_hi);
+    if !idx.unlocated.is_empty() {
+        let (c_lo, t_lo, _, _) = cl.frame_at(v_lo);
+        let (c_hi, t_hi, _, _) = cl.frame_at(v_hi);
+        for &u in &idx.unlocated {
+            let p = idx.mesh.positions[u as usize];
+            if (p - c_lo).dot(t_lo) >= 0.0 && (p - c_hi).dot(t_hi) <= 0.0 {
+                return Err(FractureError::Rejected(format!(
+                    "a vertex at {p:.1?} in the fracture zone cannot be placed on the centerline"
+                )));
+            }
+        }
+    }
     let mirror = if bone.meta.side == crate::bone::Side::Left {
         -1.0
     } else {
         1.0
     };
-    let nv = bone.mesh.positions.len();
-    let mut class = vec![Class::Proximal; nv];
+    // Chart of the zone's vertices; zone-local id = sorted id − zlo.
+    let nz = zhi - zlo;
     let mut chart = cut::Chart {
-        x: vec![f64::NAN; nv],
-        y: vec![f64::NAN; nv],
+        x: Vec::with_capacity(nz),
+        y: Vec::with_capacity(nz),
     };
-    for (i, p) in bone.mesh.positions.iter().enumerate() {
-        if (*p - c_lo).dot(t_lo) < 0.0 {
-            class[i] = Class::Proximal;
-            continue;
-        }
-        if (*p - c_hi).dot(t_hi) > 0.0 {
-            class[i] = Class::Distal;
-            continue;
-        }
-        match cl.locate(*p, v_lo - r, v_hi + r) {
-            Some(a) if a.v < v_lo => class[i] = Class::Proximal,
-            Some(a) if a.v > v_hi => class[i] = Class::Distal,
-            Some(a) => {
-                class[i] = Class::Zone;
-                chart.x[i] = wrap01((mirror * a.phi - placement.phi0) / std::f64::consts::TAU);
-                chart.y[i] = (a.v - placement.v_center) / r;
-            }
-            None => {
-                return Err(FractureError::Rejected(format!(
-                    "vertex {i} cannot be placed on the centerline"
-                )));
-            }
-        }
+    for g in zlo..zhi {
+        chart.x.push(wrap01(
+            (mirror * idx.phi[g] - placement.phi0) / std::f64::consts::TAU,
+        ));
+        chart.y.push((idx.key[g] - placement.v_center) / r);
     }
-    let mut positions = bone.mesh.positions.clone();
-    // One pass over the faces: zone faces per shell; the rest go to the main
-    // fragment on their side of the zone.
+    // Zone faces per shell (zone-local ids); faces reaching past v_hi go to the distal fragment.
+    let mut zone = Mesh {
+        positions: idx.mesh.positions[zlo..zhi].to_vec(),
+        ..Mesh::default()
+    };
     let mut zone_faces: [Vec<usize>; 2] = [Vec::new(), Vec::new()];
-    let origin = cl.frame_at(placement.v_center).0;
-    let nf = bone.mesh.triangles.len();
-    let mut mains = [
-        FragmentBuilder::new(0, nv, nf / 2, origin),
-        FragmentBuilder::new(1, nv, nf / 2, origin),
-    ];
-    for (f, t) in bone.mesh.triangles.iter().enumerate() {
-        let layer = match bone.mesh.labels[f] {
-            Label::OuterCortex => 0,
-            Label::Canal => 1,
-            other => {
-                return Err(FractureError::Rejected(format!(
-                    "bone face {f} is labelled {other:?}, not a cortical shell"
-                )));
-            }
-        };
-        let c = t.map(|v| class[v as usize]);
-        if c.iter().all(|&k| k == Class::Zone) {
-            zone_faces[layer].push(f);
-        } else {
-            if c.contains(&Class::Proximal) && c.contains(&Class::Distal) {
-                return Err(FractureError::Rejected(
-                    "the fracture zone is thinner than a mesh edge: mesh too coarse".into(),
-                ));
-            }
-            let r = if c.contains(&Class::Proximal) { 0 } else { 1 };
-            mains[r].add(*t, bone.mesh.labels[f], &bone.mesh.positions);
+    let mut distal_straddlers: Vec<usize> = Vec::new();
+    for f in fp..fq {
+        if idx.face_max[f] > v_hi {
+            distal_straddlers.push(f);
+            continue;
         }
+        let label = idx.mesh.labels[f];
+        zone_faces[(label == Label::Canal) as usize].push(zone.triangles.len());
+        zone.triangles
+            .push(idx.mesh.triangles[f].map(|g| g - zlo as u32));
+        zone.labels.push(label);
+        zone.fragments.push(0);
     }
+    let mut positions = zone.positions.clone();
     let mut cuts = Vec::with_capacity(2);
     let mut fallbacks = 0u32;
     for (li, layer) in [Layer::Outer, Layer::Inner].into_iter().enumerate() {
         let threshold = opts.strategy.threshold(opts.approximation_threshold);
         let n0 = positions.len();
         let zf = &zone_faces[li];
-        let cut = match cut::cut_layer(
-            &bone.mesh,
-            zf,
-            &chart,
-            pattern,
-            layer,
-            &mut positions,
-            threshold,
-        ) {
+        let cut = match cut::cut_layer(&zone, zf, &chart, pattern, layer, &mut positions, threshold)
+        {
             Err(_) if threshold > 0.0 => {
                 // Snapping made the cut invalid here: fall back to exact subdivision.
                 positions.truncate(n0);
                 fallbacks += 1;
-                cut::cut_layer(&bone.mesh, zf, &chart, pattern, layer, &mut positions, 0.0)?
+                cut::cut_layer(&zone, zf, &chart, pattern, layer, &mut positions, 0.0)?
             }
             other => other?,
         };
@@ -378,21 +406,21 @@ pub fn fracture(
         bands.push((fwd, other, tris));
     }
 
-    // Assemble fragments.
-    // The intact volume is only needed to check conservation; otherwise report the fragments' total.
-    let intact_volume = if opts.check {
-        mesh::signed_volume(&bone.mesh)
-    } else {
-        f64::NAN
-    };
-    let mut fragments = Vec::with_capacity(pattern.regions.len());
-    let [main0, main1] = mains;
-    let mut builders: Vec<FragmentBuilder> = vec![main0, main1];
+    // Assemble fragments: the untouched prefix and suffix in bulk, the zone face by face.
+    let np = positions.len();
+    let mut builders: Vec<FragmentBuilder> = Vec::with_capacity(pattern.regions.len());
+    builders.push(FragmentBuilder::proximal(idx, fp, zlo, np, &positions));
+    builders.push(FragmentBuilder::distal(
+        idx,
+        fq,
+        zlo,
+        zhi,
+        &distal_straddlers,
+        np,
+        &positions,
+    ));
     for ri in 2..pattern.regions.len() {
-        builders.push(FragmentBuilder::new(ri as u16, 0, 1024, origin));
-    }
-    for b in &mut builders {
-        b.remap.resize(positions.len(), u32::MAX);
+        builders.push(FragmentBuilder::new(ri as u16, np, 1024, idx.origin));
     }
     for (cut, label) in [(outer, Label::OuterCortex), (inner, Label::Canal)] {
         for &(t, reg) in &cut.faces {
@@ -405,6 +433,13 @@ pub fn fracture(
             builders[*other as usize].add(*t, Label::Fracture, &positions);
         }
     }
+    // The intact volume is only needed to check conservation; otherwise report the fragments' total.
+    let intact_volume = if opts.check {
+        mesh::signed_volume(&bone.mesh)
+    } else {
+        f64::NAN
+    };
+    let mut fragments = Vec::with_capacity(pattern.regions.len());
     for (b, region) in builders.into_iter().zip(&pattern.regions) {
         let (region_id, volume, areas, mesh) = b.finish();
         fragments.push(Fragment {
@@ -473,12 +508,12 @@ pub fn zone_margin_mm(opts: &FractureOptions, radius: f64, long_edge_mm: f64) ->
     (opts.zone_margin_r.max(0.0) * radius).max(3.0 * long_edge_mm)
 }
 
-/// One fragment's mesh as it is assembled from global vertex ids, with its
-/// volume and areas accumulated on the way.
+/// One fragment's mesh as it is assembled from zone-local vertex ids, with
+/// its volume (about the index's origin) and areas accumulated on the way.
 struct FragmentBuilder {
     id: u16,
     mesh: Mesh,
-    /// Global vertex id → local id (`u32::MAX` when not yet used).
+    /// Zone-local vertex id → fragment-local id (`u32::MAX` when not yet used).
     remap: Vec<u32>,
     origin: glam::DVec3,
     volume6: f64,
@@ -486,7 +521,7 @@ struct FragmentBuilder {
 }
 
 impl FragmentBuilder {
-    fn new(id: u16, n_vertices: usize, faces_hint: usize, origin: glam::DVec3) -> FragmentBuilder {
+    fn new(id: u16, n_local: usize, faces_hint: usize, origin: glam::DVec3) -> FragmentBuilder {
         FragmentBuilder {
             id,
             mesh: Mesh {
@@ -495,26 +530,114 @@ impl FragmentBuilder {
                 labels: Vec::with_capacity(faces_hint),
                 fragments: Vec::with_capacity(faces_hint),
             },
-            remap: vec![u32::MAX; n_vertices],
+            remap: vec![u32::MAX; n_local],
             origin,
             volume6: 0.0,
             areas: [0.0; 4],
         }
     }
 
-    fn add(&mut self, t: [u32; 3], label: Label, positions: &[glam::DVec3]) {
-        let p = t.map(|v| positions[v as usize]);
-        let lt = [0, 1, 2].map(|k| {
-            let slot = &mut self.remap[t[k] as usize];
-            if *slot == u32::MAX {
-                *slot = self.mesh.positions.len() as u32;
-                self.mesh.positions.push(p[k]);
-            }
-            *slot
-        });
-        let [a, b, c] = p.map(|q| q - self.origin);
-        let n = b.cross(c);
-        self.volume6 += a.dot(n);
+    /// The proximal fragment's untouched part: sorted faces `..fp`, whose
+    /// vertices are the sorted vertices `..zlo` and some zone vertices.
+    fn proximal(
+        idx: &AxisIndex,
+        fp: usize,
+        zlo: usize,
+        n_local: usize,
+        local: &[glam::DVec3],
+    ) -> FragmentBuilder {
+        let mut b = FragmentBuilder::new(0, n_local, 0, idx.origin);
+        let extra = 1024 + n_local / 4;
+        b.mesh.positions.reserve_exact(zlo + extra);
+        b.mesh
+            .positions
+            .extend_from_slice(&idx.mesh.positions[..zlo]);
+        b.mesh.triangles.reserve_exact(fp + 2 * extra);
+        let z = zlo as u32;
+        for t in &idx.mesh.triangles[..fp] {
+            let lt = t.map(|g| if g < z { g } else { b.vertex(g - z, local) });
+            b.mesh.triangles.push(lt);
+        }
+        b.bulk_labels(&idx.mesh.labels[..fp], extra);
+        b.volume6 = idx.volume6[fp];
+        b.areas[Label::OuterCortex.code() as usize] = idx.area[0][fp];
+        b.areas[Label::Canal.code() as usize] = idx.area[1][fp];
+        b
+    }
+
+    /// The distal fragment's untouched part: sorted faces `fq..`, whose
+    /// vertices are the sorted vertices `zhi..`, and the faces `straddlers`
+    /// between the prefix and the suffix that reach past the zone.
+    fn distal(
+        idx: &AxisIndex,
+        fq: usize,
+        zlo: usize,
+        zhi: usize,
+        straddlers: &[usize],
+        n_local: usize,
+        local: &[glam::DVec3],
+    ) -> FragmentBuilder {
+        let mut b = FragmentBuilder::new(1, n_local, 0, idx.origin);
+        let nf = idx.mesh.triangles.len();
+        let extra = 1024 + n_local / 4 + straddlers.len();
+        b.mesh
+            .positions
+            .reserve_exact(idx.mesh.positions.len() - zhi + extra);
+        b.mesh
+            .positions
+            .extend_from_slice(&idx.mesh.positions[zhi..]);
+        b.mesh.triangles.reserve_exact(nf - fq + 2 * extra);
+        let h = zhi as u32;
+        b.mesh
+            .triangles
+            .extend(idx.mesh.triangles[fq..].iter().map(|t| t.map(|g| g - h)));
+        b.bulk_labels(&idx.mesh.labels[fq..], extra);
+        b.volume6 = idx.volume6[nf] - idx.volume6[fq];
+        b.areas[Label::OuterCortex.code() as usize] = idx.area[0][nf] - idx.area[0][fq];
+        b.areas[Label::Canal.code() as usize] = idx.area[1][nf] - idx.area[1][fq];
+        let z = zlo as u32;
+        for &f in straddlers {
+            let t = idx.mesh.triangles[f];
+            let lt = t.map(|g| {
+                if g >= h {
+                    g - h
+                } else {
+                    b.vertex(g - z, local)
+                }
+            });
+            let p = t.map(|g| idx.mesh.positions[g as usize]);
+            b.face(lt, idx.mesh.labels[f], p);
+        }
+        b
+    }
+
+    fn bulk_labels(&mut self, labels: &[Label], extra: usize) {
+        self.mesh.labels.reserve_exact(labels.len() + 2 * extra);
+        self.mesh.labels.extend_from_slice(labels);
+        self.mesh.fragments.reserve_exact(labels.len() + 2 * extra);
+        self.mesh.fragments.resize(labels.len(), self.id);
+    }
+
+    /// The fragment-local id of zone-local vertex `z`, added on first use.
+    #[inline]
+    fn vertex(&mut self, z: u32, local: &[glam::DVec3]) -> u32 {
+        let slot = &mut self.remap[z as usize];
+        if *slot == u32::MAX {
+            *slot = self.mesh.positions.len() as u32;
+            self.mesh.positions.push(local[z as usize]);
+        }
+        *slot
+    }
+
+    /// Add the face `t` of zone-local ids.
+    fn add(&mut self, t: [u32; 3], label: Label, local: &[glam::DVec3]) {
+        let lt = t.map(|z| self.vertex(z, local));
+        self.face(lt, label, t.map(|z| local[z as usize]));
+    }
+
+    /// Push the face `lt` (fragment-local ids) with corner positions `p`.
+    fn face(&mut self, lt: [u32; 3], label: Label, p: [glam::DVec3; 3]) {
+        self.volume6 += index::volume6_term(p, self.origin);
         self.areas[label.code() as usize] += 0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length();
         self.mesh.triangles.push(lt);
         self.mesh.labels.push(label);

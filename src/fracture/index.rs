@@ -1,0 +1,204 @@
+//! The bone sorted along its centerline, built once per bone so that a case
+//! only touches its fracture zone.
+//!
+//! Every vertex gets a key: its arc length `v` on the centerline (where the
+//! centerline's normal plane holds it), or ∓∞ beyond the planes that close
+//! the diaphysis. Vertices are sorted by key and faces by the smallest key of
+//! their corners. For a zone `[v_lo, v_hi]` inside the diaphysis:
+//!
+//! - the zone's vertices are one contiguous range of the sorted vertices;
+//! - every face whose smallest key is below `v_lo` belongs to the proximal
+//!   fragment, and they are a prefix of the sorted faces whose vertices are
+//!   the prefix of the sorted vertices (plus a few zone vertices);
+//! - every face whose smallest key is above `v_hi` belongs to the distal
+//!   fragment, a suffix on both counts;
+//! - only the faces in between are looked at one by one.
+//!
+//! Prefix sums of each face's signed-volume and area terms give the volume and
+//! areas of the untouched parts without visiting them.
+
+use super::FractureError;
+use crate::bone::Bone;
+use crate::mesh::{Label, Mesh};
+use glam::DVec3;
+
+/// A bone's mesh sorted along its centerline, with prefix sums.
+#[derive(Clone, Debug)]
+pub(crate) struct AxisIndex {
+    /// The bone's mesh, vertices sorted by `key`, faces by `face_min`.
+    pub mesh: Mesh,
+    /// Per sorted vertex: arc length `v`, mm (−∞ / +∞ beyond the diaphysis planes). Ascending.
+    pub key: Vec<f64>,
+    /// Per sorted vertex: angle about the centerline, radians (NaN where `key` is infinite).
+    pub phi: Vec<f64>,
+    /// Per sorted face: the smallest key of its corners. Ascending.
+    pub face_min: Vec<f64>,
+    /// Per sorted face: the largest key of its corners.
+    pub face_max: Vec<f64>,
+    /// `reach[i]`: the largest `face_max` of faces `0..i` (length faces + 1).
+    pub reach: Vec<f64>,
+    /// Prefix sums of 6 × the signed volume term of each face about `origin` (length faces + 1).
+    pub volume6: Vec<f64>,
+    /// Prefix sums of face areas, mm²: outer cortex, canal (length faces + 1 each).
+    pub area: [Vec<f64>; 2],
+    /// Reference point of every volume term: the centerline at mid-diaphysis.
+    pub origin: DVec3,
+    /// A long mesh edge, mm (see [`super::long_edge`]).
+    pub long_edge: f64,
+    /// Sorted vertices between the diaphysis planes that no normal plane of
+    /// the centerline holds; a zone whose planes enclose one is rejected.
+    pub unlocated: Vec<u32>,
+}
+
+impl AxisIndex {
+    /// Sort `bone` along its centerline. Fails when a face is not on one of
+    /// the two cortical shells.
+    pub fn new(bone: &Bone) -> Result<AxisIndex, FractureError> {
+        let mesh = &bone.mesh;
+        if let Some(f) = mesh
+            .labels
+            .iter()
+            .position(|l| !matches!(l, Label::OuterCortex | Label::Canal))
+        {
+            return Err(FractureError::Rejected(format!(
+                "bone face {f} is labelled {:?}, not a cortical shell",
+                mesh.labels[f]
+            )));
+        }
+        let cl = &bone.centerline;
+        let [d0, d1] = bone.diaphysis;
+        let (c0, t0, _, _) = cl.frame_at(d0);
+        let (c1, t1, _, _) = cl.frame_at(d1);
+        let reach_mm = bone
+            .profile
+            .iter()
+            .map(|s| s.radius)
+            .fold(0.0f64, f64::max)
+            .max(1.0);
+        // Keys of the original vertices; unreferenced vertices are dropped below.
+        let nv = mesh.positions.len();
+        let mut key = vec![0.0; nv];
+        let mut phi = vec![f64::NAN; nv];
+        let mut unlocated_orig = Vec::new();
+        for (i, p) in mesh.positions.iter().enumerate() {
+            let before = (*p - c0).dot(t0);
+            let after = (*p - c1).dot(t1);
+            if before < 0.0 {
+                key[i] = f64::NEG_INFINITY;
+            } else if after > 0.0 {
+                key[i] = f64::INFINITY;
+            } else {
+                match cl.locate(*p, d0 - reach_mm, d1 + reach_mm) {
+                    Some(a) => {
+                        key[i] = a.v;
+                        phi[i] = a.phi;
+                    }
+                    None => {
+                        // Put it on the side of the nearer plane; cases check it.
+                        key[i] = if before < -after {
+                            f64::NEG_INFINITY
+                        } else {
+                            f64::INFINITY
+                        };
+                        unlocated_orig.push(i);
+                    }
+                }
+            }
+        }
+        let mut used = vec![false; nv];
+        for t in &mesh.triangles {
+            for &v in t {
+                used[v as usize] = true;
+            }
+        }
+        let mut order: Vec<u32> = (0..nv as u32).filter(|&v| used[v as usize]).collect();
+        // Stable: ties keep the original order, so the index is deterministic.
+        order.sort_by(|&a, &b| key[a as usize].total_cmp(&key[b as usize]));
+        let mut new_id = vec![u32::MAX; nv];
+        for (n, &o) in order.iter().enumerate() {
+            new_id[o as usize] = n as u32;
+        }
+        let positions: Vec<DVec3> = order.iter().map(|&o| mesh.positions[o as usize]).collect();
+        let skey: Vec<f64> = order.iter().map(|&o| key[o as usize]).collect();
+        let sphi: Vec<f64> = order.iter().map(|&o| phi[o as usize]).collect();
+        let mut unlocated: Vec<u32> = unlocated_orig
+            .iter()
+            .map(|&o| new_id[o])
+            .filter(|&n| n != u32::MAX)
+            .collect();
+        unlocated.sort_unstable();
+
+        let nf = mesh.triangles.len();
+        let tris: Vec<[u32; 3]> = mesh
+            .triangles
+            .iter()
+            .map(|t| t.map(|v| new_id[v as usize]))
+            .collect();
+        // Corner ids are sorted by key, so the smallest id has the smallest key.
+        let fmin = |t: &[u32; 3]| skey[*t.iter().min().unwrap() as usize];
+        let mut forder: Vec<u32> = (0..nf as u32).collect();
+        forder.sort_by(|&a, &b| fmin(&tris[a as usize]).total_cmp(&fmin(&tris[b as usize])));
+        let triangles: Vec<[u32; 3]> = forder.iter().map(|&f| tris[f as usize]).collect();
+        let labels: Vec<Label> = forder.iter().map(|&f| mesh.labels[f as usize]).collect();
+        let face_min: Vec<f64> = triangles.iter().map(fmin).collect();
+        let face_max: Vec<f64> = triangles
+            .iter()
+            .map(|t| skey[*t.iter().max().unwrap() as usize])
+            .collect();
+        let mut reach = Vec::with_capacity(nf + 1);
+        reach.push(f64::NEG_INFINITY);
+        for &m in &face_max {
+            reach.push(reach.last().copied().unwrap_or(m).max(m));
+        }
+
+        let origin = cl.frame_at(0.5 * (d0 + d1)).0;
+        let mut volume6 = Vec::with_capacity(nf + 1);
+        let mut area_outer = Vec::with_capacity(nf + 1);
+        let mut area_canal = Vec::with_capacity(nf + 1);
+        let (mut v6, mut ao, mut ac) = (0.0, 0.0, 0.0);
+        volume6.push(0.0);
+        area_outer.push(0.0);
+        area_canal.push(0.0);
+        for (t, l) in triangles.iter().zip(&labels) {
+            let p = t.map(|v| positions[v as usize]);
+            v6 += volume6_term(p, origin);
+            let a = 0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length();
+            if *l == Label::OuterCortex {
+                ao += a;
+            } else {
+                ac += a;
+            }
+            volume6.push(v6);
+            area_outer.push(ao);
+            area_canal.push(ac);
+        }
+        let fragments = vec![0u16; nf];
+        let sorted = Mesh {
+            positions,
+            triangles,
+            labels,
+            fragments,
+        };
+        let long_edge = super::long_edge(&sorted);
+        Ok(AxisIndex {
+            mesh: sorted,
+            key: skey,
+            phi: sphi,
+            face_min,
+            face_max,
+            reach,
+            volume6,
+            area: [area_outer, area_canal],
+            origin,
+            long_edge,
+            unlocated,
+        })
+    }
+}
+
+/// 6 × the signed volume of the tetrahedron (origin, p0, p1, p2).
+#[inline]
+pub(crate) fn volume6_term(p: [DVec3; 3], origin: DVec3) -> f64 {
+    let [a, b, c] = p.map(|q| q - origin);
+    a.dot(b.cross(c))
+}
