@@ -1,35 +1,86 @@
-//! Cut + close + perturb on procedural femur shafts of the paper's sizes
-//! (33 k and 335 k triangles) and 1 M, one thread: an A3 transverse and a C3
-//! fragmentary segmental pattern from the rule tables.
-//! Run: `cargo bench --bench fracture`.
+//! Cut + close + perturb on procedural femurs of the paper's sizes (33 k and
+//! 335 k triangles) and 1 M, one thread: an A3 transverse and a C3
+//! fragmentary segmental pattern from the rule tables, on a bone prepared
+//! once (sorted along its centerline, as the factory does per run).
+//!
+//! Also prints, per size, the one-off preparation time and the peak heap
+//! memory of one case above the prepared bone (a counting allocator).
+//! Run: `cargo bench --bench fracture [-- FILTER]`.
 
-use bonefrac::bone::{ShaftParams, shaft_bone};
-use bonefrac::fracture::{FractureOptions, Placement, fracture};
-use bonefrac::pattern::{AoType, Engine, Rules, TransverseParams, sample_transverse};
+use bonefrac::bone::{BoneKind, ProceduralSpec, Resolution, procedural_bone};
+use bonefrac::fracture::{FractureOptions, Placement, PreparedBone};
+use bonefrac::pattern::{AoType, Engine, Rules};
 use criterion::{Criterion, criterion_group, criterion_main};
 use rand::SeedableRng;
+use std::alloc::{GlobalAlloc, Layout, System};
 use std::hint::black_box;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// The system allocator, counting live and peak bytes.
+struct Counting;
+static LIVE: AtomicUsize = AtomicUsize::new(0);
+static PEAK: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        let p = unsafe { System.alloc(l) };
+        if !p.is_null() {
+            let live = LIVE.fetch_add(l.size(), Ordering::Relaxed) + l.size();
+            PEAK.fetch_max(live, Ordering::Relaxed);
+        }
+        p
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        unsafe { System.dealloc(p, l) };
+        LIVE.fetch_sub(l.size(), Ordering::Relaxed);
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, new: usize) -> *mut u8 {
+        let q = unsafe { System.realloc(p, l, new) };
+        if !q.is_null() {
+            if new > l.size() {
+                let live = LIVE.fetch_add(new - l.size(), Ordering::Relaxed) + new - l.size();
+                PEAK.fetch_max(live, Ordering::Relaxed);
+            } else {
+                LIVE.fetch_sub(l.size() - new, Ordering::Relaxed);
+            }
+        }
+        q
+    }
+}
+
+#[global_allocator]
+static ALLOC: Counting = Counting;
+
+fn mib(b: usize) -> f64 {
+    b as f64 / (1024.0 * 1024.0)
+}
 
 fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("fracture");
     g.sample_size(20);
     let rules = Rules::embedded().expect("embedded rules");
     for target in [33_000usize, 335_000, 1_000_000] {
-        let bone = shaft_bone(&ShaftParams {
-            target_triangles: target,
-            ..ShaftParams::default()
-        })
-        .unwrap();
+        let mut spec = ProceduralSpec::new(BoneKind::Femur);
+        spec.resolution = Resolution::Triangles(target);
+        let bone = procedural_bone(&spec).expect("procedural femur");
         let tris = bone.mesh.face_count();
-        let a3 = sample_transverse(
-            &TransverseParams::default(),
-            &mut rand_pcg::Pcg64::seed_from_u64(1),
+        let base = LIVE.load(Ordering::Relaxed);
+        let t0 = std::time::Instant::now();
+        let prepared = PreparedBone::new(bone).expect("prepared bone");
+        println!(
+            "fracture/prepare/{tris}_triangles: {:.1} ms once per bone, {:.1} MiB index",
+            t0.elapsed().as_secs_f64() * 1e3,
+            mib(LIVE.load(Ordering::Relaxed).saturating_sub(base))
         );
-        let c3 = Engine::new(&rules, bone.meta.kind, AoType::C3)
-            .expect("engine")
-            .sample_valid(&mut rand_pcg::Pcg64::seed_from_u64(1), 200)
-            .expect("a C3 pattern")
-            .0;
+        let bone = prepared.bone();
+        let pattern_of = |ao| {
+            Engine::new(&rules, BoneKind::Femur, ao)
+                .expect("engine")
+                .sample_valid(&mut rand_pcg::Pcg64::seed_from_u64(1), 200)
+                .expect("a pattern")
+                .0
+        };
+        let (a3, c3) = (pattern_of(AoType::A3), pattern_of(AoType::C3));
         let v = 0.5 * (bone.diaphysis[0] + bone.diaphysis[1]);
         let placement = Placement {
             v_center: v,
@@ -40,11 +91,24 @@ fn bench(c: &mut Criterion) {
         let mut opts = FractureOptions::default();
         opts.check = false;
         for (name, pattern) in [("A3", &a3), ("C3", &c3)] {
-            fracture(&bone, pattern, &placement, &FractureOptions::default(), 1)
+            prepared
+                .fracture(pattern, &placement, &FractureOptions::default(), 1)
                 .expect("bench case must be valid");
+            let live = LIVE.load(Ordering::Relaxed);
+            PEAK.store(live, Ordering::Relaxed);
+            let f = prepared.fracture(pattern, &placement, &opts, 1).unwrap();
+            let out: usize = f.fragments.iter().map(|g| g.mesh.face_count()).sum();
+            println!(
+                "fracture/{name}/{tris}_triangles: peak {:.1} MiB above the prepared bone, {} fragments, {out} faces",
+                mib(PEAK.load(Ordering::Relaxed) - live),
+                f.fragments.len()
+            );
+            drop(f);
             g.bench_function(format!("{name}/{tris}_triangles"), |b| {
                 b.iter(|| {
-                    fracture(black_box(&bone), black_box(pattern), &placement, &opts, 1).unwrap()
+                    prepared
+                        .fracture(black_box(pattern), &placement, &opts, 1)
+                        .unwrap()
                 })
             });
         }

@@ -674,13 +674,25 @@ pub fn long_edge(mesh: &Mesh) -> f64 {
 /// volumes adding up to the intact volume within `tolerance` (relative).
 pub fn check_fractured(f: &Fractured, tolerance: f64) -> Result<(), FractureError> {
     for frag in &f.fragments {
-        mesh::check_solid(&frag.mesh).map_err(|e| {
+        let report = mesh::check_solid(&frag.mesh).map_err(|e| {
             FractureError::Invariant(format!(
                 "fragment {} ({}): {e}",
                 frag.region,
                 frag.role.name()
             ))
         })?;
+        // The volume assembled on the way (prefix sums for the untouched
+        // parts) must be the volume of the mesh itself.
+        let rel = (report.volume - frag.volume).abs() / frag.volume.abs().max(1e-300);
+        if rel > tolerance {
+            return Err(FractureError::Invariant(format!(
+                "fragment {} ({}): assembled volume {:.6} mm³, its mesh encloses {:.6} mm³",
+                frag.region,
+                frag.role.name(),
+                frag.volume,
+                report.volume
+            )));
+        }
     }
     let total: f64 = f.fragments.iter().map(|g| g.volume).sum();
     let rel = (total - f.intact_volume).abs() / f.intact_volume.abs().max(1e-300);

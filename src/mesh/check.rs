@@ -173,43 +173,77 @@ pub fn check_mesh(mesh: &Mesh, opts: &CheckOptions) -> MeshReport {
         return report;
     }
 
-    // Edges: (lo, hi, +1 if traversed lo→hi else -1), sorted.
-    let mut edges: Vec<(u32, u32, i8)> = Vec::with_capacity(mesh.triangles.len() * 3);
+    // Edges grouped by their lower vertex (a counting sort): (hi, face, +1 if
+    // traversed lo→hi else -1), each vertex's list sorted by hi.
+    let nv = mesh.positions.len();
+    let mut start = vec![0u32; nv + 1];
     for t in &mesh.triangles {
         for k in 0..3 {
             let (a, b) = (t[k], t[(k + 1) % 3]);
-            if a == b {
-                continue;
+            if a != b {
+                start[a.min(b) as usize + 1] += 1;
             }
-            edges.push(if a < b { (a, b, 1) } else { (b, a, -1) });
         }
     }
-    edges.sort_unstable();
-    let (mut open, mut nonman, mut wind) = ((0, [0, 0]), (0, [0, 0]), (0, [0, 0]));
-    let mut i = 0;
-    while i < edges.len() {
-        let mut j = i;
-        while j < edges.len() && edges[j].0 == edges[i].0 && edges[j].1 == edges[i].1 {
-            j += 1;
-        }
-        let e = [edges[i].0, edges[i].1];
-        match j - i {
-            1 => {
-                open.0 += 1;
-                open.1 = e;
+    for v in 0..nv {
+        start[v + 1] += start[v];
+    }
+    let mut fill = start.clone();
+    let mut edges: Vec<(u32, u32, i8)> = vec![(0, 0, 0); start[nv] as usize];
+    for (f, t) in mesh.triangles.iter().enumerate() {
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            if a != b {
+                let lo = a.min(b) as usize;
+                edges[fill[lo] as usize] = (a.max(b), f as u32, if a < b { 1 } else { -1 });
+                fill[lo] += 1;
             }
-            2 => {
-                if edges[i].2 == edges[i + 1].2 {
-                    wind.0 += 1;
-                    wind.1 = e;
+        }
+    }
+    drop(fill);
+    let (mut open, mut nonman, mut wind) = ((0, [0, 0]), (0, [0, 0]), (0, [0, 0]));
+    // Duplicate faces found on manifold edges: both faces of the edge have the same corners.
+    let mut dup = (0usize, usize::MAX);
+    let sorted_corners = |f: u32| {
+        let mut k = mesh.triangles[f as usize];
+        k.sort_unstable();
+        k
+    };
+    for lo in 0..nv {
+        let list = &mut edges[start[lo] as usize..start[lo + 1] as usize];
+        list.sort_unstable();
+        let mut i = 0;
+        while i < list.len() {
+            let mut j = i;
+            while j < list.len() && list[j].0 == list[i].0 {
+                j += 1;
+            }
+            let e = [lo as u32, list[i].0];
+            match j - i {
+                1 => {
+                    open.0 += 1;
+                    open.1 = e;
+                }
+                2 => {
+                    if list[i].2 == list[i + 1].2 {
+                        wind.0 += 1;
+                        wind.1 = e;
+                    }
+                    let (f, g) = (list[i].1, list[i + 1].1);
+                    let (kf, kg) = (sorted_corners(f), sorted_corners(g));
+                    // Count each duplicate pair once: on its lowest edge.
+                    if kf == kg && kf[0] == e[0] && kf[1] == e[1] {
+                        dup.0 += 1;
+                        dup.1 = dup.1.min(f.max(g) as usize);
+                    }
+                }
+                _ => {
+                    nonman.0 += 1;
+                    nonman.1 = e;
                 }
             }
-            _ => {
-                nonman.0 += 1;
-                nonman.1 = e;
-            }
+            i = j;
         }
-        i = j;
     }
     if open.0 > 0 {
         problems.push(Problem::OpenEdges {
@@ -254,25 +288,28 @@ pub fn check_mesh(mesh: &Mesh, opts: &CheckOptions) -> MeshReport {
         });
     }
 
-    // Duplicate faces (same vertex set).
-    let mut keys: Vec<([u32; 3], usize)> = mesh
-        .triangles
-        .iter()
-        .enumerate()
-        .map(|(f, t)| {
-            let mut k = *t;
-            k.sort_unstable();
-            (k, f)
-        })
-        .collect();
-    keys.sort_unstable();
-    let mut dup = (0, 0);
-    for w in keys.windows(2) {
-        if w[0].0 == w[1].0 {
-            if dup.0 == 0 {
-                dup.1 = w[1].1;
+    // Duplicate faces (same vertex set). On a manifold mesh every duplicate
+    // pair shares its edges, so the edge pass found them; otherwise sort.
+    if open.0 > 0 || nonman.0 > 0 {
+        let mut keys: Vec<([u32; 3], usize)> = mesh
+            .triangles
+            .iter()
+            .enumerate()
+            .map(|(f, t)| {
+                let mut k = *t;
+                k.sort_unstable();
+                (k, f)
+            })
+            .collect();
+        keys.sort_unstable();
+        dup = (0, 0);
+        for w in keys.windows(2) {
+            if w[0].0 == w[1].0 {
+                if dup.0 == 0 {
+                    dup.1 = w[1].1;
+                }
+                dup.0 += 1;
             }
-            dup.0 += 1;
         }
     }
     if dup.0 > 0 {

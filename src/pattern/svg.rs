@@ -49,12 +49,13 @@ pub fn pattern_svg(pattern: &Pattern, radius_mm: f64) -> String {
         let mut sums = vec![(0.0, 0.0, 0usize); pattern.regions.len()];
         for j in 0..ny {
             let y = ylo + (j as f64 + 0.5) / ny as f64 * (yhi - ylo);
+            let row = region_row(pattern, layer, y, nx);
             let mut run_start = 0usize;
             let mut run_region = usize::MAX;
             for i in 0..=nx {
                 let r = if i < nx {
                     let x = (i as f64 + 0.5) / nx as f64;
-                    let r = pattern.region_at(layer, x, y) as usize;
+                    let r = row[i] as usize;
                     if let Some(acc) = sums.get_mut(r) {
                         acc.0 += px(x);
                         acc.1 += py(y);
@@ -169,6 +170,40 @@ pub fn pattern_svg(pattern: &Pattern, radius_mm: f64) -> String {
     s
 }
 
+/// [`Pattern::region_at`] at x = (i + ½)/nx for every column i of the row at
+/// `y`: each line segment visits only the columns it spans.
+fn region_row(pattern: &Pattern, layer: Layer, y: f64, nx: usize) -> Vec<u32> {
+    let mut best = vec![(f64::INFINITY, 1u32); nx];
+    let n = nx as f64;
+    for e in &pattern.edges {
+        for w in e.line(layer).windows(2) {
+            let (p, q) = (w[0], w[1]);
+            if p[0] == q[0] {
+                continue;
+            }
+            let (lo, hi) = if p[0] < q[0] {
+                (p[0], q[0])
+            } else {
+                (q[0], p[0])
+            };
+            // Columns k with (k + ½)/nx in [lo, hi), taken modulo nx.
+            let k0 = (lo * n - 0.5).ceil() as i64;
+            let k1 = (hi * n - 0.5).ceil() as i64;
+            for k in k0..k1.min(k0 + nx as i64) {
+                let xs = (k as f64 + 0.5) / n;
+                let t = (xs - p[0]) / (q[0] - p[0]);
+                let yc = p[1] + t * (q[1] - p[1]);
+                let cell = &mut best[k.rem_euclid(nx as i64) as usize];
+                if yc > y && yc < cell.0 {
+                    // Walking +x, left is +y: the point below is on the right.
+                    *cell = (yc, if q[0] > p[0] { e.right } else { e.left });
+                }
+            }
+        }
+    }
+    best.into_iter().map(|b| b.1).collect()
+}
+
 fn nice_step(raw: f64) -> f64 {
     let e = 10f64.powf(raw.max(1e-9).log10().floor());
     let m = raw / e;
@@ -180,5 +215,41 @@ fn nice_step(raw: f64) -> f64 {
         5.0
     } else {
         10.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bone::BoneKind;
+    use crate::pattern::{AoType, Engine, Rules};
+    use rand::SeedableRng;
+
+    #[test]
+    fn region_row_agrees_with_region_at() {
+        let rules = Rules::embedded().unwrap();
+        let nx = 160;
+        for ao in AoType::ALL {
+            let engine = Engine::new(&rules, BoneKind::Femur, ao).unwrap();
+            for seed in 0..6 {
+                let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+                let p = engine.sample_valid(&mut rng, 200).unwrap().0;
+                let (ylo, yhi) = p.y_range();
+                for layer in [Layer::Outer, Layer::Inner] {
+                    for j in 0..25 {
+                        let y = ylo - 0.1 + (j as f64 + 0.5) / 25.0 * (yhi - ylo + 0.2);
+                        let row = region_row(&p, layer, y, nx);
+                        for (i, r) in row.iter().enumerate() {
+                            let x = (i as f64 + 0.5) / nx as f64;
+                            assert_eq!(
+                                *r,
+                                p.region_at(layer, x, y),
+                                "{ao:?} seed {seed} at ({x}, {y})"
+                            );
+                        }
+                    }
+                }
+            }
+        }
     }
 }
