@@ -258,6 +258,9 @@ impl OutputFormat {
 pub struct DisplacementConfig {
     /// Write displaced meshes (`fragment_KK_<role>.displaced.<ext>`) and poses. Default value: false.
     pub enabled: bool,
+    /// Formats of the displaced meshes; empty = the first of `output.formats`
+    /// (the poses give every other format from the fragment files). Default value: [].
+    pub formats: Vec<OutputFormat>,
     /// Shortening (overlap) along the shaft axis, mm, range. Default value: [0, 20].
     pub shortening_mm: [f64; 2],
     /// Angulation about an axis perpendicular to the shaft, degrees, range
@@ -277,6 +280,7 @@ impl Default for DisplacementConfig {
     fn default() -> Self {
         DisplacementConfig {
             enabled: false,
+            formats: Vec::new(),
             shortening_mm: [0.0, 20.0],
             angulation_deg: [0.0, 15.0],
             rotation_deg: [0.0, 20.0],
@@ -314,6 +318,11 @@ pub struct OutputConfig {
     pub assembly: bool,
     /// Displaced fragments with ground-truth poses. Default value: disabled.
     pub displacement: DisplacementConfig,
+    /// Flush every file and folder of a case to the disk (fsync) before the
+    /// case counts as done, so a power loss never costs a completed case.
+    /// Off, a kill still leaves no half-written file visible, and `--resume`
+    /// verifies every file's size and hash either way. Default value: false.
+    pub fsync: bool,
 }
 
 impl Default for OutputConfig {
@@ -324,6 +333,7 @@ impl Default for OutputConfig {
             points_per_fragment: 0,
             assembly: false,
             displacement: DisplacementConfig::default(),
+            fsync: false,
         }
     }
 }

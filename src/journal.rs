@@ -2,7 +2,7 @@
 //! and flushed to disk after the case folder has been renamed into place.
 //!
 //! A line records the case's input hash and every file of the case with its
-//! size and BLAKE3 hash, so `--resume` can tell a current, intact case from a
+//! size and XXH3-128 hash (fast, for integrity, not security), so `--resume` can tell a current, intact case from a
 //! stale or damaged one without trusting modification times. A line cut short
 //! by a crash does not parse and is dropped; the journal is rewritten
 //! (compacted, sorted by case, atomically) at the start and at the end of
@@ -21,8 +21,8 @@ pub struct FileEntry {
     pub path: String,
     /// Size in bytes.
     pub size: u64,
-    /// BLAKE3 hash of the content (hex).
-    pub blake3: String,
+    /// XXH3-128 hash of the content (32 hex digits).
+    pub xxh3: String,
 }
 
 /// One completed case.
@@ -51,7 +51,7 @@ impl JournalEntry {
             let p = root.join(&f.path);
             match std::fs::metadata(&p) {
                 Ok(m) if m.len() == f.size => std::fs::read(&p)
-                    .map(|b| blake3::hash(&b).to_hex().as_str() == f.blake3)
+                    .map(|b| content_hash(&b) == f.xxh3)
                     .unwrap_or(false),
                 _ => false,
             }
@@ -64,8 +64,13 @@ pub fn file_entry(path: String, bytes: &[u8]) -> FileEntry {
     FileEntry {
         path,
         size: bytes.len() as u64,
-        blake3: blake3::hash(bytes).to_hex().to_string(),
+        xxh3: content_hash(bytes),
     }
+}
+
+/// XXH3-128 of `bytes`, 32 lowercase hex digits.
+pub fn content_hash(bytes: &[u8]) -> String {
+    format!("{:032x}", xxhash_rust::xxh3::xxh3_128(bytes))
 }
 
 /// Read `journal.jsonl` (absent = empty): the last valid line of each case wins;

@@ -822,7 +822,12 @@ fn case_files(
             let mut displaced_files = Vec::new();
             if let Some(p) = pose {
                 let moved = apply_pose(&frag.mesh, &p.pose);
-                for &fmt in &cfg.output.formats {
+                let formats = if disp.formats.is_empty() {
+                    &cfg.output.formats[..cfg.output.formats.len().min(1)]
+                } else {
+                    &disp.formats[..]
+                };
+                for &fmt in formats {
                     let file = format!("fragment_{stem}.displaced.{}", fmt.extension());
                     let bytes = encode(&moved, fmt, format!("{what} displaced"));
                     displaced_files.push(format!("{rel}/{file}"));
@@ -892,12 +897,14 @@ fn case_name(case_id: u32) -> String {
 }
 
 /// Write a case folder: every file into `cases/.case_NNNNNN.tmp-PID`, flushed,
-/// then the folder renamed into place (replacing an older one). Returns the
+/// then the folder renamed into place (replacing an older one); with `fsync`
+/// every file and both folders are flushed to the disk first. Returns the
 /// journal's file entries, sorted by path.
 fn write_case_dir(
     root: &Path,
     case_id: u32,
     files: &[(String, Vec<u8>)],
+    fsync: bool,
 ) -> Result<Vec<FileEntry>, RunError> {
     let cases = root.join("cases");
     let name = case_name(case_id);
@@ -910,11 +917,13 @@ fn write_case_dir(
         (|| -> std::io::Result<()> {
             let mut f = std::fs::File::create(&p)?;
             f.write_all(bytes)?;
-            f.sync_all()
+            if fsync { f.sync_all() } else { Ok(()) }
         })()
         .map_err(|e| werr(&p, e))?;
     }
-    sync_dir(&tmp).map_err(|e| werr(&tmp, e))?;
+    if fsync {
+        sync_dir(&tmp).map_err(|e| werr(&tmp, e))?;
+    }
     let fin = cases.join(&name);
     if fin.exists() {
         let old = cases.join(format!(".{name}.old-{pid}"));
@@ -925,7 +934,9 @@ fn write_case_dir(
     } else {
         std::fs::rename(&tmp, &fin).map_err(|e| werr(&fin, e))?;
     }
-    sync_dir(&cases).map_err(|e| werr(&cases, e))?;
+    if fsync {
+        sync_dir(&cases).map_err(|e| werr(&cases, e))?;
+    }
     let mut entries: Vec<FileEntry> = files
         .iter()
         .map(|(f, b)| file_entry(format!("cases/{name}/{f}"), b))
@@ -1107,7 +1118,7 @@ pub fn generate(
             let generate_ms = t.elapsed().as_secs_f64() * 1e3;
             let t = Instant::now();
             let (rec, files) = case_files(cfg, &plan, &inputs, &outcome);
-            let written = write_case_dir(out, i, &files)?;
+            let written = write_case_dir(out, i, &files, cfg.output.fsync)?;
             let entry = JournalEntry {
                 case_id: i,
                 input_hash: inputs.input_hash,
@@ -1553,7 +1564,7 @@ pub fn merge(
                     });
                     return Ok(None);
                 }
-                write_case_dir(out, id, &files)?;
+                write_case_dir(out, id, &files, cfg.output.fsync)?;
                 progress.case_done(&event(false, ""));
                 Ok(Some((e.clone(), false)))
             },

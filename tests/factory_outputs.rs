@@ -102,7 +102,33 @@ fn in_range(x: f64, r: [f64; 2]) -> bool {
     x >= r[0] - 1e-9 && x <= r[1] + 1e-9
 }
 
-const DISPLACEMENT: &str = "[output]\nformats = [\"ply\", \"glb\"]\n[output.displacement]\nenabled = true\nshortening_mm = [2.0, 12.0]\nangulation_deg = [3.0, 10.0]\nrotation_deg = [5.0, 15.0]\ntranslation_mm = [1.0, 6.0]\n";
+const DISPLACEMENT: &str = "[output]\nformats = [\"ply\", \"glb\"]\n[output.displacement]\nenabled = true\nformats = [\"ply\", \"glb\"]\nshortening_mm = [2.0, 12.0]\nangulation_deg = [3.0, 10.0]\nrotation_deg = [5.0, 15.0]\ntranslation_mm = [1.0, 6.0]\n";
+
+#[test]
+fn displaced_fragments_default_to_the_first_output_format() {
+    let d = scratch("displaced_default");
+    let cfg = write_config(
+        &d,
+        "d.toml",
+        1,
+        "[output]\nformats = [\"obj\", \"ply\"]\n[output.displacement]\nenabled = true\n",
+    );
+    let out = d.join("o");
+    generate(&cfg, &out, &["--threads", "1"]);
+    let names: Vec<String> = files(&out).into_keys().collect();
+    assert!(
+        names.iter().any(|k| k.ends_with("_distal.displaced.obj")),
+        "{names:?}"
+    );
+    assert!(
+        names.iter().any(|k| k.ends_with("_distal.ply")),
+        "{names:?}"
+    );
+    assert!(
+        !names.iter().any(|k| k.ends_with(".displaced.ply")),
+        "{names:?}"
+    );
+}
 
 #[test]
 fn displaced_fragments_are_deterministic_rigid_and_within_the_ranges() {

@@ -431,107 +431,98 @@ fn read_ply(bytes: &[u8], path: &Path) -> Result<Mesh, MeshIoError> {
 
 /// Encode a mesh as binary little-endian PLY: float x, y, z per vertex;
 /// `vertex_indices` (uchar count, int indices), uchar `label` and ushort
-/// `fragment` per face.
+/// `fragment` per face. Written directly (the layout is fixed), about ten
+/// times faster than through a generic PLY writer; read back with ply-rs.
 pub fn ply_bytes(mesh: &Mesh, comments: &[String]) -> Vec<u8> {
-    use ply::{Addable, ElementDef, Encoding, PropertyDef, PropertyType, ScalarType};
-    let mut out: ply::Ply<PlyVertex> = ply::Ply::new();
-    out.header.encoding = Encoding::BinaryLittleEndian;
-    out.header.comments.extend(comments.iter().cloned());
-    let mut vdef = ElementDef::new("vertex".to_string());
-    for k in ["x", "y", "z"] {
-        vdef.properties.add(PropertyDef::new(
-            k.to_string(),
-            PropertyType::Scalar(ScalarType::Float),
-        ));
+    let (nv, nf) = (mesh.positions.len(), mesh.triangles.len());
+    let mut buf = Vec::with_capacity(512 + nv * 12 + nf * 16);
+    let _ = write!(buf, "ply\nformat binary_little_endian 1.0\n");
+    for c in comments {
+        let _ = writeln!(buf, "comment {}", c.replace('\n', " "));
     }
-    vdef.count = mesh.positions.len();
-    let mut fdef = ElementDef::new("face".to_string());
-    fdef.properties.add(PropertyDef::new(
-        "vertex_indices".to_string(),
-        PropertyType::List(ScalarType::UChar, ScalarType::Int),
-    ));
-    fdef.properties.add(PropertyDef::new(
-        "label".to_string(),
-        PropertyType::Scalar(ScalarType::UChar),
-    ));
-    fdef.properties.add(PropertyDef::new(
-        "fragment".to_string(),
-        PropertyType::Scalar(ScalarType::UShort),
-    ));
-    fdef.count = mesh.triangles.len();
-    out.header.elements.add(vdef.clone());
-    out.header.elements.add(fdef.clone());
-
-    let writer = ply_rs_bw::writer::Writer::<PlyVertex>::new();
-    let fwriter = ply_rs_bw::writer::Writer::<PlyFace>::new();
-    let mut buf = Vec::with_capacity(64 + mesh.positions.len() * 12 + mesh.triangles.len() * 16);
-    let verts: Vec<PlyVertex> = mesh
-        .positions
-        .iter()
-        .map(|p| PlyVertex { p: p.to_array() })
-        .collect();
-    let faces: Vec<PlyFace> = (0..mesh.triangles.len())
-        .map(|f| {
-            let t = mesh.triangles[f];
-            PlyFace {
-                indices: Vec::new(),
-                idx32: [t[0] as i32, t[1] as i32, t[2] as i32],
-                label: Some(mesh.labels[f].code()),
-                fragment: Some(mesh.fragments[f]),
-            }
-        })
-        .collect();
-    // Writing to a Vec cannot fail.
-    writer
-        .write_header(&mut buf, &out.header)
-        .expect("write to memory");
-    writer
-        .write_payload_of_element(&mut buf, &verts, &vdef, &out.header)
-        .expect("write to memory");
-    fwriter
-        .write_payload_of_element(&mut buf, &faces, &fdef, &out.header)
-        .expect("write to memory");
+    let _ = write!(
+        buf,
+        "element vertex {nv}\nproperty float x\nproperty float y\nproperty float z\n\
+         element face {nf}\nproperty list uchar int vertex_indices\n\
+         property uchar label\nproperty ushort fragment\nend_header\n"
+    );
+    let head = buf.len();
+    buf.resize(head + nv * 12 + nf * 16, 0);
+    let (vbuf, fbuf) = buf[head..].split_at_mut(nv * 12);
+    for (p, out) in mesh.positions.iter().zip(vbuf.chunks_exact_mut(12)) {
+        put_f32s(out, &p.as_vec3().to_array());
+    }
+    for (f, out) in fbuf.chunks_exact_mut(16).enumerate() {
+        let t = mesh.triangles[f];
+        out[0] = 3;
+        for k in 0..3 {
+            out[1 + 4 * k..5 + 4 * k].copy_from_slice(&(t[k] as i32).to_le_bytes());
+        }
+        out[13] = mesh.labels[f].code();
+        out[14..16].copy_from_slice(&mesh.fragments[f].to_le_bytes());
+    }
     buf
 }
 
+/// Write `values` little-endian into the front of `out`.
+#[inline]
+fn put_f32s(out: &mut [u8], values: &[f32]) {
+    for (o, v) in out.chunks_exact_mut(4).zip(values) {
+        o.copy_from_slice(&v.to_le_bytes());
+    }
+}
+
 /// Encode a mesh as OBJ text; faces are grouped by label (`g outer_cortex`, …).
+/// Coordinates are the shortest decimal that reads back to the same f32.
 pub fn obj_bytes(mesh: &Mesh) -> Vec<u8> {
-    let mut s = Vec::with_capacity(mesh.positions.len() * 40 + mesh.triangles.len() * 24);
+    let mut s = Vec::with_capacity(mesh.positions.len() * 36 + mesh.triangles.len() * 22);
     let _ = writeln!(s, "# bonefrac {}", env!("CARGO_PKG_VERSION"));
+    let mut fb = ryu::Buffer::new();
+    let mut ib = itoa::Buffer::new();
     for p in &mesh.positions {
-        let p = p.as_vec3();
-        let _ = writeln!(s, "v {} {} {}", p.x, p.y, p.z);
+        s.push(b'v');
+        for c in p.as_vec3().to_array() {
+            s.push(b' ');
+            s.extend_from_slice(fb.format(c).as_bytes());
+        }
+        s.push(b'\n');
     }
     for label in Label::ALL {
-        let faces: Vec<usize> = (0..mesh.triangles.len())
-            .filter(|&f| mesh.labels[f] == label)
-            .collect();
-        if faces.is_empty() {
+        if !mesh.labels.contains(&label) {
             continue;
         }
         let _ = writeln!(s, "g {}", label.name());
-        for f in faces {
-            let t = mesh.triangles[f];
-            let _ = writeln!(s, "f {} {} {}", t[0] + 1, t[1] + 1, t[2] + 1);
+        for (t, _) in mesh
+            .triangles
+            .iter()
+            .zip(&mesh.labels)
+            .filter(|(_, l)| **l == label)
+        {
+            s.push(b'f');
+            for &v in t {
+                s.push(b' ');
+                s.extend_from_slice(ib.format(v + 1).as_bytes());
+            }
+            s.push(b'\n');
         }
     }
     s
 }
 
-/// Encode a mesh as binary STL (geometry only; labels are lost).
+/// Encode a mesh as binary STL (geometry only; labels are lost): an 80-byte
+/// header of zeros, the face count, then per face the unit normal, the three
+/// corners (f32) and a zero attribute word.
 pub fn stl_bytes(mesh: &Mesh) -> Vec<u8> {
-    let tris: Vec<stl_io::Triangle> = (0..mesh.triangles.len())
-        .map(|f| {
-            let [a, b, c] = mesh.corners(f);
-            let n = (b - a).cross(c - a).normalize_or_zero().as_vec3();
-            stl_io::Triangle {
-                normal: stl_io::Normal::new(n.to_array()),
-                vertices: [a, b, c].map(|p| stl_io::Vertex::new(p.as_vec3().to_array())),
-            }
-        })
-        .collect();
-    let mut buf = Vec::new();
-    stl_io::write_stl(&mut buf, tris.iter()).expect("write to memory");
+    let nf = mesh.triangles.len();
+    let mut buf = vec![0u8; 84 + nf * 50];
+    buf[80..84].copy_from_slice(&(nf as u32).to_le_bytes());
+    for (f, out) in buf[84..].chunks_exact_mut(50).enumerate() {
+        let [a, b, c] = mesh.corners(f);
+        let n = (b - a).cross(c - a).normalize_or_zero();
+        for (k, v) in [n, a, b, c].into_iter().enumerate() {
+            put_f32s(&mut out[12 * k..12 * k + 12], &v.as_vec3().to_array());
+        }
+    }
     buf
 }
 
