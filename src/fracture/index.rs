@@ -45,6 +45,8 @@ pub(crate) struct AxisIndex {
     pub origin: DVec3,
     /// A long mesh edge, mm (see [`super::long_edge`]).
     pub long_edge: f64,
+    /// Volume of the intact bone, mm³, measured on its own mesh (not from the prefix sums).
+    pub intact_volume: f64,
     /// Sorted vertices between the diaphysis planes that no normal plane of
     /// the centerline holds; a zone whose planes enclose one is rejected.
     pub unlocated: Vec<u32>,
@@ -191,6 +193,7 @@ impl AxisIndex {
             area: [area_outer, area_canal],
             origin,
             long_edge,
+            intact_volume: crate::mesh::signed_volume(mesh),
             unlocated,
         })
     }

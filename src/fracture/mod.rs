@@ -150,8 +150,7 @@ pub struct Quality {
 pub struct Fractured {
     /// One fragment per pattern region, in region order.
     pub fragments: Vec<Fragment>,
-    /// Volume of the intact bone, mm³ (with `check` off, the fragments' total,
-    /// which equals it by construction).
+    /// Volume of the intact bone, mm³ (measured on its mesh once per bone).
     pub intact_volume: f64,
     /// Cut quality over both shells.
     pub quality: Quality,
@@ -433,12 +432,6 @@ fn fracture_indexed(
             builders[*other as usize].add(*t, Label::Fracture, &positions);
         }
     }
-    // The intact volume is only needed to check conservation; otherwise report the fragments' total.
-    let intact_volume = if opts.check {
-        mesh::signed_volume(&bone.mesh)
-    } else {
-        f64::NAN
-    };
     let mut fragments = Vec::with_capacity(pattern.regions.len());
     for (b, region) in builders.into_iter().zip(&pattern.regions) {
         let (region_id, volume, areas, mesh) = b.finish();
@@ -475,14 +468,9 @@ fn fracture_indexed(
         .collect();
     let (mb, nb) = q(&before);
     let (ma, na) = q(&after);
-    let intact_volume = if intact_volume.is_nan() {
-        fragments.iter().map(|g| g.volume).sum()
-    } else {
-        intact_volume
-    };
     let result = Fractured {
         fragments,
-        intact_volume,
+        intact_volume: idx.intact_volume,
         quality: Quality {
             crossed_faces: before.len(),
             mean_before: mb,

@@ -230,11 +230,20 @@ pub fn check_mesh(mesh: &Mesh, opts: &CheckOptions) -> MeshReport {
                         wind.1 = e;
                     }
                     let (f, g) = (list[i].1, list[i + 1].1);
-                    let (kf, kg) = (sorted_corners(f), sorted_corners(g));
-                    // Count each duplicate pair once: on its lowest edge.
-                    if kf == kg && kf[0] == e[0] && kf[1] == e[1] {
-                        dup.0 += 1;
-                        dup.1 = dup.1.min(f.max(g) as usize);
+                    let third = |f: u32| {
+                        let t = mesh.triangles[f as usize];
+                        t[0].wrapping_add(t[1])
+                            .wrapping_add(t[2])
+                            .wrapping_sub(e[0])
+                            .wrapping_sub(e[1])
+                    };
+                    // The same corners: count each duplicate pair once, on its lowest edge.
+                    if third(f) == third(g) {
+                        let k = sorted_corners(f);
+                        if k == sorted_corners(g) && k[0] == e[0] && k[1] == e[1] {
+                            dup.0 += 1;
+                            dup.1 = dup.1.min(f.max(g) as usize);
+                        }
                     }
                 }
                 _ => {
@@ -322,8 +331,12 @@ pub fn check_mesh(mesh: &Mesh, opts: &CheckOptions) -> MeshReport {
     // Orientation per component: negative components must be cavities.
     let (comp, ncomp) = connected_components(mesh);
     let mut faces_of: Vec<Vec<usize>> = vec![Vec::new(); ncomp];
-    for (f, &c) in comp.iter().enumerate() {
-        faces_of[c as usize].push(f);
+    if ncomp == 1 {
+        faces_of[0] = (0..mesh.triangles.len()).collect();
+    } else {
+        for (f, &c) in comp.iter().enumerate() {
+            faces_of[c as usize].push(f);
+        }
     }
     let vols: Vec<f64> = faces_of
         .iter()
