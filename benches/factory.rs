@@ -1,18 +1,60 @@
 //! Factory throughput: cases per second on a 100 k-triangle shaft with every
-//! output written (PLY + OBJ + STL fragments, 2048-point clouds, intact bone,
-//! assembly layout, manifests), at 1 and 2 worker threads.
+//! output kind written (fragments, displaced copies with poses, 2048-point
+//! clouds, pattern JSON + SVG, case.json, intact bone, assembly layout,
+//! manifests), at 1 and 2 worker threads; once with the fragments in PLY
+//! (the default format) and once in all four formats (PLY, OBJ, STL, GLB).
+//! The AO/OTA types follow the femur's rule-table frequencies.
 //!
-//! `cargo bench --bench factory`; criterion reports the median time per run
-//! of `CASES` cases, and the throughput in cases per second.
+//! `cargo bench --bench factory [-- FILTER]`; criterion reports the median
+//! time per run of `CASES` cases and the throughput in cases per second.
+//! Before the timed runs it prints the peak heap of one run per setting (a
+//! counting allocator), from which the memory per worker follows.
 
 use bonefrac::config::Config;
 use bonefrac::pipeline::{GenerateOptions, NoProgress, generate};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use std::alloc::{GlobalAlloc, Layout, System};
 use std::path::Path;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
-const CASES: u32 = 8;
+const CASES: u32 = 40;
 
-fn config() -> Config {
+/// The system allocator, counting live and peak bytes.
+struct Counting;
+static LIVE: AtomicUsize = AtomicUsize::new(0);
+static PEAK: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        let p = unsafe { System.alloc(l) };
+        if !p.is_null() {
+            let live = LIVE.fetch_add(l.size(), Ordering::Relaxed) + l.size();
+            PEAK.fetch_max(live, Ordering::Relaxed);
+        }
+        p
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        unsafe { System.dealloc(p, l) };
+        LIVE.fetch_sub(l.size(), Ordering::Relaxed);
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, new: usize) -> *mut u8 {
+        let q = unsafe { System.realloc(p, l, new) };
+        if !q.is_null() {
+            if new > l.size() {
+                let live = LIVE.fetch_add(new - l.size(), Ordering::Relaxed) + new - l.size();
+                PEAK.fetch_max(live, Ordering::Relaxed);
+            } else {
+                LIVE.fetch_sub(l.size() - new, Ordering::Relaxed);
+            }
+        }
+        q
+    }
+}
+
+#[global_allocator]
+static ALLOC: Counting = Counting;
+
+fn config(formats: &str) -> Config {
     let text = format!(
         r#"[dataset]
 name = "bench"
@@ -21,38 +63,51 @@ seed = 3
 [bone]
 target_triangles = 100000
 [output]
-formats = ["ply", "obj", "stl"]
+formats = [{formats}]
 intact = true
 points_per_fragment = 2048
 assembly = true
+[output.displacement]
+enabled = true
 "#
     );
     Config::parse(&text, Path::new("<bench>")).expect("bench config")
 }
 
 fn factory(c: &mut Criterion) {
-    let cfg = config();
     let root = std::env::temp_dir().join(format!("bonefrac-bench-{}", std::process::id()));
     let mut group = c.benchmark_group("factory");
     group.sample_size(10);
     group.throughput(Throughput::Elements(CASES as u64));
-    for threads in [1usize, 2] {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .expect("thread pool");
-        let out = root.join(format!("t{threads}"));
-        group.bench_function(
-            format!("{CASES}_cases_100k_triangles_all_outputs_{threads}_threads"),
-            |b| {
-                b.iter(|| {
-                    // A fresh folder each time: no case is current, every file is written.
-                    let _ = std::fs::remove_dir_all(&out);
-                    pool.install(|| generate(&cfg, &out, &GenerateOptions::default(), &NoProgress))
-                        .expect("generate")
-                })
-            },
-        );
+    for (name, formats) in [
+        ("ply", r#""ply""#),
+        ("four_formats", r#""ply", "obj", "stl", "glb""#),
+    ] {
+        let cfg = config(formats);
+        for threads in [1usize, 2] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .expect("thread pool");
+            let out = root.join(format!("{name}_t{threads}"));
+            let run = || {
+                // A fresh folder each time: no case is current, every file is written.
+                let _ = std::fs::remove_dir_all(&out);
+                pool.install(|| generate(&cfg, &out, &GenerateOptions::default(), &NoProgress))
+                    .expect("generate")
+            };
+            let base = LIVE.load(Ordering::Relaxed);
+            PEAK.store(base, Ordering::Relaxed);
+            run();
+            println!(
+                "factory/{name}/{threads}_threads: peak heap {:.1} MiB above the start",
+                (PEAK.load(Ordering::Relaxed) - base) as f64 / (1024.0 * 1024.0)
+            );
+            group.bench_function(
+                format!("{CASES}_cases_100k_triangles_every_output_{name}_{threads}_threads"),
+                |b| b.iter(run),
+            );
+        }
     }
     group.finish();
     let _ = std::fs::remove_dir_all(&root);

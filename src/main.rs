@@ -11,6 +11,12 @@ use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+// mimalloc keeps freed memory for reuse: a case allocates and frees tens of
+// MB of mesh buffers, which the system allocator hands back to the kernel and
+// then faults in (zeroed) again for the next case.
+#[global_allocator]
+static GLOBAL: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 /// bonefrac: synthetic long-bone fractures — AO/OTA patterns, watertight labelled fragments, Parquet manifests.
 #[derive(Parser)]
 #[command(version, about, long_about = None)]

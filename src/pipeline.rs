@@ -405,19 +405,21 @@ impl Plan {
                     .unwrap_or_default()
                     .as_bytes(),
             );
-            for p in &bone.mesh.positions {
+            // The geometry as one little-endian byte buffer (one hasher call, not one per number).
+            let m = &bone.mesh;
+            let mut bytes = Vec::with_capacity(m.positions.len() * 24 + m.triangles.len() * 13);
+            for p in &m.positions {
                 for c in p.to_array() {
-                    h.update(&c.to_le_bytes());
+                    bytes.extend_from_slice(&c.to_le_bytes());
                 }
             }
-            for t in &bone.mesh.triangles {
+            for t in &m.triangles {
                 for c in t {
-                    h.update(&c.to_le_bytes());
+                    bytes.extend_from_slice(&c.to_le_bytes());
                 }
             }
-            for l in &bone.mesh.labels {
-                h.update(&[l.code()]);
-            }
+            bytes.extend(m.labels.iter().map(|l| l.code()));
+            h.update(&bytes);
             let intact_volume = crate::mesh::signed_volume(&bone.mesh);
             let long_edge_mm = crate::fracture::long_edge(&bone.mesh);
             let prepared =

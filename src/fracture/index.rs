@@ -21,6 +21,7 @@ use super::FractureError;
 use crate::bone::Bone;
 use crate::mesh::{Label, Mesh};
 use glam::DVec3;
+use rayon::prelude::*;
 
 /// A bone's mesh sorted along its centerline, with prefix sums.
 #[derive(Clone, Debug)]
@@ -79,34 +80,30 @@ impl AxisIndex {
             .max(1.0);
         // Keys of the original vertices; unreferenced vertices are dropped below.
         let nv = mesh.positions.len();
-        let mut key = vec![0.0; nv];
-        let mut phi = vec![f64::NAN; nv];
-        let mut unlocated_orig = Vec::new();
-        for (i, p) in mesh.positions.iter().enumerate() {
-            let before = (*p - c0).dot(t0);
-            let after = (*p - c1).dot(t1);
-            if before < 0.0 {
-                key[i] = f64::NEG_INFINITY;
-            } else if after > 0.0 {
-                key[i] = f64::INFINITY;
-            } else {
-                match cl.locate(*p, d0 - reach_mm, d1 + reach_mm) {
-                    Some(a) => {
-                        key[i] = a.v;
-                        phi[i] = a.phi;
-                    }
-                    None => {
-                        // Put it on the side of the nearer plane; cases check it.
-                        key[i] = if before < -after {
-                            f64::NEG_INFINITY
-                        } else {
-                            f64::INFINITY
-                        };
-                        unlocated_orig.push(i);
-                    }
+        // (key, φ, unlocated) per vertex: independent, so in parallel.
+        let located: Vec<(f64, f64, bool)> = mesh
+            .positions
+            .par_iter()
+            .map(|p| {
+                let before = (*p - c0).dot(t0);
+                let after = (*p - c1).dot(t1);
+                if before < 0.0 {
+                    return (f64::NEG_INFINITY, f64::NAN, false);
                 }
-            }
-        }
+                if after > 0.0 {
+                    return (f64::INFINITY, f64::NAN, false);
+                }
+                match cl.locate(*p, d0 - reach_mm, d1 + reach_mm) {
+                    Some(a) => (a.v, a.phi, false),
+                    // Put it on the side of the nearer plane; cases check it.
+                    None if before < -after => (f64::NEG_INFINITY, f64::NAN, true),
+                    None => (f64::INFINITY, f64::NAN, true),
+                }
+            })
+            .collect();
+        let key: Vec<f64> = located.iter().map(|l| l.0).collect();
+        let phi: Vec<f64> = located.iter().map(|l| l.1).collect();
+        let unlocated_orig: Vec<usize> = (0..nv).filter(|&i| located[i].2).collect();
         let mut used = vec![false; nv];
         for t in &mesh.triangles {
             for &v in t {
