@@ -13,13 +13,14 @@
 use bonefrac::config::Config;
 use bonefrac::pipeline::{GenerateOptions, NoProgress, generate};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use std::alloc::{GlobalAlloc, Layout, System};
+use mimalloc::MiMalloc as System;
+use std::alloc::{GlobalAlloc, Layout};
 use std::path::Path;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 const CASES: u32 = 40;
 
-/// The system allocator, counting live and peak bytes.
+/// mimalloc (the allocator of the `bonefrac` binary), counting live and peak bytes.
 struct Counting;
 static LIVE: AtomicUsize = AtomicUsize::new(0);
 static PEAK: AtomicUsize = AtomicUsize::new(0);

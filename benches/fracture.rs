@@ -11,12 +11,13 @@ use bonefrac::bone::{BoneKind, ProceduralSpec, Resolution, procedural_bone};
 use bonefrac::fracture::{FractureOptions, Placement, PreparedBone};
 use bonefrac::pattern::{AoType, Engine, Rules};
 use criterion::{Criterion, criterion_group, criterion_main};
+use mimalloc::MiMalloc as System;
 use rand::SeedableRng;
-use std::alloc::{GlobalAlloc, Layout, System};
+use std::alloc::{GlobalAlloc, Layout};
 use std::hint::black_box;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-/// The system allocator, counting live and peak bytes.
+/// mimalloc (the allocator of the `bonefrac` binary), counting live and peak bytes.
 struct Counting;
 static LIVE: AtomicUsize = AtomicUsize::new(0);
 static PEAK: AtomicUsize = AtomicUsize::new(0);

@@ -452,3 +452,46 @@ mod every_bone {
         }
     }
 }
+
+/// A prepared bone (sorted along its centerline once) gives the same
+/// fragments, bit for bit, as fracturing the bone directly, for every type;
+/// and the bone's own vertex and face order does not matter either: a bone
+/// whose vertices and faces are listed in reverse gives the same fragments.
+#[test]
+fn prepared_bone_matches_direct_fracture_and_ignores_vertex_order() {
+    use bonefrac::fracture::PreparedBone;
+    use bonefrac::pattern::{Engine, Rules};
+    use rand::SeedableRng;
+    let b = bone();
+    let mut reversed = b.clone();
+    let n = reversed.mesh.positions.len() as u32;
+    reversed.mesh.positions.reverse();
+    for t in &mut reversed.mesh.triangles {
+        *t = t.map(|v| n - 1 - v);
+    }
+    reversed.mesh.triangles.reverse();
+    reversed.mesh.labels.reverse();
+    let prepared = PreparedBone::new(b.clone()).unwrap();
+    let rules = Rules::embedded().unwrap();
+    let opts = FractureOptions::default();
+    for ao in AoType::ALL {
+        let engine = Engine::new(&rules, b.meta.kind, ao).unwrap();
+        for seed in 0..3u64 {
+            let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+            let p = engine.sample_valid(&mut rng, 200).unwrap().0;
+            let pl = place(&b, 0.5, seed as f64);
+            let a = prepared.fracture(&p, &pl, &opts, seed).unwrap();
+            let d = fracture(&b, &p, &pl, &opts, seed).unwrap();
+            let r = fracture(&reversed, &p, &pl, &opts, seed).unwrap();
+            assert_eq!(a.fragments.len(), p.regions.len());
+            for ((fa, fd), fr) in a.fragments.iter().zip(&d.fragments).zip(&r.fragments) {
+                assert!(fa.mesh == fd.mesh, "{ao:?} seed {seed}: prepared != direct");
+                assert!(
+                    fa.mesh == fr.mesh,
+                    "{ao:?} seed {seed}: vertex order changed the result"
+                );
+                assert_eq!(fa.volume.to_bits(), fd.volume.to_bits());
+            }
+        }
+    }
+}

@@ -111,8 +111,16 @@ impl AxisIndex {
             }
         }
         let mut order: Vec<u32> = (0..nv as u32).filter(|&v| used[v as usize]).collect();
-        // Stable: ties keep the original order, so the index is deterministic.
-        order.sort_by(|&a, &b| key[a as usize].total_cmp(&key[b as usize]));
+        // Ties (the ±∞ keys beyond the diaphysis) broken by position, so the
+        // index, and every fracture, is the same whatever the vertex order.
+        let pos = |v: u32| mesh.positions[v as usize];
+        order.sort_by(|&a, &b| {
+            key[a as usize]
+                .total_cmp(&key[b as usize])
+                .then_with(|| pos(a).x.total_cmp(&pos(b).x))
+                .then_with(|| pos(a).y.total_cmp(&pos(b).y))
+                .then_with(|| pos(a).z.total_cmp(&pos(b).z))
+        });
         let mut new_id = vec![u32::MAX; nv];
         for (n, &o) in order.iter().enumerate() {
             new_id[o as usize] = n as u32;
@@ -136,7 +144,11 @@ impl AxisIndex {
         // Corner ids are sorted by key, so the smallest id has the smallest key.
         let fmin = |t: &[u32; 3]| skey[*t.iter().min().unwrap() as usize];
         let mut forder: Vec<u32> = (0..nf as u32).collect();
-        forder.sort_by(|&a, &b| fmin(&tris[a as usize]).total_cmp(&fmin(&tris[b as usize])));
+        // Ties broken by the (sorted) corner ids: independent of the face order too.
+        forder.sort_by(|&a, &b| {
+            let (ta, tb) = (&tris[a as usize], &tris[b as usize]);
+            fmin(ta).total_cmp(&fmin(tb)).then_with(|| ta.cmp(tb))
+        });
         let triangles: Vec<[u32; 3]> = forder.iter().map(|&f| tris[f as usize]).collect();
         let labels: Vec<Label> = forder.iter().map(|&f| mesh.labels[f as usize]).collect();
         let face_min: Vec<f64> = triangles.iter().map(fmin).collect();
