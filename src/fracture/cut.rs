@@ -237,6 +237,7 @@ pub(crate) fn cut_layer(
     let mut sides: Vec<(u32, u32, u32, u32)> = Vec::new(); // (a, b, left, right) per cut segment
     let mut used_vertices: HashSet<u32> = HashSet::default();
 
+    let mut candidates: Vec<(u32, u32)> = Vec::new();
     for (ei, e) in pattern.edges.iter().enumerate() {
         let line = e.line(layer);
         let closed = e.start.is_none();
@@ -273,37 +274,43 @@ pub(crate) fn cut_layer(
             // Crossings of segment p→q with mesh edges of the faces its box touches.
             let (xl, xh) = (p.x.min(q.x), p.x.max(q.x));
             let base = xl.floor();
-            let mut seen: Vec<(u32, u32)> = Vec::new();
             let mut hits: Vec<(f64, (u32, u32), f64)> = Vec::new(); // (τ along p→q, edge, t along lo→hi)
-            for cell in grid.cells_of(xl - base, xh - base, p.y.min(q.y), p.y.max(q.y)) {
+            // The mesh edges of the faces in the segment's box, each once.
+            let (sy0, sy1) = (p.y.min(q.y), p.y.max(q.y));
+            candidates.clear();
+            for cell in grid.cells_of(xl - base, xh - base, sy0, sy1) {
                 for &k in grid.cell(cell) {
                     let t = ztris[k as usize];
                     for j in 0..3 {
                         let (a, b) = (t[j], t[(j + 1) % 3]);
-                        let key = (a.min(b), a.max(b));
-                        if seen.contains(&key) {
-                            continue;
-                        }
-                        seen.push(key);
-                        let pa = DVec2::new(chart.x[key.0 as usize], chart.y[key.0 as usize]);
-                        let xb = chart.x[key.1 as usize];
-                        let pb = DVec2::new(xb + (pa.x - xb).round(), chart.y[key.1 as usize]);
-                        let s0 = (pa.x - p.x).round();
-                        for s in [s0 - 1.0, s0, s0 + 1.0] {
-                            let (pp, qq) = (DVec2::new(p.x + s, p.y), DVec2::new(q.x + s, q.y));
-                            let o1 = orient(pp, qq, pa);
-                            let o2 = orient(pp, qq, pb);
-                            if (o1 >= 0.0) == (o2 >= 0.0) {
-                                continue;
-                            }
-                            let o3 = orient(pa, pb, pp);
-                            let o4 = orient(pa, pb, qq);
-                            if (o3 >= 0.0) == (o4 >= 0.0) {
-                                continue;
-                            }
-                            hits.push((o3 / (o3 - o4), key, o1 / (o1 - o2)));
-                        }
+                        candidates.push((a.min(b), a.max(b)));
                     }
+                }
+            }
+            candidates.sort_unstable();
+            candidates.dedup();
+            for &key in candidates.iter() {
+                let (ya, yb) = (chart.y[key.0 as usize], chart.y[key.1 as usize]);
+                if ya.max(yb) < sy0 || ya.min(yb) > sy1 {
+                    continue; // strictly above or below the segment: no crossing
+                }
+                let pa = DVec2::new(chart.x[key.0 as usize], ya);
+                let xb = chart.x[key.1 as usize];
+                let pb = DVec2::new(xb + (pa.x - xb).round(), yb);
+                let s0 = (pa.x - p.x).round();
+                for s in [s0 - 1.0, s0, s0 + 1.0] {
+                    let (pp, qq) = (DVec2::new(p.x + s, p.y), DVec2::new(q.x + s, q.y));
+                    let o1 = orient(pp, qq, pa);
+                    let o2 = orient(pp, qq, pb);
+                    if (o1 >= 0.0) == (o2 >= 0.0) {
+                        continue;
+                    }
+                    let o3 = orient(pa, pb, pp);
+                    let o4 = orient(pa, pb, qq);
+                    if (o3 >= 0.0) == (o4 >= 0.0) {
+                        continue;
+                    }
+                    hits.push((o3 / (o3 - o4), key, o1 / (o1 - o2)));
                 }
             }
             hits.sort_by(|a, b| a.0.total_cmp(&b.0));
