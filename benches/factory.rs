@@ -13,47 +13,13 @@
 use bonefrac::config::Config;
 use bonefrac::pipeline::{GenerateOptions, NoProgress, generate};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use mimalloc::MiMalloc as System;
-use std::alloc::{GlobalAlloc, Layout};
 use std::path::Path;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 const CASES: u32 = 40;
 
-/// mimalloc (the allocator of the `bonefrac` binary), counting live and peak bytes.
-struct Counting;
-static LIVE: AtomicUsize = AtomicUsize::new(0);
-static PEAK: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        let p = unsafe { System.alloc(l) };
-        if !p.is_null() {
-            let live = LIVE.fetch_add(l.size(), Ordering::Relaxed) + l.size();
-            PEAK.fetch_max(live, Ordering::Relaxed);
-        }
-        p
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) };
-        LIVE.fetch_sub(l.size(), Ordering::Relaxed);
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, new: usize) -> *mut u8 {
-        let q = unsafe { System.realloc(p, l, new) };
-        if !q.is_null() {
-            if new > l.size() {
-                let live = LIVE.fetch_add(new - l.size(), Ordering::Relaxed) + new - l.size();
-                PEAK.fetch_max(live, Ordering::Relaxed);
-            } else {
-                LIVE.fetch_sub(l.size() - new, Ordering::Relaxed);
-            }
-        }
-        q
-    }
-}
-
-#[global_allocator]
-static ALLOC: Counting = Counting;
+#[path = "support/counting_alloc.rs"]
+mod counting_alloc;
+use counting_alloc::{live, peak, reset_peak};
 
 fn config(formats: &str) -> Config {
     let text = format!(
@@ -97,12 +63,12 @@ fn factory(c: &mut Criterion) {
                 pool.install(|| generate(&cfg, &out, &GenerateOptions::default(), &NoProgress))
                     .expect("generate")
             };
-            let base = LIVE.load(Ordering::Relaxed);
-            PEAK.store(base, Ordering::Relaxed);
+            let base = live();
+            reset_peak();
             run();
             println!(
                 "factory/{name}/{threads}_threads: peak heap {:.1} MiB above the start",
-                (PEAK.load(Ordering::Relaxed) - base) as f64 / (1024.0 * 1024.0)
+                (peak() - base) as f64 / (1024.0 * 1024.0)
             );
             group.bench_function(
                 format!("{CASES}_cases_100k_triangles_every_output_{name}_{threads}_threads"),

@@ -11,46 +11,12 @@ use bonefrac::bone::{BoneKind, ProceduralSpec, Resolution, procedural_bone};
 use bonefrac::fracture::{FractureOptions, Placement, PreparedBone};
 use bonefrac::pattern::{AoType, Engine, Rules};
 use criterion::{Criterion, criterion_group, criterion_main};
-use mimalloc::MiMalloc as System;
 use rand::SeedableRng;
-use std::alloc::{GlobalAlloc, Layout};
 use std::hint::black_box;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
-/// mimalloc (the allocator of the `bonefrac` binary), counting live and peak bytes.
-struct Counting;
-static LIVE: AtomicUsize = AtomicUsize::new(0);
-static PEAK: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
-        let p = unsafe { System.alloc(l) };
-        if !p.is_null() {
-            let live = LIVE.fetch_add(l.size(), Ordering::Relaxed) + l.size();
-            PEAK.fetch_max(live, Ordering::Relaxed);
-        }
-        p
-    }
-    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
-        unsafe { System.dealloc(p, l) };
-        LIVE.fetch_sub(l.size(), Ordering::Relaxed);
-    }
-    unsafe fn realloc(&self, p: *mut u8, l: Layout, new: usize) -> *mut u8 {
-        let q = unsafe { System.realloc(p, l, new) };
-        if !q.is_null() {
-            if new > l.size() {
-                let live = LIVE.fetch_add(new - l.size(), Ordering::Relaxed) + new - l.size();
-                PEAK.fetch_max(live, Ordering::Relaxed);
-            } else {
-                LIVE.fetch_sub(l.size() - new, Ordering::Relaxed);
-            }
-        }
-        q
-    }
-}
-
-#[global_allocator]
-static ALLOC: Counting = Counting;
+#[path = "support/counting_alloc.rs"]
+mod counting_alloc;
+use counting_alloc::{live, peak, reset_peak};
 
 fn mib(b: usize) -> f64 {
     b as f64 / (1024.0 * 1024.0)
@@ -65,13 +31,13 @@ fn bench(c: &mut Criterion) {
         spec.resolution = Resolution::Triangles(target);
         let bone = procedural_bone(&spec).expect("procedural femur");
         let tris = bone.mesh.face_count();
-        let base = LIVE.load(Ordering::Relaxed);
+        let base = live();
         let t0 = std::time::Instant::now();
         let prepared = PreparedBone::new(bone).expect("prepared bone");
         println!(
             "fracture/prepare/{tris}_triangles: {:.1} ms once per bone, {:.1} MiB index",
             t0.elapsed().as_secs_f64() * 1e3,
-            mib(LIVE.load(Ordering::Relaxed).saturating_sub(base))
+            mib(live().saturating_sub(base))
         );
         let bone = prepared.bone();
         let pattern_of = |ao| {
@@ -95,13 +61,13 @@ fn bench(c: &mut Criterion) {
             prepared
                 .fracture(pattern, &placement, &FractureOptions::default(), 1)
                 .expect("bench case must be valid");
-            let live = LIVE.load(Ordering::Relaxed);
-            PEAK.store(live, Ordering::Relaxed);
+            let before = live();
+            reset_peak();
             let f = prepared.fracture(pattern, &placement, &opts, 1).unwrap();
             let out: usize = f.fragments.iter().map(|g| g.mesh.face_count()).sum();
             println!(
                 "fracture/{name}/{tris}_triangles: peak {:.1} MiB above the prepared bone, {} fragments, {out} faces",
-                mib(PEAK.load(Ordering::Relaxed) - live),
+                mib(peak() - before),
                 f.fragments.len()
             );
             drop(f);
