@@ -1,9 +1,11 @@
 //! The run journal `journal.jsonl`: one JSON line per completed case, appended
-//! and flushed to disk after the case folder has been renamed into place.
+//! after the case folder has been renamed into place (and flushed to the disk
+//! first with `output.fsync`).
 //!
 //! A line records the case's input hash and every file of the case with its
-//! size and XXH3-128 hash (fast, for integrity, not security), so `--resume` can tell a current, intact case from a
-//! stale or damaged one without trusting modification times. A line cut short
+//! size and XXH3-128 hash (fast, for integrity, not security), so `--resume`
+//! can tell a current, intact case from a stale or damaged one without
+//! trusting modification times. A line cut short
 //! by a crash does not parse and is dropped; the journal is rewritten
 //! (compacted, sorted by case, atomically) at the start and at the end of
 //! every run, so apart from the `_ms` fields it is byte-identical between runs.
@@ -104,26 +106,30 @@ pub fn write_journal(path: &Path, entries: &BTreeMap<u32, JournalEntry>) -> std:
 #[derive(Debug)]
 pub struct JournalWriter {
     file: Mutex<std::fs::File>,
+    fsync: bool,
 }
 
 impl JournalWriter {
-    /// Open `path` for appending (created when absent).
-    pub fn open(path: &Path) -> std::io::Result<JournalWriter> {
+    /// Open `path` for appending (created when absent); with `fsync` every
+    /// appended line is flushed to the disk before `append` returns.
+    pub fn open(path: &Path, fsync: bool) -> std::io::Result<JournalWriter> {
         let file = std::fs::OpenOptions::new()
             .create(true)
             .append(true)
             .open(path)?;
         Ok(JournalWriter {
             file: Mutex::new(file),
+            fsync,
         })
     }
 
-    /// Append one entry as a single write and flush it to disk.
+    /// Append one entry as a single write (one `write` call, so a kill never
+    /// leaves half a line followed by another), flushed to the disk with `fsync`.
     pub fn append(&self, entry: &JournalEntry) -> std::io::Result<()> {
         let mut line = serde_json::to_vec(entry).map_err(std::io::Error::other)?;
         line.push(b'\n');
         let mut f = self.file.lock().unwrap_or_else(|p| p.into_inner());
         f.write_all(&line)?;
-        f.sync_data()
+        if self.fsync { f.sync_data() } else { Ok(()) }
     }
 }

@@ -898,7 +898,7 @@ fn case_name(case_id: u32) -> String {
     format!("case_{case_id:06}")
 }
 
-/// Write a case folder: every file into `cases/.case_NNNNNN.tmp-PID`, flushed,
+/// Write a case folder: every file into `cases/.case_NNNNNN.tmp-PID`,
 /// then the folder renamed into place (replacing an older one); with `fsync`
 /// every file and both folders are flushed to the disk first. Returns the
 /// journal's file entries, sorted by path.
@@ -1056,7 +1056,7 @@ pub fn generate(
     };
     journal.retain(|id, _| keep.contains(id));
     write_journal(&jpath, &journal).map_err(|e| werr(&jpath, e))?;
-    let writer = JournalWriter::open(&jpath).map_err(|e| werr(&jpath, e))?;
+    let writer = JournalWriter::open(&jpath, cfg.output.fsync).map_err(|e| werr(&jpath, e))?;
     if cfg.output.intact {
         std::fs::create_dir_all(out.join("bones")).map_err(|e| werr(out, e))?;
         for b in &plan.bones {
