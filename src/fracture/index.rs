@@ -110,17 +110,22 @@ impl AxisIndex {
                 used[v as usize] = true;
             }
         }
-        let mut order: Vec<u32> = (0..nv as u32).filter(|&v| used[v as usize]).collect();
-        // Ties (the ±∞ keys beyond the diaphysis) broken by position, so the
-        // index, and every fracture, is the same whatever the vertex order.
+        // Sorted by key; ties (the ±∞ keys beyond the diaphysis) broken by
+        // position, so the index, and every fracture, is the same whatever the
+        // vertex order (the original index only separates exact duplicates).
         let pos = |v: u32| mesh.positions[v as usize];
-        order.sort_by(|&a, &b| {
-            key[a as usize]
-                .total_cmp(&key[b as usize])
-                .then_with(|| pos(a).x.total_cmp(&pos(b).x))
-                .then_with(|| pos(a).y.total_cmp(&pos(b).y))
-                .then_with(|| pos(a).z.total_cmp(&pos(b).z))
+        let mut keyed: Vec<(u64, u32)> = (0..nv as u32)
+            .filter(|&v| used[v as usize])
+            .map(|v| (ordered_bits(key[v as usize]), v))
+            .collect();
+        keyed.sort_unstable_by(|a, b| {
+            a.0.cmp(&b.0)
+                .then_with(|| pos(a.1).x.total_cmp(&pos(b.1).x))
+                .then_with(|| pos(a.1).y.total_cmp(&pos(b.1).y))
+                .then_with(|| pos(a.1).z.total_cmp(&pos(b.1).z))
+                .then_with(|| a.1.cmp(&b.1))
         });
+        let order: Vec<u32> = keyed.into_iter().map(|k| k.1).collect();
         let mut new_id = vec![u32::MAX; nv];
         for (n, &o) in order.iter().enumerate() {
             new_id[o as usize] = n as u32;
@@ -143,12 +148,27 @@ impl AxisIndex {
             .collect();
         // Corner ids are sorted by key, so the smallest id has the smallest key.
         let fmin = |t: &[u32; 3]| skey[*t.iter().min().unwrap() as usize];
-        let mut forder: Vec<u32> = (0..nf as u32).collect();
-        // Ties broken by the (sorted) corner ids: independent of the face order too.
-        forder.sort_by(|&a, &b| {
-            let (ta, tb) = (&tris[a as usize], &tris[b as usize]);
-            fmin(ta).total_cmp(&fmin(tb)).then_with(|| ta.cmp(tb))
-        });
+        // Faces by their smallest corner id (a counting sort; ids are sorted by
+        // key, so this sorts by the smallest key), then by corner ids: also
+        // independent of the face order.
+        let nvs = order.len();
+        let mut start = vec![0u32; nvs + 1];
+        for t in &tris {
+            start[*t.iter().min().unwrap() as usize + 1] += 1;
+        }
+        for v in 0..nvs {
+            start[v + 1] += start[v];
+        }
+        let mut fill = start.clone();
+        let mut forder = vec![0u32; nf];
+        for (f, t) in tris.iter().enumerate() {
+            let m = *t.iter().min().unwrap() as usize;
+            forder[fill[m] as usize] = f as u32;
+            fill[m] += 1;
+        }
+        for v in 0..nvs {
+            forder[start[v] as usize..start[v + 1] as usize].sort_by_key(|&f| tris[f as usize]);
+        }
         let triangles: Vec<[u32; 3]> = forder.iter().map(|&f| tris[f as usize]).collect();
         let labels: Vec<Label> = forder.iter().map(|&f| mesh.labels[f as usize]).collect();
         let face_min: Vec<f64> = triangles.iter().map(fmin).collect();
@@ -206,6 +226,12 @@ impl AxisIndex {
             unlocated,
         })
     }
+}
+
+/// The bits of `x` as an unsigned integer in the order of `f64::total_cmp`.
+fn ordered_bits(x: f64) -> u64 {
+    let b = x.to_bits();
+    if b >> 63 == 1 { !b } else { b | 1 << 63 }
 }
 
 /// 6 × the signed volume of the tetrahedron (origin, p0, p1, p2).
