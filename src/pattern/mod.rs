@@ -386,13 +386,8 @@ impl Pattern {
             let line = e.line(layer);
             for w in line.windows(2) {
                 let (p, q) = (w[0], w[1]);
-                if p[0] == q[0] {
+                let Some((lo, hi)) = x_span(p, q) else {
                     continue;
-                }
-                let (lo, hi) = if p[0] < q[0] {
-                    (p[0], q[0])
-                } else {
-                    (q[0], p[0])
                 };
                 // Shift x by whole turns into [lo, hi).
                 let xs = x + (lo - x).ceil();
@@ -408,6 +403,16 @@ impl Pattern {
             }
         }
         best.1
+    }
+}
+
+/// The x-range [lo, hi] of the segment p→q; `None` for a vertical segment
+/// (which no vertical ray through the pattern crosses).
+pub(crate) fn x_span(p: P2, q: P2) -> Option<(f64, f64)> {
+    match p[0].partial_cmp(&q[0]) {
+        Some(std::cmp::Ordering::Less) => Some((p[0], q[0])),
+        Some(std::cmp::Ordering::Greater) => Some((q[0], p[0])),
+        _ => None,
     }
 }
 

@@ -178,13 +178,8 @@ fn region_row(pattern: &Pattern, layer: Layer, y: f64, nx: usize) -> Vec<u32> {
     for e in &pattern.edges {
         for w in e.line(layer).windows(2) {
             let (p, q) = (w[0], w[1]);
-            if p[0] == q[0] {
+            let Some((lo, hi)) = crate::pattern::x_span(p, q) else {
                 continue;
-            }
-            let (lo, hi) = if p[0] < q[0] {
-                (p[0], q[0])
-            } else {
-                (q[0], p[0])
             };
             // Columns k with (k + ½)/nx in [lo, hi), taken modulo nx.
             let k0 = (lo * n - 0.5).ceil() as i64;
