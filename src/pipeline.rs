@@ -288,10 +288,6 @@ struct PlanBone {
     weight: f64,
     /// BLAKE3 of the spec, metadata and geometry: what a case depends on.
     hash: String,
-    /// Volume of the intact bone, mm³.
-    intact_volume: f64,
-    /// A long mesh edge (95th percentile per label), mm: the fracture zone's minimum margin is three of them.
-    long_edge_mm: f64,
 }
 
 impl PlanBone {
@@ -381,19 +377,12 @@ impl Plan {
         let mut bones: Vec<PlanBone> = Vec::new();
         for (spec, weight) in entries {
             if let Some(same) = bones.iter().find(|b| b.spec == spec) {
-                let (prepared, hash, intact_volume, long_edge_mm) = (
-                    same.prepared.clone(),
-                    same.hash.clone(),
-                    same.intact_volume,
-                    same.long_edge_mm,
-                );
+                let (prepared, hash) = (same.prepared.clone(), same.hash.clone());
                 bones.push(PlanBone {
                     spec,
                     prepared,
                     weight,
                     hash,
-                    intact_volume,
-                    long_edge_mm,
                 });
                 continue;
             }
@@ -420,8 +409,6 @@ impl Plan {
             }
             bytes.extend(m.labels.iter().map(|l| l.code()));
             h.update(&bytes);
-            let intact_volume = crate::mesh::signed_volume(&bone.mesh);
-            let long_edge_mm = crate::fracture::long_edge(&bone.mesh);
             let prepared =
                 PreparedBone::new(bone).map_err(|e| RunError::Bone(format!("{spec}: {e}")))?;
             bones.push(PlanBone {
@@ -429,8 +416,6 @@ impl Plan {
                 prepared: std::sync::Arc::new(prepared),
                 weight,
                 hash: h.finalize().to_hex().to_string(),
-                intact_volume,
-                long_edge_mm,
             });
         }
         let listed = cfg
@@ -610,11 +595,18 @@ fn run_case(
             let mut rng = rand_pcg::Pcg64::seed_from_u64(case_seed(inputs.seed, attempt as u64));
             let pattern = sample_pattern(engine, cfg, &mut rng).map_err(FractureError::Rejected)?;
             let share = match (&cfg.patterns.zones, pattern.centre) {
-                (Some(z), _) => {
-                    zone_share(z, bone, &pattern, &cfg.fracture, pb.long_edge_mm, &mut rng)
-                }
+                (Some(z), _) => zone_share(
+                    z,
+                    bone,
+                    &pattern,
+                    &cfg.fracture,
+                    pb.prepared.long_edge_mm(),
+                    &mut rng,
+                ),
                 // The rule tables drew the zone and the centre within it.
-                (None, Some(c)) => fit_share(c, bone, &pattern, &cfg.fracture, pb.long_edge_mm),
+                (None, Some(c)) => {
+                    fit_share(c, bone, &pattern, &cfg.fracture, pb.prepared.long_edge_mm())
+                }
                 (None, None) => {
                     let [a, b] = cfg.patterns.centre_range;
                     if b > a { rng.random_range(a..b) } else { a }
@@ -756,7 +748,7 @@ fn case_files(
         quality: None,
         perturbation_mm: None,
         pattern_params: Vec::new(),
-        intact_volume_mm3: pb.intact_volume,
+        intact_volume_mm3: pb.prepared.intact_volume(),
         pattern_path: String::new(),
         fragments: Vec::new(),
         displacement: None,

@@ -210,6 +210,8 @@ impl AxisIndex {
             labels,
             fragments,
         };
+        // Of the sorted mesh, so it too is independent of the input order
+        // (callers take it from `PreparedBone::long_edge_mm`).
         let long_edge = super::long_edge(&sorted);
         Ok(AxisIndex {
             mesh: sorted,

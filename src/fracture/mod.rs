@@ -185,6 +185,17 @@ impl PreparedBone {
         self.bone
     }
 
+    /// Volume of the intact bone, mm³.
+    pub fn intact_volume(&self) -> f64 {
+        self.index.intact_volume
+    }
+
+    /// The bone's long mesh edge, mm ([`long_edge`]): the fracture zone's
+    /// margin is at least three of them ([`zone_margin_mm`]).
+    pub fn long_edge_mm(&self) -> f64 {
+        self.index.long_edge
+    }
+
     /// Fracture the bone: see [`fracture`].
     pub fn fracture(
         &self,
