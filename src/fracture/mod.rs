@@ -180,11 +180,6 @@ impl PreparedBone {
         &self.bone
     }
 
-    /// The bone, giving up the index.
-    pub fn into_bone(self) -> Bone {
-        self.bone
-    }
-
     /// Volume of the intact bone, mm³.
     pub fn intact_volume(&self) -> f64 {
         self.index.intact_volume
@@ -223,7 +218,7 @@ pub fn fracture(
 
 fn fracture_indexed(
     bone: &Bone,
-    index: &AxisIndex,
+    idx: &AxisIndex,
     pattern: &Pattern,
     placement: &Placement,
     opts: &FractureOptions,
@@ -240,7 +235,7 @@ fn fracture_indexed(
     }
     let (ylo, yhi) = pattern.y_range();
     // Margin: the configured share of R, but at least three long mesh edges.
-    let margin_mm = zone_margin_mm(opts, r, index.long_edge);
+    let margin_mm = zone_margin_mm(opts, r, idx.long_edge);
     let v_lo = placement.v_center + ylo * r - margin_mm;
     let v_hi = placement.v_center + yhi * r + margin_mm;
     let [d0, d1] = bone.diaphysis;
@@ -258,7 +253,6 @@ fn fracture_indexed(
         }
     }
 
-    let idx = index;
     // The zone's vertices and the faces between the untouched prefix and suffix.
     let zlo = idx.key.partition_point(|&k| k < v_lo);
     let zhi = idx.key.partition_point(|&k| k <= v_hi);
