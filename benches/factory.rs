@@ -12,7 +12,7 @@
 
 use bonefrac::config::Config;
 use bonefrac::pipeline::{GenerateOptions, NoProgress, generate};
-use criterion::{Criterion, Throughput, criterion_group, criterion_main};
+use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
 use std::path::Path;
 
 const CASES: u32 = 40;
@@ -57,12 +57,16 @@ fn factory(c: &mut Criterion) {
                 .build()
                 .expect("thread pool");
             let out = root.join(format!("{name}_t{threads}"));
-            let run = || {
-                // A fresh folder each time: no case is current, every file is written.
+            // A fresh folder each time: no case is current, every file is
+            // written. The removal of the previous run's folder is not timed.
+            let clear = || {
                 let _ = std::fs::remove_dir_all(&out);
+            };
+            let run = || {
                 pool.install(|| generate(&cfg, &out, &GenerateOptions::default(), &NoProgress))
                     .expect("generate")
             };
+            clear();
             let base = live();
             reset_peak();
             run();
@@ -72,7 +76,7 @@ fn factory(c: &mut Criterion) {
             );
             group.bench_function(
                 format!("{CASES}_cases_100k_triangles_every_output_{name}_{threads}_threads"),
-                |b| b.iter(run),
+                |b| b.iter_batched(clear, |()| run(), BatchSize::PerIteration),
             );
         }
     }

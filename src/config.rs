@@ -319,9 +319,11 @@ pub struct OutputConfig {
     /// Displaced fragments with ground-truth poses. Default value: disabled.
     pub displacement: DisplacementConfig,
     /// Flush every file and folder of a case to the disk (fsync) before the
-    /// case counts as done, so a power loss never costs a completed case.
-    /// Off, a kill still leaves no half-written file visible, and `--resume`
-    /// verifies every file's size and hash either way. Default value: false.
+    /// case counts as done, so a power loss never costs a completed case, and
+    /// likewise the manifests, journal and other run files before they are
+    /// renamed into place. Off, a kill still leaves no half-written file
+    /// visible, and `--resume` verifies every file's size and hash and
+    /// rebuilds the manifests either way. Default value: false.
     pub fsync: bool,
 }
 

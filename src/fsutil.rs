@@ -16,11 +16,20 @@ pub fn temp_path(path: &Path) -> PathBuf {
 /// flushed to disk and then renamed, so `path` is either absent, the old
 /// content, or the complete new content.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    write_atomic_sync(path, bytes, true)
+}
+
+/// [`write_atomic`], flushing the file to the disk before the rename only
+/// with `fsync`. Without it the file is still never seen half-written (a
+/// kill cannot tear a rename), but a power loss may lose it.
+pub fn write_atomic_sync(path: &Path, bytes: &[u8], fsync: bool) -> std::io::Result<()> {
     let tmp = temp_path(path);
     let res = (|| {
         let mut f = std::fs::File::create(&tmp)?;
         f.write_all(bytes)?;
-        f.sync_all()?;
+        if fsync {
+            f.sync_all()?;
+        }
         std::fs::rename(&tmp, path)
     })();
     if res.is_err() {
@@ -29,17 +38,17 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     res
 }
 
-/// Write `bytes` to `path` atomically unless the file already holds exactly
-/// these bytes (so a resumed run leaves current files, and their times, alone).
-/// Returns whether the file was written.
-pub fn write_if_changed(path: &Path, bytes: &[u8]) -> std::io::Result<bool> {
+/// Write `bytes` to `path` atomically ([`write_atomic_sync`]) unless the file
+/// already holds exactly these bytes (so a resumed run leaves current files,
+/// and their times, alone). Returns whether the file was written.
+pub fn write_if_changed(path: &Path, bytes: &[u8], fsync: bool) -> std::io::Result<bool> {
     if let Ok(meta) = std::fs::metadata(path)
         && meta.len() == bytes.len() as u64
         && std::fs::read(path).map(|old| old == bytes).unwrap_or(false)
     {
         return Ok(false);
     }
-    write_atomic(path, bytes)?;
+    write_atomic_sync(path, bytes, fsync)?;
     Ok(true)
 }
 

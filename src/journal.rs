@@ -93,13 +93,17 @@ pub fn read_journal(path: &Path) -> std::io::Result<BTreeMap<u32, JournalEntry>>
 }
 
 /// Rewrite `journal.jsonl` atomically with `entries`, one line each, in case order.
-pub fn write_journal(path: &Path, entries: &BTreeMap<u32, JournalEntry>) -> std::io::Result<()> {
+pub fn write_journal(
+    path: &Path,
+    entries: &BTreeMap<u32, JournalEntry>,
+    fsync: bool,
+) -> std::io::Result<()> {
     let mut text = Vec::new();
     for e in entries.values() {
         serde_json::to_writer(&mut text, e).map_err(std::io::Error::other)?;
         text.push(b'\n');
     }
-    crate::fsutil::write_atomic(path, &text)
+    crate::fsutil::write_atomic_sync(path, &text, fsync)
 }
 
 /// An open journal that completed cases are appended to, from any thread.

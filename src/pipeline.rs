@@ -32,7 +32,7 @@ use crate::export::{
     write_cases_parquet, write_fragments_parquet, write_timings_parquet,
 };
 use crate::fracture::{FractureError, Fractured, Placement, PreparedBone};
-use crate::fsutil::{lock_dir, sync_dir, write_atomic, write_if_changed};
+use crate::fsutil::{lock_dir, sync_dir, write_atomic_sync, write_if_changed};
 use crate::journal::{
     FileEntry, JournalEntry, JournalWriter, file_entry, read_journal, write_journal,
 };
@@ -209,6 +209,12 @@ pub struct RunSummary {
     pub fragments: u32,
     /// Wall time, ms.
     pub total_ms: f64,
+    /// Of which: building, hashing and preparing the bones, loading the rules, writing the intact bones, ms.
+    pub plan_ms: f64,
+    /// Of which: generating, checking and writing the cases (in parallel), ms.
+    pub cases_ms: f64,
+    /// Of which: the manifests, splits, assembly layout and journal, ms.
+    pub finalize_ms: f64,
 }
 
 impl RunSummary {
@@ -364,6 +370,33 @@ pub fn canonical_config(cfg: &Config) -> String {
     toml::to_string(cfg).unwrap_or_default()
 }
 
+/// BLAKE3 of a bone's spec, metadata and geometry: what a case depends on.
+fn bone_hash(spec: &str, bone: &Bone) -> String {
+    let mut h = blake3::Hasher::new();
+    h.update(spec.as_bytes());
+    h.update(
+        serde_json::to_string(&bone.meta)
+            .unwrap_or_default()
+            .as_bytes(),
+    );
+    // The geometry as one little-endian byte buffer (one hasher call, not one per number).
+    let m = &bone.mesh;
+    let mut bytes = Vec::with_capacity(m.positions.len() * 24 + m.triangles.len() * 13);
+    for p in &m.positions {
+        for c in p.to_array() {
+            bytes.extend_from_slice(&c.to_le_bytes());
+        }
+    }
+    for t in &m.triangles {
+        for c in t {
+            bytes.extend_from_slice(&c.to_le_bytes());
+        }
+    }
+    bytes.extend(m.labels.iter().map(|l| l.code()));
+    h.update(&bytes);
+    h.finalize().to_hex().to_string()
+}
+
 impl Plan {
     fn new(cfg: &Config) -> Result<Plan, RunError> {
         let entries: Vec<(String, f64)> = if cfg.bones.is_empty() {
@@ -374,50 +407,37 @@ impl Plan {
                 .map(|b| (b.spec.clone(), b.weight))
                 .collect()
         };
-        let mut bones: Vec<PlanBone> = Vec::new();
-        for (spec, weight) in entries {
-            if let Some(same) = bones.iter().find(|b| b.spec == spec) {
-                let (prepared, hash) = (same.prepared.clone(), same.hash.clone());
-                bones.push(PlanBone {
-                    spec,
-                    prepared,
-                    weight,
-                    hash,
-                });
-                continue;
+        // Each distinct spec is built, hashed and prepared once (in parallel);
+        // a spec listed twice shares its prepared bone.
+        let mut distinct: Vec<String> = Vec::new();
+        for (spec, _) in &entries {
+            if !distinct.contains(spec) {
+                distinct.push(spec.clone());
             }
-            let bone = resolve_bone(&spec, &cfg.bone)?;
-            let mut h = blake3::Hasher::new();
-            h.update(spec.as_bytes());
-            h.update(
-                serde_json::to_string(&bone.meta)
-                    .unwrap_or_default()
-                    .as_bytes(),
-            );
-            // The geometry as one little-endian byte buffer (one hasher call, not one per number).
-            let m = &bone.mesh;
-            let mut bytes = Vec::with_capacity(m.positions.len() * 24 + m.triangles.len() * 13);
-            for p in &m.positions {
-                for c in p.to_array() {
-                    bytes.extend_from_slice(&c.to_le_bytes());
-                }
-            }
-            for t in &m.triangles {
-                for c in t {
-                    bytes.extend_from_slice(&c.to_le_bytes());
-                }
-            }
-            bytes.extend(m.labels.iter().map(|l| l.code()));
-            h.update(&bytes);
-            let prepared =
-                PreparedBone::new(bone).map_err(|e| RunError::Bone(format!("{spec}: {e}")))?;
-            bones.push(PlanBone {
-                spec,
-                prepared: std::sync::Arc::new(prepared),
-                weight,
-                hash: h.finalize().to_hex().to_string(),
-            });
         }
+        let built: Vec<(std::sync::Arc<PreparedBone>, String)> = distinct
+            .par_iter()
+            .map(|spec| -> Result<_, RunError> {
+                let bone = resolve_bone(spec, &cfg.bone)?;
+                let (prepared, hash) = PreparedBone::new_with(bone, |b| bone_hash(spec, b));
+                let prepared = prepared.map_err(|e| RunError::Bone(format!("{spec}: {e}")))?;
+                Ok((std::sync::Arc::new(prepared), hash))
+            })
+            .collect::<Vec<_>>()
+            .into_iter()
+            .collect::<Result<_, _>>()?; // the first failing spec in config order
+        let bones: Vec<PlanBone> = entries
+            .into_iter()
+            .map(|(spec, weight)| {
+                let k = distinct.iter().position(|d| *d == spec).unwrap_or(0);
+                PlanBone {
+                    prepared: built[k].0.clone(),
+                    hash: built[k].1.clone(),
+                    spec,
+                    weight,
+                }
+            })
+            .collect();
         let listed = cfg
             .patterns
             .types
@@ -1047,42 +1067,86 @@ pub fn generate(
         BTreeMap::new()
     };
     journal.retain(|id, _| keep.contains(id));
-    write_journal(&jpath, &journal).map_err(|e| werr(&jpath, e))?;
+    write_journal(&jpath, &journal, cfg.output.fsync).map_err(|e| werr(&jpath, e))?;
     let writer = JournalWriter::open(&jpath, cfg.output.fsync).map_err(|e| werr(&jpath, e))?;
+    progress.start(ids.len() as u32);
+    let plan_ms = t0.elapsed().as_secs_f64() * 1e3;
+    // The intact bones are written while the first cases run.
+    let (bones_written, results) = rayon::join(
+        || write_intact_bones(cfg, &plan, out),
+        || run_cases(cfg, &plan, out, &ids, &journal, &writer, progress),
+    );
+    bones_written?;
+    let results = results?;
+    drop(writer);
+
+    let current = results.iter().filter(|r| r.1).count() as u32;
+    let entries: BTreeMap<u32, JournalEntry> =
+        results.into_iter().map(|(e, _)| (e.case_id, e)).collect();
+    let cases_ms = t0.elapsed().as_secs_f64() * 1e3 - plan_ms;
+    let mut summary = finalize(out, cfg, &plan.run, &entries)?;
+    summary.plan_ms = plan_ms;
+    summary.cases_ms = cases_ms;
+    summary.finalize_ms = t0.elapsed().as_secs_f64() * 1e3 - plan_ms - cases_ms;
+    summary.shard = opts.shard;
+    summary.planned = ids.len() as u32;
+    summary.current = current;
+    summary.generated = summary.planned - current;
+    summary.total_ms = t0.elapsed().as_secs_f64() * 1e3;
+    write_run_report(out, &summary, cfg.output.fsync)?;
+    Ok(summary)
+}
+
+/// Write the intact bones (`bones/ID.ply`, each once) when asked for, and
+/// remove those of an earlier config (or all of them, when no longer asked for).
+fn write_intact_bones(cfg: &Config, plan: &Plan, out: &Path) -> Result<(), RunError> {
+    let dir = out.join("bones");
+    let mut want: BTreeMap<String, &Bone> = BTreeMap::new();
     if cfg.output.intact {
-        std::fs::create_dir_all(out.join("bones")).map_err(|e| werr(out, e))?;
+        std::fs::create_dir_all(&dir).map_err(|e| werr(out, e))?;
         for b in &plan.bones {
-            let p = out.join("bones").join(format!("{}.ply", b.bone().meta.id));
-            let bytes = ply_bytes(
-                &b.bone().mesh,
-                &[format!(
-                    "bonefrac {} intact bone {}",
-                    env!("CARGO_PKG_VERSION"),
-                    b.bone().meta.id
-                )],
-            );
-            write_if_changed(&p, &bytes).map_err(|e| werr(&p, e))?;
+            want.entry(format!("{}.ply", b.bone().meta.id))
+                .or_insert(b.bone());
         }
     }
-    // Intact bones of an earlier config (or all of them, when no longer asked for) go.
-    if let Ok(rd) = std::fs::read_dir(out.join("bones")) {
-        let want: BTreeSet<String> = if cfg.output.intact {
-            plan.bones
-                .iter()
-                .map(|b| format!("{}.ply", b.bone().meta.id))
-                .collect()
-        } else {
-            BTreeSet::new()
-        };
+    want.par_iter().try_for_each(|(name, bone)| {
+        let p = dir.join(name);
+        let bytes = ply_bytes(
+            &bone.mesh,
+            &[format!(
+                "bonefrac {} intact bone {}",
+                env!("CARGO_PKG_VERSION"),
+                bone.meta.id
+            )],
+        );
+        write_if_changed(&p, &bytes, cfg.output.fsync)
+            .map(|_| ())
+            .map_err(|e| werr(&p, e))
+    })?;
+    if let Ok(rd) = std::fs::read_dir(&dir) {
         for e in rd.flatten() {
-            if !want.contains(e.file_name().to_string_lossy().as_ref()) {
+            if !want.contains_key(e.file_name().to_string_lossy().as_ref()) {
                 let _ = std::fs::remove_file(e.path());
             }
         }
     }
-    progress.start(ids.len() as u32);
-    let results: Vec<(JournalEntry, bool)> = ids
-        .par_iter()
+    Ok(())
+}
+
+/// Generate, check and write the cases `ids` in parallel, skipping those the
+/// journal shows current; each finished case is appended to the journal.
+/// Returns each case's journal entry and whether it was already current.
+fn run_cases(
+    cfg: &Config,
+    plan: &Plan,
+    out: &Path,
+    ids: &[u32],
+    journal: &BTreeMap<u32, JournalEntry>,
+    writer: &JournalWriter,
+    progress: &dyn Progress,
+) -> Result<Vec<(JournalEntry, bool)>, RunError> {
+    let jpath = out.join("journal.jsonl");
+    ids.par_iter()
         .map(|&i| -> Result<(JournalEntry, bool), RunError> {
             let inputs = plan.case_inputs(cfg, i);
             if let Some(e) = journal.get(&i)
@@ -1132,28 +1196,17 @@ pub fn generate(
             });
             Ok((entry, false))
         })
-        .collect::<Result<_, _>>()?;
-    drop(writer);
-    let current = results.iter().filter(|r| r.1).count() as u32;
-    let entries: BTreeMap<u32, JournalEntry> =
-        results.into_iter().map(|(e, _)| (e.case_id, e)).collect();
-    let mut summary = finalize(out, cfg, &plan.run, &entries)?;
-    summary.shard = opts.shard;
-    summary.planned = ids.len() as u32;
-    summary.current = current;
-    summary.generated = summary.planned - current;
-    summary.total_ms = t0.elapsed().as_secs_f64() * 1e3;
-    write_run_report(out, &summary)?;
-    Ok(summary)
+        .collect()
 }
 
-fn write_run_report(out: &Path, summary: &RunSummary) -> Result<(), RunError> {
+fn write_run_report(out: &Path, summary: &RunSummary, fsync: bool) -> Result<(), RunError> {
     let rp = out.join("run.json");
-    write_atomic(
+    write_atomic_sync(
         &rp,
         serde_json::to_string_pretty(summary)
             .unwrap_or_default()
             .as_bytes(),
+        fsync,
     )
     .map_err(|e| werr(&rp, e))
 }
@@ -1205,6 +1258,7 @@ fn check(
         rejections: present.iter().map(|e| e.rejections).sum(),
         fragments: 0,
         total_ms: t0.elapsed().as_secs_f64() * 1e3,
+        ..RunSummary::default()
     })
 }
 
@@ -1295,54 +1349,71 @@ pub fn finalize(
         })
         .collect::<Result<_, RunError>>()?;
     let splits = assign_splits(&records, &cfg.dataset.splits);
-    let cp = out.join("cases.parquet");
-    write_cases_parquet(&records, &splits, run, &cp).map_err(|e| werr(&cp, e))?;
-    let fp = out.join("fragments.parquet");
-    write_fragments_parquet(&records, &splits, &fp).map_err(|e| werr(&fp, e))?;
-    let timings: Vec<CaseTimings> = entries
-        .values()
-        .map(|e| CaseTimings {
-            case_id: e.case_id,
-            generate_ms: e.generate_ms,
-            write_ms: e.write_ms,
-        })
-        .collect();
-    let tp = out.join("timings.parquet");
-    write_timings_parquet(&timings, &tp).map_err(|e| werr(&tp, e))?;
-    let sd = out.join("splits");
-    std::fs::create_dir_all(&sd).map_err(|e| werr(&sd, e))?;
-    for name in ["train", "val", "test"] {
-        let text: String = records
-            .iter()
-            .zip(&splits)
-            .filter(|(_, s)| *s == name)
-            .map(|(r, _)| format!("cases/{}\n", case_name(r.case_id)))
-            .collect();
-        let p = sd.join(format!("{name}.txt"));
-        write_if_changed(&p, text.as_bytes()).map_err(|e| werr(&p, e))?;
-    }
-    if cfg.output.assembly {
-        write_assembly(out, &records, &splits)?;
-    }
-    let cfgp = out.join("config.toml");
-    write_if_changed(&cfgp, canonical_config(cfg).as_bytes()).map_err(|e| werr(&cfgp, e))?;
-    let info = DatasetInfo {
-        name: cfg.dataset.name.clone(),
-        cases: cfg.dataset.cases,
-        config_hash: run.config_hash.clone(),
-        rules_hash: run.rules_hash.clone(),
-        tool_version: env!("CARGO_PKG_VERSION").into(),
+    let fsync = cfg.output.fsync;
+    // The three manifests, and the plain-file layout beside them, are independent: in parallel.
+    let manifests = || -> Result<(), RunError> {
+        let (cases, rest) = rayon::join(
+            || {
+                let cp = out.join("cases.parquet");
+                write_cases_parquet(&records, &splits, run, &cp, fsync).map_err(|e| werr(&cp, e))
+            },
+            || {
+                let fp = out.join("fragments.parquet");
+                write_fragments_parquet(&records, &splits, &fp, fsync).map_err(|e| werr(&fp, e))?;
+                let timings: Vec<CaseTimings> = entries
+                    .values()
+                    .map(|e| CaseTimings {
+                        case_id: e.case_id,
+                        generate_ms: e.generate_ms,
+                        write_ms: e.write_ms,
+                    })
+                    .collect();
+                let tp = out.join("timings.parquet");
+                write_timings_parquet(&timings, &tp, fsync).map_err(|e| werr(&tp, e))
+            },
+        );
+        cases.and(rest)
     };
-    let ip = out.join("dataset.json");
-    write_if_changed(
-        &ip,
-        serde_json::to_string_pretty(&info)
-            .unwrap_or_default()
-            .as_bytes(),
-    )
-    .map_err(|e| werr(&ip, e))?;
-    let jp = out.join("journal.jsonl");
-    write_journal(&jp, entries).map_err(|e| werr(&jp, e))?;
+    let layout = || -> Result<(), RunError> {
+        let sd = out.join("splits");
+        std::fs::create_dir_all(&sd).map_err(|e| werr(&sd, e))?;
+        for name in ["train", "val", "test"] {
+            let text: String = records
+                .iter()
+                .zip(&splits)
+                .filter(|(_, s)| *s == name)
+                .map(|(r, _)| format!("cases/{}\n", case_name(r.case_id)))
+                .collect();
+            let p = sd.join(format!("{name}.txt"));
+            write_if_changed(&p, text.as_bytes(), fsync).map_err(|e| werr(&p, e))?;
+        }
+        if cfg.output.assembly {
+            write_assembly(out, &records, &splits, fsync)?;
+        }
+        let cfgp = out.join("config.toml");
+        write_if_changed(&cfgp, canonical_config(cfg).as_bytes(), fsync)
+            .map_err(|e| werr(&cfgp, e))?;
+        let info = DatasetInfo {
+            name: cfg.dataset.name.clone(),
+            cases: cfg.dataset.cases,
+            config_hash: run.config_hash.clone(),
+            rules_hash: run.rules_hash.clone(),
+            tool_version: env!("CARGO_PKG_VERSION").into(),
+        };
+        let ip = out.join("dataset.json");
+        write_if_changed(
+            &ip,
+            serde_json::to_string_pretty(&info)
+                .unwrap_or_default()
+                .as_bytes(),
+            fsync,
+        )
+        .map_err(|e| werr(&ip, e))?;
+        let jp = out.join("journal.jsonl");
+        write_journal(&jp, entries, fsync).map_err(|e| werr(&jp, e))
+    };
+    let (m, l) = rayon::join(manifests, layout);
+    m.and(l)?;
     Ok(RunSummary {
         output: out.to_path_buf(),
         ok: records.iter().filter(|r| r.status == "ok").count() as u32,
@@ -1373,7 +1444,12 @@ fn same_file(a: &Path, b: &Path) -> bool {
 /// The fracture-assembly layout: `assembly/case_NNNNNN/piece_K.<ext>` (hard
 /// links to the fragment meshes, already in assembled pose; copies where links
 /// fail) and `assembly/{train,val,test}.txt` listing the folders.
-fn write_assembly(out: &Path, records: &[CaseRecord], splits: &[String]) -> Result<(), RunError> {
+fn write_assembly(
+    out: &Path,
+    records: &[CaseRecord],
+    splits: &[String],
+    fsync: bool,
+) -> Result<(), RunError> {
     let ad = out.join("assembly");
     std::fs::create_dir_all(&ad).map_err(|e| werr(&ad, e))?;
     let mut want = BTreeSet::new();
@@ -1431,7 +1507,7 @@ fn write_assembly(out: &Path, records: &[CaseRecord], splits: &[String]) -> Resu
             .map(|(r, _)| format!("{}\n", case_name(r.case_id)))
             .collect();
         let p = ad.join(format!("{name}.txt"));
-        write_if_changed(&p, text.as_bytes()).map_err(|e| werr(&p, e))?;
+        write_if_changed(&p, text.as_bytes(), fsync).map_err(|e| werr(&p, e))?;
     }
     Ok(())
 }
@@ -1581,7 +1657,7 @@ pub fn merge(
                 }
                 let bytes = std::fs::read(f.path()).map_err(|e| werr(&f.path(), e))?;
                 let dst = out.join("bones").join(&n);
-                write_if_changed(&dst, &bytes).map_err(|e| werr(&dst, e))?;
+                write_if_changed(&dst, &bytes, cfg.output.fsync).map_err(|e| werr(&dst, e))?;
             }
         }
     }
@@ -1591,6 +1667,6 @@ pub fn merge(
     summary.generated = entries.len() as u32 - current;
     summary.missing = cfg.dataset.cases - entries.len() as u32;
     summary.total_ms = t0.elapsed().as_secs_f64() * 1e3;
-    write_run_report(out, &summary)?;
+    write_run_report(out, &summary, cfg.output.fsync)?;
     Ok(summary)
 }

@@ -139,12 +139,12 @@ fn param(meta: &BoneMeta, name: &str) -> f64 {
         .unwrap_or(f64::NAN)
 }
 
-fn write_df(df: &mut DataFrame, path: &Path) -> PolarsResult<()> {
+fn write_df(df: &mut DataFrame, path: &Path, fsync: bool) -> PolarsResult<()> {
     let mut bytes = Vec::new();
     ParquetWriter::new(&mut bytes)
         .with_compression(ParquetCompression::Zstd(None))
         .finish(df)?;
-    crate::fsutil::write_if_changed(path, &bytes)?;
+    crate::fsutil::write_if_changed(path, &bytes, fsync)?;
     Ok(())
 }
 
@@ -297,33 +297,36 @@ pub fn fragments_frame(records: &[CaseRecord], splits: &[String]) -> PolarsResul
     Ok(df)
 }
 
-/// Write `cases.parquet` atomically (left alone when its bytes are current).
+/// Write `cases.parquet` atomically (left alone when its bytes are current;
+/// flushed to the disk before the rename with `fsync`).
 pub fn write_cases_parquet(
     records: &[CaseRecord],
     splits: &[String],
     run: &RunColumns,
     path: &Path,
+    fsync: bool,
 ) -> PolarsResult<()> {
-    write_df(&mut cases_frame(records, splits, run)?, path)
+    write_df(&mut cases_frame(records, splits, run)?, path, fsync)
 }
 
-/// Write `fragments.parquet` atomically (left alone when its bytes are current).
+/// Write `fragments.parquet` atomically (as [`write_cases_parquet`]).
 pub fn write_fragments_parquet(
     records: &[CaseRecord],
     splits: &[String],
     path: &Path,
+    fsync: bool,
 ) -> PolarsResult<()> {
-    write_df(&mut fragments_frame(records, splits)?, path)
+    write_df(&mut fragments_frame(records, splits)?, path, fsync)
 }
 
 /// Write `timings.parquet` atomically: case id and the `_ms` columns.
-pub fn write_timings_parquet(rows: &[CaseTimings], path: &Path) -> PolarsResult<()> {
+pub fn write_timings_parquet(rows: &[CaseTimings], path: &Path, fsync: bool) -> PolarsResult<()> {
     let mut df = df!(
         "case_id" => rows.iter().map(|r| r.case_id).collect::<Vec<u32>>(),
         "generate_ms" => rows.iter().map(|r| r.generate_ms).collect::<Vec<f64>>(),
         "write_ms" => rows.iter().map(|r| r.write_ms).collect::<Vec<f64>>(),
     )?;
-    write_df(&mut df, path)
+    write_df(&mut df, path, fsync)
 }
 
 /// Read a Parquet file back as a DataFrame (for tests, `stats` and merging).

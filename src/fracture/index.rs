@@ -113,18 +113,19 @@ impl AxisIndex {
         // Sorted by key; ties (the ±∞ keys beyond the diaphysis) broken by
         // position, so the index, and every fracture, is the same whatever the
         // vertex order (the original index only separates exact duplicates).
-        let pos = |v: u32| mesh.positions[v as usize];
-        let mut keyed: Vec<(u64, u32)> = (0..nv as u32)
+        // (key, x, y, z, id) as integers in `total_cmp` order: the comparisons
+        // touch no other memory, and the order is total (ids last), so the
+        // parallel sort is deterministic.
+        let mut keyed: Vec<([u64; 4], u32)> = (0..nv as u32)
+            .into_par_iter()
             .filter(|&v| used[v as usize])
-            .map(|v| (ordered_bits(key[v as usize]), v))
+            .map(|v| {
+                let p = mesh.positions[v as usize];
+                let k = [key[v as usize], p.x, p.y, p.z].map(ordered_bits);
+                (k, v)
+            })
             .collect();
-        keyed.sort_unstable_by(|a, b| {
-            a.0.cmp(&b.0)
-                .then_with(|| pos(a.1).x.total_cmp(&pos(b.1).x))
-                .then_with(|| pos(a.1).y.total_cmp(&pos(b.1).y))
-                .then_with(|| pos(a.1).z.total_cmp(&pos(b.1).z))
-                .then_with(|| a.1.cmp(&b.1))
-        });
+        keyed.par_sort_unstable();
         let order: Vec<u32> = keyed.into_iter().map(|k| k.1).collect();
         let mut new_id = vec![u32::MAX; nv];
         for (n, &o) in order.iter().enumerate() {

@@ -175,6 +175,16 @@ impl PreparedBone {
         Ok(PreparedBone { bone, index })
     }
 
+    /// [`PreparedBone::new`], running `alongside(&bone)` on another rayon
+    /// worker while the bone is sorted (the factory hashes it meanwhile).
+    pub fn new_with<T: Send>(
+        bone: Bone,
+        alongside: impl FnOnce(&Bone) -> T + Send,
+    ) -> (Result<PreparedBone, FractureError>, T) {
+        let (index, side) = rayon::join(|| AxisIndex::new(&bone), || alongside(&bone));
+        (index.map(|index| PreparedBone { bone, index }), side)
+    }
+
     /// The bone.
     pub fn bone(&self) -> &Bone {
         &self.bone
