@@ -42,6 +42,8 @@ enabled = true
 }
 
 fn factory(c: &mut Criterion) {
+    // As the binary does (src/main.rs).
+    bonefrac::alloc::keep_freed_memory();
     let root = std::env::temp_dir().join(format!("bonefrac-bench-{}", std::process::id()));
     let mut group = c.benchmark_group("factory");
     group.sample_size(10);

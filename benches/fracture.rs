@@ -23,6 +23,8 @@ fn mib(b: usize) -> f64 {
 }
 
 fn bench(c: &mut Criterion) {
+    // As the binary does (src/main.rs).
+    bonefrac::alloc::keep_freed_memory();
     let mut g = c.benchmark_group("fracture");
     g.sample_size(20);
     let rules = Rules::embedded().expect("embedded rules");

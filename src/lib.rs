@@ -11,6 +11,7 @@
 //! error type; only the bone library, the export and the CLI touch the disk.
 #![deny(missing_docs)]
 
+pub mod alloc;
 pub mod bone;
 pub mod config;
 pub mod displace;

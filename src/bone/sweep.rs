@@ -19,17 +19,20 @@ pub(crate) struct Ring {
     pub r: Vec<f64>,
 }
 
-/// The position of ring sample (ring, j).
-pub(crate) fn ring_point(cl: &Centerline, ring: &Ring, j: usize) -> DVec3 {
+/// The position of ring sample j, given the ring's frame `(c, a, b)`
+/// (centre, anterior, binormal at `ring.v`).
+fn ring_point_in(ring: &Ring, j: usize, (c, a, b): (DVec3, DVec3, DVec3)) -> DVec3 {
     let n = ring.r.len();
-    let (c, _, a, b) = cl.frame_at(ring.v);
     let phi = j as f64 / n as f64 * TAU;
     c + a * (ring.center[0] + ring.r[j] * phi.cos()) + b * (ring.center[1] + ring.r[j] * phi.sin())
 }
 
-/// Positions of the ring vertices.
+/// Positions of the ring vertices (the frame found once per ring).
 pub(crate) fn ring_points(cl: &Centerline, ring: &Ring) -> Vec<DVec3> {
-    (0..ring.r.len()).map(|j| ring_point(cl, ring, j)).collect()
+    let (c, _, a, b) = cl.frame_at(ring.v);
+    (0..ring.r.len())
+        .map(|j| ring_point_in(ring, j, (c, a, b)))
+        .collect()
 }
 
 /// Sweep `rings` (proximal first, every ring with the same number of
