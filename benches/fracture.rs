@@ -3,12 +3,13 @@
 //! fragmentary segmental pattern from the rule tables, on a bone prepared
 //! once (sorted along its centerline, as the factory does per run).
 //!
-//! Also prints, per size, the one-off preparation time and the peak heap
+//! Also times the invariant check the factory runs on every case
+//! (`check/…`), and prints, per size, the one-off preparation time and the peak heap
 //! memory of one case above the prepared bone (a counting allocator).
 //! Run: `cargo bench --bench fracture [-- FILTER]`.
 
 use bonefrac::bone::{BoneKind, ProceduralSpec, Resolution, procedural_bone};
-use bonefrac::fracture::{FractureOptions, Placement, PreparedBone};
+use bonefrac::fracture::{FractureOptions, Placement, PreparedBone, check_fractured};
 use bonefrac::pattern::{AoType, Engine, Rules};
 use criterion::{Criterion, criterion_group, criterion_main};
 use rand::SeedableRng;
@@ -72,6 +73,11 @@ fn bench(c: &mut Criterion) {
                 mib(peak() - before),
                 f.fragments.len()
             );
+            // The invariant check the factory runs on every case (watertight,
+            // oriented fragments whose volumes add up), on its own.
+            g.bench_function(format!("check/{name}/{tris}_triangles"), |b| {
+                b.iter(|| check_fractured(black_box(&f), 1e-6).unwrap())
+            });
             drop(f);
             g.bench_function(format!("{name}/{tris}_triangles"), |b| {
                 b.iter(|| {

@@ -6,7 +6,7 @@
 //! every stage.
 
 use super::Mesh;
-use super::measure::{connected_components, point_inside, signed_volume_of, triangle_area};
+use super::measure::{connected_components, point_inside};
 use serde::Serialize;
 
 /// Tolerances of the mesh checks.
@@ -154,6 +154,15 @@ pub struct MeshCheckError {
     pub problems: Vec<Problem>,
 }
 
+/// The three corners in increasing order.
+#[inline]
+fn sorted3([a, b, c]: [u32; 3]) -> [u32; 3] {
+    let (a, b) = (a.min(b), a.max(b));
+    let (b, c) = (b.min(c), b.max(c));
+    let (a, b) = (a.min(b), a.max(b));
+    [a, b, c]
+}
+
 /// Run every check and measure; never fails, lists problems instead.
 pub fn check_mesh(mesh: &Mesh, opts: &CheckOptions) -> MeshReport {
     let mut problems = Vec::new();
@@ -173,15 +182,31 @@ pub fn check_mesh(mesh: &Mesh, opts: &CheckOptions) -> MeshReport {
         return report;
     }
 
-    // Edges grouped by their lower vertex (a counting sort): (hi, face, +1 if
-    // traversed lo→hi else -1), each vertex's list sorted by hi.
+    // Edges grouped by their lower vertex (a counting sort), each packed in a
+    // u64 as hi << 32 | face << 1 | (1 if traversed lo→hi else 0); each
+    // vertex's list sorted, so by hi, then face.
     let nv = mesh.positions.len();
+    if mesh.triangles.len() > (u32::MAX >> 1) as usize {
+        report.problems.push(Problem::BadBuffers {
+            detail: format!("{} faces: more than 2³¹ − 1", mesh.triangles.len()),
+        });
+        return report;
+    }
+    // A face with corners s0 < s1 < s2 has two edges whose lower vertex is
+    // s0 and one whose lower vertex is s1 (faces with a repeated corner go
+    // edge by edge): two counter updates per face, not three to one address.
     let mut start = vec![0u32; nv + 1];
     for t in &mesh.triangles {
-        for k in 0..3 {
-            let (a, b) = (t[k], t[(k + 1) % 3]);
-            if a != b {
-                start[a.min(b) as usize + 1] += 1;
+        let [s0, s1, s2] = sorted3(*t);
+        if s0 != s1 && s1 != s2 {
+            start[s0 as usize + 1] += 2;
+            start[s1 as usize + 1] += 1;
+        } else {
+            for k in 0..3 {
+                let (a, b) = (t[k], t[(k + 1) % 3]);
+                if a != b {
+                    start[a.min(b) as usize + 1] += 1;
+                }
             }
         }
     }
@@ -189,17 +214,35 @@ pub fn check_mesh(mesh: &Mesh, opts: &CheckOptions) -> MeshReport {
         start[v + 1] += start[v];
     }
     let mut fill = start.clone();
-    let mut edges: Vec<(u32, u32, i8)> = vec![(0, 0, 0); start[nv] as usize];
+    let mut edges: Vec<u64> = vec![0; start[nv] as usize];
+    let entry =
+        |a: u32, b: u32, f: usize| (a.max(b) as u64) << 32 | (f as u64) << 1 | (a < b) as u64;
     for (f, t) in mesh.triangles.iter().enumerate() {
-        for k in 0..3 {
-            let (a, b) = (t[k], t[(k + 1) % 3]);
-            if a != b {
-                let lo = a.min(b) as usize;
-                edges[fill[lo] as usize] = (a.max(b), f as u32, if a < b { 1 } else { -1 });
-                fill[lo] += 1;
+        let [s0, s1, s2] = sorted3(*t);
+        if s0 != s1 && s1 != s2 {
+            // The edges in their order around the face, s0's two first.
+            let k0 = t.iter().position(|&v| v == s0).unwrap_or(0);
+            let (a, b, c) = (t[k0], t[(k0 + 1) % 3], t[(k0 + 2) % 3]);
+            let p = fill[s0 as usize] as usize;
+            edges[p] = entry(a, b, f);
+            edges[p + 1] = entry(c, a, f);
+            fill[s0 as usize] += 2;
+            let q = fill[s1 as usize] as usize;
+            edges[q] = entry(b, c, f);
+            fill[s1 as usize] += 1;
+        } else {
+            for k in 0..3 {
+                let (a, b) = (t[k], t[(k + 1) % 3]);
+                if a != b {
+                    let lo = a.min(b) as usize;
+                    edges[fill[lo] as usize] = entry(a, b, f);
+                    fill[lo] += 1;
+                }
             }
         }
     }
+    let hi = |e: u64| (e >> 32) as u32;
+    let face = |e: u64| (e as u32) >> 1;
     drop(fill);
     let (mut open, mut nonman, mut wind) = ((0, [0, 0]), (0, [0, 0]), (0, [0, 0]));
     // Duplicate faces found on manifold edges: both faces of the edge have the same corners.
@@ -215,21 +258,21 @@ pub fn check_mesh(mesh: &Mesh, opts: &CheckOptions) -> MeshReport {
         let mut i = 0;
         while i < list.len() {
             let mut j = i;
-            while j < list.len() && list[j].0 == list[i].0 {
+            while j < list.len() && hi(list[j]) == hi(list[i]) {
                 j += 1;
             }
-            let e = [lo as u32, list[i].0];
+            let e = [lo as u32, hi(list[i])];
             match j - i {
                 1 => {
                     open.0 += 1;
                     open.1 = e;
                 }
                 2 => {
-                    if list[i].2 == list[i + 1].2 {
+                    if list[i] & 1 == list[i + 1] & 1 {
                         wind.0 += 1;
                         wind.1 = e;
                     }
-                    let (f, g) = (list[i].1, list[i + 1].1);
+                    let (f, g) = (face(list[i]), face(list[i + 1]));
                     let third = |f: u32| {
                         let t = mesh.triangles[f as usize];
                         t[0].wrapping_add(t[1])
@@ -273,22 +316,38 @@ pub fn check_mesh(mesh: &Mesh, opts: &CheckOptions) -> MeshReport {
         });
     }
 
-    // Degenerate faces.
+    // Components first, then one pass over the faces for the degenerate
+    // faces and each component's signed volume (its faces summed in face
+    // order: the sums `signed_volume_of` makes over each component's faces).
+    let (comp, ncomp) = connected_components(mesh);
     let diag2 = mesh
         .bounding_box()
         .map(|(lo, hi)| (hi - lo).length_squared())
         .unwrap_or(0.0);
     let min_area = opts.degenerate_area_fraction * diag2;
+    // area ≤ min_area as |(b − a) × (c − a)|² ≤ (2·min_area)²: no square root per face.
+    let min_cross2 = if min_area < 0.0 {
+        -1.0
+    } else {
+        4.0 * min_area * min_area
+    };
+    let origin = mesh.positions[0];
+    let mut vols = vec![0.0f64; ncomp];
     let mut degenerate = (0, 0);
-    for f in 0..mesh.triangles.len() {
+    for (f, &c) in comp.iter().enumerate() {
         let t = mesh.triangles[f];
-        let [a, b, c] = mesh.corners(f);
-        if t[0] == t[1] || t[1] == t[2] || t[0] == t[2] || triangle_area(a, b, c) <= min_area {
+        let [a, b, d] = mesh.corners(f);
+        if t[0] == t[1]
+            || t[1] == t[2]
+            || t[0] == t[2]
+            || (b - a).cross(d - a).length_squared() <= min_cross2
+        {
             if degenerate.0 == 0 {
                 degenerate.1 = f;
             }
             degenerate.0 += 1;
         }
+        vols[c as usize] += (a - origin).dot((b - origin).cross(d - origin));
     }
     if degenerate.0 > 0 {
         problems.push(Problem::DegenerateFaces {
@@ -329,22 +388,17 @@ pub fn check_mesh(mesh: &Mesh, opts: &CheckOptions) -> MeshReport {
     }
 
     // Orientation per component: negative components must be cavities.
-    let (comp, ncomp) = connected_components(mesh);
-    let mut faces_of: Vec<Vec<usize>> = vec![Vec::new(); ncomp];
-    if ncomp == 1 {
-        faces_of[0] = (0..mesh.triangles.len()).collect();
-    } else {
+    for v in &mut vols {
+        *v /= 6.0;
+    }
+    report.components = ncomp;
+    report.volume = vols.iter().sum();
+    if open.0 == 0 && nonman.0 == 0 && wind.0 == 0 && vols.iter().any(|&v| v < 0.0) {
+        // Faces per component, for the containment tests of cavities only.
+        let mut faces_of: Vec<Vec<usize>> = vec![Vec::new(); ncomp];
         for (f, &c) in comp.iter().enumerate() {
             faces_of[c as usize].push(f);
         }
-    }
-    let vols: Vec<f64> = faces_of
-        .iter()
-        .map(|fs| signed_volume_of(mesh, fs.iter().copied()))
-        .collect();
-    report.components = ncomp;
-    report.volume = vols.iter().sum();
-    if open.0 == 0 && nonman.0 == 0 && wind.0 == 0 {
         let mut inward = (0, 0.0);
         for c in 0..ncomp {
             if vols[c] >= 0.0 {
