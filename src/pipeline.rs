@@ -1146,9 +1146,25 @@ fn run_cases(
     progress: &dyn Progress,
 ) -> Result<Vec<(JournalEntry, bool)>, RunError> {
     let jpath = out.join("journal.jsonl");
-    ids.par_iter()
-        .map(|&i| -> Result<(JournalEntry, bool), RunError> {
-            let inputs = plan.case_inputs(cfg, i);
+    let mut todo: Vec<CaseInputs> = ids.par_iter().map(|&i| plan.case_inputs(cfg, i)).collect();
+    // Longest first, handed out one at a time as workers come free (greedy
+    // list scheduling): the run does not wait at its end for one long case
+    // that started late. The order only decides when a case runs, never
+    // what it produces.
+    let cost = |c: &CaseInputs| -> u64 {
+        let current = journal
+            .get(&c.case_id)
+            .is_some_and(|e| e.input_hash == c.input_hash);
+        if current {
+            return 0;
+        }
+        plan.bones[c.bone].bone().mesh.face_count() as u64 * u64::from(cost_hint(c.ao_type))
+    };
+    todo.sort_by_cached_key(|c| (std::cmp::Reverse(cost(c)), c.case_id));
+    todo.into_iter()
+        .par_bridge()
+        .map(|inputs| -> Result<(JournalEntry, bool), RunError> {
+            let i = inputs.case_id;
             if let Some(e) = journal.get(&i)
                 && e.input_hash == inputs.input_hash
                 && e.verify(out)
@@ -1197,6 +1213,21 @@ fn run_cases(
             Ok((entry, false))
         })
         .collect()
+}
+
+/// The relative time a case of each type takes (the factory bench's
+/// 100 k-triangle shaft: spirals cross the most faces, then the
+/// fragmentary types): a scheduling hint, nothing else depends on it.
+fn cost_hint(ao: AoType) -> u32 {
+    match ao {
+        AoType::A1 => 30,
+        AoType::A2 => 21,
+        AoType::A3 => 17,
+        AoType::B2 => 25,
+        AoType::B3 => 26,
+        AoType::C2 => 24,
+        AoType::C3 => 29,
+    }
 }
 
 fn write_run_report(out: &Path, summary: &RunSummary, fsync: bool) -> Result<(), RunError> {
