@@ -19,7 +19,7 @@ const CASES: u32 = 40;
 
 #[path = "support/counting_alloc.rs"]
 mod counting_alloc;
-use counting_alloc::{live, peak, reset_peak};
+use counting_alloc::{counting, peak};
 
 fn config(formats: &str) -> Config {
     let text = format!(
@@ -69,12 +69,14 @@ fn factory(c: &mut Criterion) {
                     .expect("generate")
             };
             clear();
-            let base = live();
-            reset_peak();
+            // Peak heap in an untimed run: the counters are shared atomics,
+            // which would slow the timed runs' threads down.
+            counting(true);
             run();
+            counting(false);
             println!(
                 "factory/{name}/{threads}_threads: peak heap {:.1} MiB above the start",
-                (peak() - base) as f64 / (1024.0 * 1024.0)
+                peak() as f64 / (1024.0 * 1024.0)
             );
             group.bench_function(
                 format!("{CASES}_cases_100k_triangles_every_output_{name}_{threads}_threads"),

@@ -17,7 +17,7 @@ use std::hint::black_box;
 
 #[path = "support/counting_alloc.rs"]
 mod counting_alloc;
-use counting_alloc::{live, peak, reset_peak};
+use counting_alloc::{counting, live, peak, reset_peak};
 
 fn mib(b: usize) -> f64 {
     b as f64 / (1024.0 * 1024.0)
@@ -26,6 +26,8 @@ fn mib(b: usize) -> f64 {
 fn bench(c: &mut Criterion) {
     // As the binary does (src/main.rs).
     bonefrac::alloc::keep_freed_memory();
+    // One thread per timed case: the shared counters cost nothing here.
+    counting(true);
     let mut g = c.benchmark_group("fracture");
     g.sample_size(20);
     let rules = Rules::embedded().expect("embedded rules");
