@@ -5,27 +5,30 @@
 //! (the default format) and once in all four formats (PLY, OBJ, STL, GLB).
 //! The AO/OTA types follow the femur's rule-table frequencies.
 //!
+//! Two run sizes: 200 cases, where the once-per-run work (building and
+//! preparing the bone, the manifests) is about 1 % of the run, for the
+//! steady rate of a dataset job; and 40 cases, where it is about 5 %.
+//!
 //! `cargo bench --bench factory [-- FILTER]`; criterion reports the median
-//! time per run of `CASES` cases and the throughput in cases per second.
-//! Before the timed runs it prints the peak heap of one run per setting (a
-//! counting allocator), from which the memory per worker follows.
+//! time per run and the throughput in cases per second. Before the timed
+//! runs it prints, per setting, the peak heap of one run (a counting
+//! allocator), from which the memory per worker follows, and how that run's
+//! wall time splits into plan, cases and finalize.
 
 use bonefrac::config::Config;
 use bonefrac::pipeline::{GenerateOptions, NoProgress, generate};
 use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
 use std::path::Path;
 
-const CASES: u32 = 40;
-
 #[path = "support/counting_alloc.rs"]
 mod counting_alloc;
 use counting_alloc::{counting, peak};
 
-fn config(formats: &str) -> Config {
+fn config(formats: &str, cases: u32) -> Config {
     let text = format!(
         r#"[dataset]
 name = "bench"
-cases = {CASES}
+cases = {cases}
 seed = 3
 [bone]
 target_triangles = 100000
@@ -47,18 +50,19 @@ fn factory(c: &mut Criterion) {
     let root = std::env::temp_dir().join(format!("bonefrac-bench-{}", std::process::id()));
     let mut group = c.benchmark_group("factory");
     group.sample_size(10);
-    group.throughput(Throughput::Elements(CASES as u64));
-    for (name, formats) in [
-        ("ply", r#""ply""#),
-        ("four_formats", r#""ply", "obj", "stl", "glb""#),
+    for (name, formats, cases) in [
+        ("ply", r#""ply""#, 200),
+        ("ply", r#""ply""#, 40),
+        ("four_formats", r#""ply", "obj", "stl", "glb""#, 40),
     ] {
-        let cfg = config(formats);
+        let cfg = config(formats, cases);
+        group.throughput(Throughput::Elements(cases as u64));
         for threads in [1usize, 2] {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
                 .build()
                 .expect("thread pool");
-            let out = root.join(format!("{name}_t{threads}"));
+            let out = root.join(format!("{name}_{cases}_t{threads}"));
             // A fresh folder each time: no case is current, every file is
             // written. The removal of the previous run's folder is not timed.
             let clear = || {
@@ -72,14 +76,19 @@ fn factory(c: &mut Criterion) {
             // Peak heap in an untimed run: the counters are shared atomics,
             // which would slow the timed runs' threads down.
             counting(true);
-            run();
+            let s = run();
             counting(false);
             println!(
-                "factory/{name}/{threads}_threads: peak heap {:.1} MiB above the start",
-                peak() as f64 / (1024.0 * 1024.0)
+                "factory/{name}/{cases}_cases/{threads}_threads: peak heap {:.1} MiB above the start; \
+                 {:.0} ms = plan {:.1} + cases {:.1} + finalize {:.1}",
+                peak() as f64 / (1024.0 * 1024.0),
+                s.total_ms,
+                s.plan_ms,
+                s.cases_ms,
+                s.finalize_ms
             );
             group.bench_function(
-                format!("{CASES}_cases_100k_triangles_every_output_{name}_{threads}_threads"),
+                format!("{cases}_cases_100k_triangles_every_output_{name}_{threads}_threads"),
                 |b| b.iter_batched(clear, |()| run(), BatchSize::PerIteration),
             );
         }
