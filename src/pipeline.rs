@@ -209,9 +209,12 @@ pub struct RunSummary {
     pub fragments: u32,
     /// Wall time, ms.
     pub total_ms: f64,
-    /// Of which: building, hashing and preparing the bones, loading the rules, writing the intact bones, ms.
+    /// Of which (`generate` only; 0 for `merge` and `--check`): building,
+    /// hashing and preparing the bones, loading the rules, removing stale
+    /// cases and reading the journal, ms.
     pub plan_ms: f64,
-    /// Of which: generating, checking and writing the cases (in parallel), ms.
+    /// Of which: generating, checking and writing the cases in parallel
+    /// (and the intact bones beside them), ms.
     pub cases_ms: f64,
     /// Of which: the manifests, splits, assembly layout and journal, ms.
     pub finalize_ms: f64,
@@ -1085,14 +1088,15 @@ pub fn generate(
         results.into_iter().map(|(e, _)| (e.case_id, e)).collect();
     let cases_ms = t0.elapsed().as_secs_f64() * 1e3 - plan_ms;
     let mut summary = finalize(out, cfg, &plan.run, &entries)?;
+    let total_ms = t0.elapsed().as_secs_f64() * 1e3;
     summary.plan_ms = plan_ms;
     summary.cases_ms = cases_ms;
-    summary.finalize_ms = t0.elapsed().as_secs_f64() * 1e3 - plan_ms - cases_ms;
+    summary.finalize_ms = total_ms - plan_ms - cases_ms;
     summary.shard = opts.shard;
     summary.planned = ids.len() as u32;
     summary.current = current;
     summary.generated = summary.planned - current;
-    summary.total_ms = t0.elapsed().as_secs_f64() * 1e3;
+    summary.total_ms = total_ms;
     write_run_report(out, &summary, cfg.output.fsync)?;
     Ok(summary)
 }

@@ -386,6 +386,16 @@ fn resume_after_kill_at_random_points() {
     let reference = d.join("reference");
     let o = generate(&cfg, &reference, &["--threads", "2"]);
     let full_ms = summary(&o)["total_ms"].as_f64().unwrap().max(100.0);
+    // run.json splits the wall time into its three phases.
+    let report: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(reference.join("run.json")).unwrap()).unwrap();
+    let phase = |k: &str| report[k].as_f64().unwrap_or(-1.0);
+    let (plan, cases, fin) = (phase("plan_ms"), phase("cases_ms"), phase("finalize_ms"));
+    assert!(plan > 0.0 && cases > 0.0 && fin > 0.0, "{report}");
+    assert!(
+        (plan + cases + fin - phase("total_ms")).abs() < 1e-6,
+        "{report}"
+    );
     let reference_files = visible_files(&reference);
     let out = d.join("out");
     // Kill points spread over (and a little past) one run, fixed pseudo-random jitter.
