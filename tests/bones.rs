@@ -349,9 +349,8 @@ fn library_names_and_procedural_overrides_resolve() {
     assert!(e.contains("length"), "{e}");
 }
 
-fn tmp(name: &str, mesh: &Mesh, format: Format) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("bonefrac-bones-test-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+/// Write `mesh` as `dir/name` (a test's temporary folder, removed with it).
+fn tmp(dir: &Path, name: &str, mesh: &Mesh, format: Format) -> PathBuf {
     let p = dir.join(name);
     std::fs::write(&p, mesh_bytes(mesh, format)).unwrap();
     p
@@ -364,6 +363,7 @@ fn tibia() -> Mesh {
 
 #[test]
 fn bad_input_gets_clear_errors_naming_the_file() {
+    let work = tempfile::tempdir().unwrap();
     let opts = ImportOptions::default();
     // Unreadable.
     let e = import_bone(Path::new("/nonexistent/tibia.stl"), &opts)
@@ -375,7 +375,7 @@ fn bad_input_gets_clear_errors_naming_the_file() {
     m.triangles.pop();
     m.labels.pop();
     m.fragments.pop();
-    let p = tmp("open_tibia.ply", &m, Format::Ply);
+    let p = tmp(work.path(), "open_tibia.ply", &m, Format::Ply);
     let e = import_bone(&p, &opts).unwrap_err().to_string();
     assert!(
         e.contains("open_tibia.ply") && e.contains("open edge"),
@@ -392,7 +392,7 @@ fn bad_input_gets_clear_errors_naming_the_file() {
     for q in &mut m.positions {
         *q *= 100.0;
     }
-    let p = tmp("huge_tibia.ply", &m, Format::Ply);
+    let p = tmp(work.path(), "huge_tibia.ply", &m, Format::Ply);
     let e = import_bone(&p, &opts).unwrap_err().to_string();
     assert!(
         e.contains("huge_tibia.ply") && e.contains("absurd size"),
@@ -401,7 +401,7 @@ fn bad_input_gets_clear_errors_naming_the_file() {
     // Inverted: fails, and --repair reverses it.
     let mut m = tibia();
     m.flip();
-    let p = tmp("inverted_tibia.ply", &m, Format::Ply);
+    let p = tmp(work.path(), "inverted_tibia.ply", &m, Format::Ply);
     let e = import_bone(&p, &opts).unwrap_err().to_string();
     assert!(
         e.contains("inverted_tibia.ply") && e.contains("inwards"),
@@ -422,7 +422,7 @@ fn bad_input_gets_clear_errors_naming_the_file() {
     m.triangles.push(m.triangles[0]);
     m.labels.push(m.labels[0]);
     m.fragments.push(0);
-    let p = tmp("dup_tibia.ply", &m, Format::Ply);
+    let p = tmp(work.path(), "dup_tibia.ply", &m, Format::Ply);
     assert!(import_bone(&p, &opts).is_err());
     let (_, r) = import_bone(&p, &o).unwrap();
     assert!(
@@ -434,11 +434,12 @@ fn bad_input_gets_clear_errors_naming_the_file() {
 
 #[test]
 fn units_are_inferred_from_the_length() {
+    let work = tempfile::tempdir().unwrap();
     let mut m = tibia();
     for q in &mut m.positions {
         *q *= 0.1;
     }
-    let p = tmp("tibia_cm_r.ply", &m, Format::Ply);
+    let p = tmp(work.path(), "tibia_cm_r.ply", &m, Format::Ply);
     let mut o = ImportOptions::default();
     o.edge_length_mm = 2.5;
     let (b, r) = import_bone(&p, &o).unwrap();
