@@ -288,6 +288,7 @@ pub(crate) fn enforce_wall(
             active.push(i);
         }
     }
+    let locator = cl.locator();
     for _round in 0..40 {
         if active.is_empty() {
             break;
@@ -299,7 +300,7 @@ pub(crate) fn enforce_wall(
             if d >= target {
                 continue;
             }
-            if let Some(ax) = cl.locate(p, lo, hi) {
+            if let Some(ax) = locator.locate(p, lo, hi) {
                 let (c, _, _, _) = cl.frame_at(ax.v);
                 let r = (p - c).length();
                 if r > 1e-9 {

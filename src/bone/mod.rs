@@ -14,7 +14,7 @@ mod shaft;
 mod sweep;
 
 pub use canal::{CanalOptions, thinnest_wall};
-pub use centerline::{AxialCoord, Centerline};
+pub use centerline::{AxialCoord, Centerline, Locator};
 pub use import::{ImportError, ImportOptions, ImportReport, Unit, import_all, import_bone};
 pub use library::{BoneError, BoneSpec, Library, parse_spec, resolve};
 pub use procedural::{ProceduralError, ProceduralSpec, Resolution, procedural_bone};

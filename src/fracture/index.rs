@@ -81,6 +81,7 @@ impl AxisIndex {
         // Keys of the original vertices; unreferenced vertices are dropped below.
         let nv = mesh.positions.len();
         // (key, φ, unlocated) per vertex: independent, so in parallel.
+        let locator = cl.locator();
         let located: Vec<(f64, f64, bool)> = mesh
             .positions
             .par_iter()
@@ -93,7 +94,7 @@ impl AxisIndex {
                 if after > 0.0 {
                     return (f64::INFINITY, f64::NAN, false);
                 }
-                match cl.locate(*p, d0 - reach_mm, d1 + reach_mm) {
+                match locator.locate(*p, d0 - reach_mm, d1 + reach_mm) {
                     Some(a) => (a.v, a.phi, false),
                     // Put it on the side of the nearer plane; cases check it.
                     None if before < -after => (f64::NEG_INFINITY, f64::NAN, true),
