@@ -140,7 +140,7 @@ impl Centerline {
             }
             fa = fb;
         }
-        self.coord(p, best?.1)
+        Some(self.coord(p, best?.1))
     }
 
     /// The segments `[i0, i_end)` that `locate` searches for `[v_lo, v_hi]`.
@@ -209,14 +209,14 @@ impl Centerline {
     }
 
     /// (v, φ, radius) of `p` at arc length `v`.
-    fn coord(&self, p: DVec3, v: f64) -> Option<AxialCoord> {
+    fn coord(&self, p: DVec3, v: f64) -> AxialCoord {
         let (c, _, a, b) = self.frame_at(v);
         let d = p - c;
-        Some(AxialCoord {
+        AxialCoord {
             v,
             phi: d.dot(b).atan2(d.dot(a)),
             radius: (d.dot(a).powi(2) + d.dot(b).powi(2)).sqrt(),
-        })
+        }
     }
 
     /// A [`Locator`]: the same answers as [`Centerline::locate`], faster for
@@ -295,7 +295,7 @@ impl Locator<'_> {
             }
             scan(k, &mut best);
         }
-        cl.coord(p, best?.2)
+        Some(cl.coord(p, best?.2))
     }
 }
 
