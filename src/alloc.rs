@@ -21,10 +21,10 @@ unsafe extern "C" {
 /// and each purge and fault takes the process's memory-map lock, which the
 /// other workers' faults then wait for. Measured on the 2-core VM (100 k
 /// triangles, 200 cases, every output, 2 threads): 15,322 page faults
-/// become 1,253, system time drops by about 12 % and wall time by 1–3 %
-/// (more with more workers faulting at once). The cost: the process keeps its peak heap (tens of MB per worker) until it
-/// exits. `MIMALLOC_PURGE_DELAY` in the environment still wins. Returns the
-/// purge delay now in force, ms (−1: never).
+/// become 1,253, system time drops by about 12 % and wall time by about 1 %.
+/// The cost: the process keeps its peak heap (tens of MB per worker) until
+/// it exits. `MIMALLOC_PURGE_DELAY` in the environment still wins. Returns
+/// the purge delay now in force, ms (−1: never).
 pub fn keep_freed_memory() -> i64 {
     // SAFETY: sets and reads one of mimalloc's option values; no memory is touched.
     unsafe {

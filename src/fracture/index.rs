@@ -19,7 +19,7 @@
 
 use super::FractureError;
 use crate::bone::Bone;
-use crate::mesh::{Label, Mesh};
+use crate::mesh::{Label, Mesh, volume6_term};
 use glam::DVec3;
 use rayon::prelude::*;
 
@@ -236,11 +236,4 @@ impl AxisIndex {
 fn ordered_bits(x: f64) -> u64 {
     let b = x.to_bits();
     if b >> 63 == 1 { !b } else { b | 1 << 63 }
-}
-
-/// 6 × the signed volume of the tetrahedron (origin, p0, p1, p2).
-#[inline]
-pub(crate) fn volume6_term(p: [DVec3; 3], origin: DVec3) -> f64 {
-    let [a, b, c] = p.map(|q| q - origin);
-    a.dot(b.cross(c))
 }

@@ -640,7 +640,7 @@ impl FragmentBuilder {
 
     /// Push the face `lt` (fragment-local ids) with corner positions `p`.
     fn face(&mut self, lt: [u32; 3], label: Label, p: [glam::DVec3; 3]) {
-        self.volume6 += index::volume6_term(p, self.origin);
+        self.volume6 += crate::mesh::volume6_term(p, self.origin);
         self.areas[label.code() as usize] += 0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length();
         self.mesh.triangles.push(lt);
         self.mesh.labels.push(label);

@@ -6,7 +6,7 @@
 //! every stage.
 
 use super::Mesh;
-use super::measure::{connected_components, point_inside};
+use super::measure::{connected_components, point_inside, volume6_term};
 use serde::Serialize;
 
 /// Tolerances of the mesh checks.
@@ -347,7 +347,7 @@ pub fn check_mesh(mesh: &Mesh, opts: &CheckOptions) -> MeshReport {
             }
             degenerate.0 += 1;
         }
-        vols[c as usize] += (a - origin).dot((b - origin).cross(d - origin));
+        vols[c as usize] += volume6_term([a, b, d], origin);
     }
     if degenerate.0 > 0 {
         problems.push(Problem::DegenerateFaces {

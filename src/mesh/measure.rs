@@ -8,6 +8,15 @@ pub fn triangle_area(a: DVec3, b: DVec3, c: DVec3) -> f64 {
     0.5 * (b - a).cross(c - a).length()
 }
 
+/// 6 × the signed volume of the tetrahedron (origin, p0, p1, p2), mm³: the
+/// term every signed-volume sum in the crate adds up, relative to a
+/// reference point near the mesh for accuracy far from the origin.
+#[inline]
+pub(crate) fn volume6_term(p: [DVec3; 3], origin: DVec3) -> f64 {
+    let [a, b, c] = p.map(|q| q - origin);
+    a.dot(b.cross(c))
+}
+
 /// Signed volume enclosed by the mesh in mm³ (divergence theorem).
 /// Positive for a closed, outward-oriented solid; a cavity's faces subtract.
 pub fn signed_volume(mesh: &Mesh) -> f64 {
@@ -20,8 +29,7 @@ pub(crate) fn signed_volume_of(mesh: &Mesh, faces: impl Iterator<Item = usize>) 
     let origin = mesh.positions.first().copied().unwrap_or(DVec3::ZERO);
     let mut sum = 0.0;
     for f in faces {
-        let [a, b, c] = mesh.corners(f);
-        sum += (a - origin).dot((b - origin).cross(c - origin));
+        sum += volume6_term(mesh.corners(f), origin);
     }
     sum / 6.0
 }
@@ -42,8 +50,9 @@ pub fn volume_and_areas(mesh: &Mesh) -> (f64, [f64; 4]) {
     let mut vol = 0.0;
     let mut areas = [0.0; 4];
     for f in 0..mesh.triangles.len() {
-        let [a, b, c] = mesh.corners(f).map(|p| p - origin);
-        vol += a.dot(b.cross(c));
+        let p = mesh.corners(f);
+        vol += volume6_term(p, origin);
+        let [a, b, c] = p.map(|q| q - origin);
         areas[mesh.labels[f].code() as usize] += 0.5 * (b - a).cross(c - a).length();
     }
     (vol / 6.0, areas)

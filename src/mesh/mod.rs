@@ -11,6 +11,7 @@ pub mod io;
 mod measure;
 
 pub use check::{CheckOptions, MeshCheckError, MeshReport, Problem, check_mesh, check_solid};
+pub(crate) use measure::volume6_term;
 pub use measure::{
     area_by_label, connected_components, signed_volume, triangle_area, volume_and_areas,
 };
