@@ -38,7 +38,7 @@ fn main() {
             println!("{name:<48} median {ms:>9.1} ms over {runs} runs, {n} triangles");
         }
     }
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/bones");
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("bones");
     let files = [
         ("opensim_femur_r.stl", None),
         ("opensim_tibia_r.stl", None),

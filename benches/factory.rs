@@ -22,6 +22,8 @@ use std::path::Path;
 
 #[path = "support/counting_alloc.rs"]
 mod counting_alloc;
+#[path = "../src/cli/alloc.rs"]
+mod mimalloc_tuning;
 use counting_alloc::{counting, peak};
 
 fn config(formats: &str, cases: u32) -> Config {
@@ -46,7 +48,7 @@ enabled = true
 
 fn factory(c: &mut Criterion) {
     // As the binary does (src/main.rs).
-    bonefrac::alloc::keep_freed_memory();
+    mimalloc_tuning::keep_freed_memory();
     let root = std::env::temp_dir().join(format!("bonefrac-bench-{}", std::process::id()));
     let mut group = c.benchmark_group("factory");
     group.sample_size(10);

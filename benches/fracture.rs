@@ -17,6 +17,8 @@ use std::hint::black_box;
 
 #[path = "support/counting_alloc.rs"]
 mod counting_alloc;
+#[path = "../src/cli/alloc.rs"]
+mod mimalloc_tuning;
 use counting_alloc::{counting, live, peak, reset_peak};
 
 fn mib(b: usize) -> f64 {
@@ -25,7 +27,7 @@ fn mib(b: usize) -> f64 {
 
 fn bench(c: &mut Criterion) {
     // As the binary does (src/main.rs).
-    bonefrac::alloc::keep_freed_memory();
+    mimalloc_tuning::keep_freed_memory();
     // One thread per timed case: the shared counters cost nothing here.
     counting(true);
     let mut g = c.benchmark_group("fracture");

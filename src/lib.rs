@@ -11,7 +11,6 @@
 //! error type; only the bone library, the export and the CLI touch the disk.
 #![deny(missing_docs)]
 
-pub mod alloc;
 pub mod bone;
 pub mod config;
 pub mod displace;
@@ -23,4 +22,5 @@ pub mod manual;
 pub mod mesh;
 pub mod pattern;
 pub mod pipeline;
+pub mod seeds;
 pub mod stats;

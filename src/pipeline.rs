@@ -48,35 +48,8 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-/// The seed of case `index` in a run seeded `run_seed` (SplitMix64 of both).
-pub fn case_seed(run_seed: u64, index: u64) -> u64 {
-    let mut z = run_seed
-        ^ index
-            .wrapping_mul(0x9E37_79B9_7F4A_7C15)
-            .wrapping_add(0x6A09_E667_F3BC_C909);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
-}
-
-/// Stream index (in [`case_seed`]) of a case's bone and type draw; attempts use 0, 1, 2, …
-const CHOICE_STREAM: u64 = u64::MAX;
-/// Stream index of the split order key.
-const SPLIT_STREAM: u64 = u64::MAX - 1;
-/// Stream index of the fragment displacements (`output.displacement`).
-const DISPLACE_STREAM: u64 = u64::MAX - 2;
-/// Stream indices of the point clouds count down from here, one per fragment.
-const POINTS_STREAM: u64 = u64::MAX - 16;
-
-/// Hex digest of bytes (FNV-1a 64), kept for callers that want a short, dependency-free hash.
-pub fn hash_hex(bytes: &[u8]) -> String {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in bytes {
-        h ^= *b as u64;
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    format!("{h:016x}")
-}
+pub use crate::seeds::case_seed;
+use crate::seeds::{CHOICE_STREAM, DISPLACE_STREAM, POINTS_STREAM, SPLIT_STREAM, attempt_rng};
 
 /// A run failed as a whole (as opposed to a case failing).
 #[derive(Debug, thiserror::Error)]
@@ -84,6 +57,14 @@ pub enum RunError {
     /// A bone could not be built.
     #[error("bone: {0}")]
     Bone(String),
+    /// A bone of the library could not be resolved.
+    #[error("bone '{spec}'")]
+    Library {
+        /// The spec as given.
+        spec: String,
+        /// Why.
+        source: crate::bone::BoneError,
+    },
     /// The rule tables could not be loaded, or make a configured type impossible.
     #[error("rule tables: {0}")]
     Rules(String),
@@ -286,7 +267,10 @@ pub fn resolve_bone(spec: &str, base: &ShaftParams) -> Result<Bone, RunError> {
     }
     // Anything else through the bone library: procedural specs, mesh files, library names.
     let library = crate::bone::Library::embedded();
-    crate::bone::resolve(spec, &library).map_err(|e| RunError::Bone(e.to_string()))
+    crate::bone::resolve(spec, &library).map_err(|source| RunError::Library {
+        spec: spec.to_string(),
+        source,
+    })
 }
 
 /// A bone a run draws cases on.
@@ -615,7 +599,7 @@ fn run_case(
     let [d0, d1] = bone.diaphysis;
     for attempt in 0..cfg.dataset.max_attempts {
         let tried = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-            let mut rng = rand_pcg::Pcg64::seed_from_u64(case_seed(inputs.seed, attempt as u64));
+            let mut rng = attempt_rng(inputs.seed, attempt);
             let pattern = sample_pattern(engine, cfg, &mut rng).map_err(FractureError::Rejected)?;
             let share = match (&cfg.patterns.zones, pattern.centre) {
                 (Some(z), _) => zone_share(

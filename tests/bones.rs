@@ -227,13 +227,13 @@ fn regression_ulna_seed_331540_fractures() {
 use bonefrac::bone::{ImportError, ImportOptions, import_bone};
 use std::path::{Path, PathBuf};
 
-fn shared(name: &str) -> PathBuf {
+fn repo_bone(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../shared/bones")
+        .join("bones")
         .join(name)
 }
 
-const SHARED: [&str; 8] = [
+const REPO_BONES: [&str; 8] = [
     "opensim_femur_r.stl",
     "opensim_tibia_r.stl",
     "opensim_fibula_r.stl",
@@ -248,8 +248,8 @@ const SHARED: [&str; 8] = [
 fn every_shared_mesh_imports_gets_a_canal_and_fractures() {
     let mut opts = ImportOptions::default();
     opts.edge_length_mm = 2.0;
-    for name in SHARED {
-        let (b, r) = import_bone(&shared(name), &opts).unwrap_or_else(|e| panic!("{e}"));
+    for name in REPO_BONES {
+        let (b, r) = import_bone(&repo_bone(name), &opts).unwrap_or_else(|e| panic!("{e}"));
         assert_bone_ok(&b);
         assert!(r.thinnest_wall_mm >= 1.0, "{name}: {r:?}");
         assert!(
@@ -261,7 +261,7 @@ fn every_shared_mesh_imports_gets_a_canal_and_fractures() {
     }
     for c in 0..2 {
         opts.component = Some(c);
-        let (b, r) = import_bone(&shared("llp26_tibia_fibula_l_mean.ply"), &opts)
+        let (b, r) = import_bone(&repo_bone("llp26_tibia_fibula_l_mean.ply"), &opts)
             .unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(r.components, 2);
         assert_eq!(b.meta.kind, [BoneKind::Tibia, BoneKind::Fibula][c]);
@@ -274,7 +274,7 @@ fn every_shared_mesh_imports_gets_a_canal_and_fractures() {
 #[test]
 fn several_components_without_a_choice_is_a_clear_error() {
     let e = import_bone(
-        &shared("llp26_tibia_fibula_l_mean.ply"),
+        &repo_bone("llp26_tibia_fibula_l_mean.ply"),
         &ImportOptions::default(),
     )
     .unwrap_err();
@@ -314,7 +314,7 @@ fn bone_specs_parse() {
         }
         s => panic!("{s:?}"),
     }
-    match parse_spec("../shared/bones/llp26_tibia_fibula_l_mean.ply:component=1:repair").unwrap() {
+    match parse_spec("bones/llp26_tibia_fibula_l_mean.ply:component=1:repair").unwrap() {
         BoneSpec::File { path, options } => {
             assert!(path.ends_with("llp26_tibia_fibula_l_mean.ply"));
             assert_eq!(options.component, Some(1));
@@ -358,7 +358,7 @@ fn tmp(dir: &Path, name: &str, mesh: &Mesh, format: Format) -> PathBuf {
 
 /// The opensim tibia, as a mesh to break in various ways.
 fn tibia() -> Mesh {
-    bonefrac::mesh::io::read_mesh(&shared("opensim_tibia_r.stl")).unwrap()
+    bonefrac::mesh::io::read_mesh(&repo_bone("opensim_tibia_r.stl")).unwrap()
 }
 
 #[test]
@@ -450,4 +450,72 @@ fn units_are_inferred_from_the_length() {
         r.length_mm
     );
     assert_eq!(b.meta.kind, BoneKind::Tibia);
+}
+
+// ---------------------------------------------------------------- embedded library
+
+/// The meshes embedded in the binary are the repository's `bones/` files, and
+/// every mesh entry of the embedded library builds the same bone as the same
+/// listing read from the disk (bytes in memory vs files through the folder base).
+#[test]
+fn embedded_library_matches_the_repository_files() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let names: Vec<&str> = bonefrac::bone::embedded_mesh_names().collect();
+    let on_disk: Vec<String> = std::fs::read_dir(dir.join("bones"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .filter(|n| n.ends_with(".stl") || n.ends_with(".ply") || n.ends_with(".obj"))
+        .collect();
+    assert_eq!(
+        names.len(),
+        on_disk.len(),
+        "embedded {names:?} vs bones/ {on_disk:?}"
+    );
+    for n in &names {
+        let bytes = std::fs::read(dir.join("bones").join(n)).unwrap();
+        assert_eq!(bonefrac::bone::embedded_mesh(n).unwrap(), &bytes[..], "{n}");
+    }
+    let embedded = Library::embedded();
+    let disk = Library::load(&dir.join("configs/bones.toml")).unwrap();
+    assert_eq!(embedded.entries, disk.entries);
+    let mut files = 0;
+    for e in embedded
+        .entries
+        .iter()
+        .filter(|e| e.spec.contains("../bones/"))
+    {
+        let a = resolve(&e.name, &embedded).unwrap_or_else(|err| panic!("{}: {err}", e.name));
+        let b = resolve(&e.name, &disk).unwrap_or_else(|err| panic!("{}: {err}", e.name));
+        assert_eq!(a.mesh.positions, b.mesh.positions, "{}", e.name);
+        assert_eq!(a.mesh.triangles, b.mesh.triangles, "{}", e.name);
+        assert_eq!(a.meta.kind, b.meta.kind);
+        files += 1;
+    }
+    assert!(files >= 9, "{files} mesh entries");
+}
+
+/// The installed binary needs no checkout: library names resolve from any
+/// folder, and a missing mesh is named once.
+#[test]
+fn library_bones_resolve_outside_the_checkout() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_bonefrac"))
+        .args(["bones", "inspect", "opensim_tibia_r"])
+        .current_dir(tmp.path())
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_bonefrac"))
+        .args(["bones", "inspect", "no_such_bone.stl"])
+        .current_dir(tmp.path())
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.matches("No such file or directory").count(), 1, "{err}");
+    assert!(err.contains("no_such_bone.stl"), "{err}");
 }

@@ -933,7 +933,7 @@ fn bones_and_types_are_drawn_by_weight() {
 #[test]
 fn procedural_and_imported_bones_run_end_to_end() {
     let d = scratch("library-bones");
-    let mesh = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/bones/opensim_tibia_r.stl");
+    let mesh = Path::new(env!("CARGO_MANIFEST_DIR")).join("bones/opensim_tibia_r.stl");
     let extra = format!(
         "[[bones]]\nspec = \"femur:female:left:seed=3:tris=30000\"\n[[bones]]\nspec = \"{}\"\n",
         mesh.display()

@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 fn shared_bones() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/bones")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("bones")
 }
 
 /// A closed, outward tetrahedron.

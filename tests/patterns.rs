@@ -7,7 +7,7 @@ use bonefrac::pattern::rules::{
 };
 use bonefrac::pattern::{
     AoType, Edge, Engine, Layer, Pattern, Region, Role, Rules, RulesError, SampleError,
-    TransverseParams, check_topology, classify, cli::check_pattern, measure, sample_transverse,
+    TransverseParams, check_topology, classify, measure, sample::check_pattern, sample_transverse,
 };
 use proptest::prelude::*;
 use rand::SeedableRng;

@@ -13,7 +13,7 @@ use super::canal::{
 };
 use super::sweep::{Ring, ring_points, round_segments, smooth_circular};
 use super::{Bone, BoneKind, BoneMeta, Centerline, ProfileSample, Side};
-use crate::mesh::io::{MeshIoError, read_mesh};
+use crate::mesh::io::{MeshIoError, parse_mesh, read_mesh};
 use crate::mesh::{
     CheckOptions, Label, Mesh, Problem, check_mesh, connected_components, signed_volume,
 };
@@ -606,6 +606,17 @@ fn detect_kind(
 /// Import one component of a mesh file as a hollow bone.
 pub fn import_bone(path: &Path, opts: &ImportOptions) -> Result<(Bone, ImportReport), ImportError> {
     let raw = read_mesh(path)?;
+    import_mesh(&raw, path, opts)
+}
+
+/// Import one component of a mesh file held in memory (format from `path`'s
+/// extension; `path` names it in messages and metadata).
+pub fn import_bone_bytes(
+    bytes: &[u8],
+    path: &Path,
+    opts: &ImportOptions,
+) -> Result<(Bone, ImportReport), ImportError> {
+    let raw = parse_mesh(bytes, path)?;
     import_mesh(&raw, path, opts)
 }
 

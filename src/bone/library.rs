@@ -10,7 +10,7 @@
 //!   `bones/x.stl:component=1:unit=cm:kind=tibia:side=left:repair:edge=1.5`;
 //! - a name listed in the library.
 
-use super::import::{ImportError, ImportOptions, Unit, import_bone};
+use super::import::{ImportError, ImportOptions, Unit, import_bone, import_bone_bytes};
 use super::procedural::{ProceduralError, ProceduralSpec, Resolution, procedural_bone};
 use super::{Bone, BoneKind, Sex, Side};
 use serde::{Deserialize, Serialize};
@@ -87,20 +87,30 @@ struct LibraryFile {
     bone: Vec<LibraryEntry>,
 }
 
-/// A bone library: named entries and the folder their relative paths start from.
+/// Where the relative mesh paths of a library's entries start.
+#[derive(Clone, Debug, PartialEq)]
+pub enum LibraryBase {
+    /// A folder on the disk (a listing read from a file: the file's folder).
+    Folder(PathBuf),
+    /// The embedded listing: its `../bones/NAME` paths are the meshes embedded
+    /// in the binary ([`super::embedded`]), whatever the current folder.
+    Embedded,
+}
+
+/// A bone library: named entries and where their relative paths start.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Library {
     /// The entries, in file order.
     pub entries: Vec<LibraryEntry>,
     /// Relative file paths in entries are taken from here.
-    pub base: PathBuf,
+    pub base: LibraryBase,
     /// Where the listing came from (a path or `<embedded configs/bones.toml>`).
     pub origin: String,
 }
 
 impl Library {
     /// Parse a listing; relative paths in it start at `base`.
-    pub fn parse(text: &str, base: &Path, origin: &str) -> Result<Library, BoneError> {
+    pub fn parse(text: &str, base: LibraryBase, origin: &str) -> Result<Library, BoneError> {
         let f: LibraryFile = toml::from_str(text).map_err(|e| BoneError::Library {
             path: origin.into(),
             detail: e.to_string(),
@@ -122,7 +132,7 @@ impl Library {
         }
         Ok(Library {
             entries: f.bone,
-            base: base.to_path_buf(),
+            base,
             origin: origin.to_string(),
         })
     }
@@ -135,19 +145,19 @@ impl Library {
         })?;
         Library::parse(
             &text,
-            path.parent().unwrap_or(Path::new(".")),
+            LibraryBase::Folder(path.parent().unwrap_or(Path::new(".")).to_path_buf()),
             &path.display().to_string(),
         )
     }
 
-    /// The embedded listing; its relative paths start at `configs/` under the current folder.
+    /// The embedded listing; its mesh files are the embedded `bones/` meshes.
     pub fn embedded() -> Library {
         Library::parse(
             EMBEDDED_LIBRARY,
-            Path::new("configs"),
+            LibraryBase::Embedded,
             "<embedded configs/bones.toml>",
         )
-        .expect("the embedded library parses")
+        .expect("the embedded library parses (tested)")
     }
 
     /// The entry called `name`.
@@ -296,12 +306,28 @@ fn resolve_depth(spec: &str, library: &Library, depth: usize) -> Result<Bone, Bo
             source,
         }),
         BoneSpec::File { path, options } => {
-            let path = if depth > 0 && path.is_relative() {
-                library.base.join(path)
-            } else {
-                path
-            };
-            Ok(import_bone(&path, &options)?.0)
+            if depth == 0 || path.is_absolute() {
+                return Ok(import_bone(&path, &options)?.0);
+            }
+            match &library.base {
+                LibraryBase::Folder(base) => Ok(import_bone(&base.join(path), &options)?.0),
+                LibraryBase::Embedded => {
+                    let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
+                    let bytes =
+                        super::embedded::embedded_mesh(name).ok_or_else(|| BoneError::Spec {
+                            spec: spec.to_string(),
+                            detail: format!(
+                                "{} is not among the meshes embedded from bones/ ({})",
+                                path.display(),
+                                super::embedded::embedded_mesh_names()
+                                    .collect::<Vec<_>>()
+                                    .join(", ")
+                            ),
+                        })?;
+                    let shown = Path::new("bones").join(name);
+                    Ok(import_bone_bytes(bytes, &shown, &options)?.0)
+                }
+            }
         }
         BoneSpec::Named(name) => {
             let Some(e) = library.get(&name) else {

@@ -5,20 +5,25 @@
 pub mod anthropometry;
 pub mod canal;
 mod centerline;
-pub mod cli;
+mod embedded;
 pub mod import;
 pub mod library;
 pub mod picture;
 pub mod procedural;
 mod shaft;
+mod summary;
 mod sweep;
 
 pub use canal::{CanalOptions, thinnest_wall};
 pub use centerline::{AxialCoord, Centerline, Locator};
-pub use import::{ImportError, ImportOptions, ImportReport, Unit, import_all, import_bone};
-pub use library::{BoneError, BoneSpec, Library, parse_spec, resolve};
+pub use embedded::{embedded_mesh, embedded_mesh_names};
+pub use import::{
+    ImportError, ImportOptions, ImportReport, Unit, import_all, import_bone, import_bone_bytes,
+};
+pub use library::{BoneError, BoneSpec, Library, LibraryBase, parse_spec, resolve};
 pub use procedural::{ProceduralError, ProceduralSpec, Resolution, procedural_bone};
 pub use shaft::{ShaftError, ShaftParams, shaft_bone};
+pub use summary::{BoneSummary, Checks, Midshaft, Triangles, midshaft_diameters, summarize};
 
 /// Check shaft parameters without building the bone.
 pub fn shaft_bone_check(p: &ShaftParams) -> Result<(), ShaftError> {

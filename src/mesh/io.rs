@@ -51,7 +51,7 @@ impl Format {
 #[derive(Debug, thiserror::Error)]
 pub enum MeshIoError {
     /// The file could not be opened, read or written.
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Io {
         /// The file.
         path: PathBuf,
@@ -87,14 +87,23 @@ fn parse_err(path: &Path, line: Option<usize>, detail: impl Into<String>) -> Mes
 /// Read a mesh, choosing the format by extension. Indices, finiteness and
 /// face counts are checked; topology is not (see `check_mesh`).
 pub fn read_mesh(path: &Path) -> Result<Mesh, MeshIoError> {
-    let format = Format::from_path(path).ok_or_else(|| MeshIoError::UnknownFormat {
+    Format::from_path(path).ok_or_else(|| MeshIoError::UnknownFormat {
         path: path.to_path_buf(),
     })?;
     let bytes = std::fs::read(path).map_err(|source| MeshIoError::Io {
         path: path.to_path_buf(),
         source,
     })?;
-    let mesh = read_mesh_bytes(&bytes, format, path)?;
+    parse_mesh(&bytes, path)
+}
+
+/// Parse a mesh file's bytes, the format chosen by `path`'s extension, with
+/// the checks of [`read_mesh`]; `path` names it in messages.
+pub fn parse_mesh(bytes: &[u8], path: &Path) -> Result<Mesh, MeshIoError> {
+    let format = Format::from_path(path).ok_or_else(|| MeshIoError::UnknownFormat {
+        path: path.to_path_buf(),
+    })?;
+    let mesh = read_mesh_bytes(bytes, format, path)?;
     mesh.validate_buffers()
         .map_err(|d| parse_err(path, None, d))?;
     if mesh.triangles.is_empty() {

@@ -11,7 +11,6 @@
 
 mod a3;
 pub mod classify;
-pub mod cli;
 mod geom;
 pub mod rules;
 pub mod sample;

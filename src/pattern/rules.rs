@@ -624,6 +624,17 @@ impl Rules {
         )
     }
 
+    /// The one rule-table resolution of every command and config: the tables
+    /// in `dir` when one is given (`--rules DIR`, `dataset.rules`), else the
+    /// embedded tables — never a `forensic_rules/` that happens to be in the
+    /// working directory.
+    pub fn resolve(dir: Option<&Path>) -> Result<Rules, RulesError> {
+        match dir {
+            Some(d) => Rules::load(d),
+            None => Rules::embedded(),
+        }
+    }
+
     /// Load `sampling.csv`, `validation.csv` and `frequencies.csv` from a folder.
     pub fn load(dir: &Path) -> Result<Rules, RulesError> {
         let mut texts = Vec::with_capacity(3);

@@ -692,3 +692,9 @@ impl Builder {
         }
     }
 }
+
+/// Validate and classify a pattern (the manual-pattern route) against the
+/// rules of `bone` and the type it was drawn as.
+pub fn check_pattern(rules: &Rules, bone: BoneKind, p: &Pattern) -> Result<Report, SampleError> {
+    Ok(Engine::new(rules, bone, p.ao_type)?.evaluate(p))
+}

@@ -1,11 +1,12 @@
 //! Pattern-only runs for the command line: `bonefrac patterns sample|report|check`
 //! and `bonefrac rules check`. The binary only parses and dispatches here.
 
-use super::rules::{MEASURES, Rules, RulesError};
-use super::sample::{Engine, Report, SampleError};
-use super::validate::measure_values;
-use super::{AoType, Pattern, Zone, full_code, pattern_svg};
-use crate::bone::BoneKind;
+use bonefrac::bone::BoneKind;
+use bonefrac::pattern::rules::{MEASURES, Rules, RulesError};
+use bonefrac::pattern::sample::{Engine, SampleError, check_pattern};
+use bonefrac::pattern::validate::measure_values;
+use bonefrac::pattern::{AoType, Pattern, Zone, full_code, pattern_svg};
+use bonefrac::seeds::{attempt_rng, case_seed};
 use rand::SeedableRng;
 use rand_pcg::Pcg64;
 use std::collections::BTreeMap;
@@ -139,17 +140,6 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> CliError + '_ {
     }
 }
 
-/// Load the rules from `dir`, or `forensic_rules/` when present, or the embedded tables.
-pub fn load_rules(dir: Option<&Path>) -> Result<Rules, RulesError> {
-    match dir {
-        Some(d) => Rules::load(d),
-        None if Path::new("forensic_rules/sampling.csv").exists() => {
-            Rules::load(Path::new("forensic_rules"))
-        }
-        None => Rules::embedded(),
-    }
-}
-
 fn parse_bone(s: &str) -> Result<BoneKind, CliError> {
     BoneKind::parse(s).ok_or_else(|| {
         CliError::Arg(format!(
@@ -164,17 +154,6 @@ fn parse_type(s: &str) -> Result<AoType, CliError> {
             "'{s}' is not a diaphyseal AO/OTA type (A1 A2 A3 B2 B3 C2 C3, or Müller B1 C1)"
         ))
     })
-}
-
-/// The seed of case `index` in a run: a SplitMix64 hash of both.
-pub fn case_seed(run: u64, index: u64) -> u64 {
-    let mut z = run
-        ^ index
-            .wrapping_mul(0x9E37_79B9_7F4A_7C15)
-            .wrapping_add(0x632B_E59B_D9B4_E019);
-    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-    z ^ (z >> 31)
 }
 
 fn write(path: &Path, bytes: &[u8]) -> Result<(), CliError> {
@@ -213,7 +192,7 @@ pub fn run_patterns(cmd: PatternsCommand) -> Result<ExitCode, CliError> {
             radius_mm,
             no_svg,
         } => {
-            let rules = load_rules(rules.as_deref())?;
+            let rules = Rules::resolve(rules.as_deref())?;
             let (ao, bone) = (parse_type(&ao)?, parse_bone(&bone)?);
             let engine = Engine::new(&rules, bone, ao)?;
             let radius = radius_mm.unwrap_or(engine.radius_mm);
@@ -240,7 +219,7 @@ pub fn run_patterns(cmd: PatternsCommand) -> Result<ExitCode, CliError> {
             let mut failed = 0usize;
             for i in 0..n {
                 let s = case_seed(seed, i as u64);
-                let mut rng = Pcg64::seed_from_u64(s);
+                let mut rng = attempt_rng(s, 0);
                 match engine.sample_valid(&mut rng, max_attempts) {
                     Ok((p, r)) => {
                         let stem = out.join(format!("pattern_{i:05}"));
@@ -315,7 +294,7 @@ pub fn run_patterns(cmd: PatternsCommand) -> Result<ExitCode, CliError> {
             rules,
             max_attempts,
         } => {
-            let rules = load_rules(rules.as_deref())?;
+            let rules = Rules::resolve(rules.as_deref())?;
             let bones: Vec<BoneKind> = if bone == "all" {
                 BoneKind::ALL.to_vec()
             } else {
@@ -336,7 +315,7 @@ pub fn run_patterns(cmd: PatternsCommand) -> Result<ExitCode, CliError> {
             Ok(ExitCode::SUCCESS)
         }
         PatternsCommand::Check { file, bone, rules } => {
-            let rules = load_rules(rules.as_deref())?;
+            let rules = Rules::resolve(rules.as_deref())?;
             let text = std::fs::read_to_string(&file).map_err(io(&file))?;
             let p: Pattern = serde_json::from_str(&text).map_err(|source| CliError::Json {
                 path: file.clone(),
@@ -373,12 +352,6 @@ pub fn run_patterns(cmd: PatternsCommand) -> Result<ExitCode, CliError> {
             }
         }
     }
-}
-
-/// Validate and classify a pattern (the manual-pattern route) against the
-/// rules of `bone` and the type it was drawn as.
-pub fn check_pattern(rules: &Rules, bone: BoneKind, p: &Pattern) -> Result<Report, SampleError> {
-    Ok(Engine::new(rules, bone, p.ao_type)?.evaluate(p))
 }
 
 /// Run a `rules` subcommand.

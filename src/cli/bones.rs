@@ -1,13 +1,13 @@
 //! `bonefrac bones …`: list, inspect, import and export bones.
 
-use super::import::{ImportOptions, Unit, import_all, import_bone};
-use super::library::{Library, resolve};
-use super::picture::{bone_png, bone_svg, plane_section};
-use super::{Bone, BoneKind, Side, thinnest_wall};
-use crate::fsutil::write_atomic;
-use crate::mesh::io::ply_bytes;
-use crate::mesh::{Label, check_solid};
 use anyhow::{Context, Result, bail};
+use bonefrac::bone::import::{ImportOptions, Unit, import_all, import_bone};
+use bonefrac::bone::library::{Library, resolve};
+use bonefrac::bone::picture::{bone_png, bone_svg};
+use bonefrac::bone::{Bone, BoneKind, BoneSummary, Side, summarize};
+use bonefrac::fsutil::write_atomic;
+use bonefrac::mesh::check_solid;
+use bonefrac::mesh::io::ply_bytes;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -83,116 +83,49 @@ fn library(path: Option<&Path>) -> Result<Library> {
     })
 }
 
-/// Midshaft AP and ML extents of the outer shell in the normal plane, mm.
-pub fn midshaft_diameters(bone: &Bone) -> (f64, f64) {
-    let v = 0.5 * (bone.diaphysis[0] + bone.diaphysis[1]);
-    let (c, t, a, b) = bone.centerline.frame_at(v);
-    let segs = plane_section(bone, Label::OuterCortex, c, t);
-    let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
-    for p in segs.iter().flatten() {
-        let (x, y) = ((*p - c).dot(a), (*p - c).dot(b));
-        x0 = x0.min(x);
-        x1 = x1.max(x);
-        y0 = y0.min(y);
-        y1 = y1.max(y);
-    }
-    (x1 - x0, y1 - y0)
-}
-
-/// A summary of a bone for `inspect`.
-pub fn inspect_json(bone: &Bone) -> serde_json::Value {
-    let v = 0.5 * (bone.diaphysis[0] + bone.diaphysis[1]);
-    let p = bone.profile_at(v);
-    let (ap, ml) = midshaft_diameters(bone);
-    let outer = bone
-        .mesh
-        .labels
-        .iter()
-        .filter(|l| **l == Label::OuterCortex)
-        .count();
-    let canal = bone
-        .mesh
-        .labels
-        .iter()
-        .filter(|l| **l == Label::Canal)
-        .count();
-    let check = check_solid(&bone.mesh);
-    let (wall, _) = thinnest_wall(&bone.mesh, 2.0 * super::canal::WALL_SEARCH_MM);
-    let (lo, hi) = bone.mesh.bounding_box().unwrap_or_default();
-    serde_json::json!({
-        "id": bone.meta.id,
-        "kind": bone.meta.kind.name(),
-        "ao_segment": bone.meta.kind.ao_segment(),
-        "side": bone.meta.side,
-        "sex": bone.meta.sex,
-        "source": bone.meta.source,
-        "licence": bone.meta.licence,
-        "params": bone.meta.params.iter().map(|(k, v)| (k.clone(), serde_json::json!(v))).collect::<serde_json::Map<_, _>>(),
-        "centerline_length_mm": bone.centerline.length(),
-        "bounding_box_mm": [hi.x - lo.x, hi.y - lo.y, hi.z - lo.z],
-        "midshaft": { "v_mm": v, "R_mm": p.radius, "t_mm": p.thickness, "ap_diameter_mm": ap, "ml_diameter_mm": ml },
-        "diaphysis_mm": bone.diaphysis,
-        "triangles": { "total": bone.mesh.face_count(), "outer": outer, "canal": canal, "vertices": bone.mesh.vertex_count() },
-        "checks": {
-            "solid": check.as_ref().map(|_| "ok".to_string()).unwrap_or_else(|e| e.to_string()),
-            "volume_mm3": check.as_ref().map(|r| r.volume).unwrap_or(f64::NAN),
-            "components": check.as_ref().map(|r| r.components).unwrap_or(0),
-            "thinnest_wall_mm": wall,
-        },
-    })
-}
-
-fn print_inspect(j: &serde_json::Value) {
-    let g = |p: &str| j.pointer(p).cloned().unwrap_or_default();
-    let f = |p: &str| g(p).as_f64().unwrap_or(f64::NAN);
+fn print_inspect(s: &BoneSummary) {
+    let opt = |v: Option<String>| v.unwrap_or_else(|| "null".into());
     println!(
         "{} — {} (AO {}), side {}, sex {}",
-        g("/id").as_str().unwrap_or(""),
-        g("/kind").as_str().unwrap_or(""),
-        g("/ao_segment").as_str().unwrap_or(""),
-        g("/side"),
-        g("/sex")
+        s.id,
+        s.kind.name(),
+        s.ao_segment,
+        format!("{:?}", s.side).to_lowercase(),
+        opt(s.sex.map(|x| format!("{x:?}").to_lowercase()))
     );
-    println!("  source   {}", g("/source").as_str().unwrap_or(""));
-    println!("  licence  {}", g("/licence").as_str().unwrap_or(""));
-    if let Some(m) = g("/params").as_object() {
-        let s: Vec<String> = m
+    println!("  source   {}", s.source);
+    println!("  licence  {}", s.licence);
+    if !s.params.is_empty() {
+        let p: Vec<String> = s
+            .params
             .iter()
-            .map(|(k, v)| format!("{k} {:.2}", v.as_f64().unwrap_or(f64::NAN)))
+            .map(|(k, v)| format!("{k} {v:.2}"))
             .collect();
-        println!("  params   {}", s.join(", "));
+        println!("  params   {}", p.join(", "));
     }
+    let [bx, by, bz] = s.bounding_box_mm;
     println!(
-        "  centerline {:.1} mm; bounding box {}",
-        f("/centerline_length_mm"),
-        g("/bounding_box_mm")
+        "  centerline {:.1} mm; bounding box {bx:.1} × {by:.1} × {bz:.1} mm",
+        s.centerline_length_mm
     );
+    let m = &s.midshaft;
     println!(
         "  midshaft v = {:.1} mm: R = {:.2} mm, t = {:.2} mm, AP {:.2} mm, ML {:.2} mm",
-        f("/midshaft/v_mm"),
-        f("/midshaft/R_mm"),
-        f("/midshaft/t_mm"),
-        f("/midshaft/ap_diameter_mm"),
-        f("/midshaft/ml_diameter_mm")
+        m.v_mm, m.r_mm, m.t_mm, m.ap_diameter_mm, m.ml_diameter_mm
     );
     println!(
         "  diaphysis {:.1}..{:.1} mm",
-        f("/diaphysis_mm/0"),
-        f("/diaphysis_mm/1")
+        s.diaphysis_mm[0], s.diaphysis_mm[1]
     );
+    let t = &s.triangles;
     println!(
         "  triangles {} (outer {}, canal {}), vertices {}",
-        g("/triangles/total"),
-        g("/triangles/outer"),
-        g("/triangles/canal"),
-        g("/triangles/vertices")
+        t.total, t.outer, t.canal, t.vertices
     );
+    let c = &s.checks;
     println!(
         "  checks: solid {}, {} components, volume {:.0} mm³, thinnest wall {:.2} mm",
-        g("/checks/solid").as_str().unwrap_or(""),
-        g("/checks/components"),
-        f("/checks/volume_mm3"),
-        f("/checks/thinnest_wall_mm")
+        c.solid, c.components, c.volume_mm3, c.thinnest_wall_mm
     );
 }
 
@@ -242,19 +175,17 @@ pub fn run(cmd: BonesCommand) -> Result<ExitCode> {
         } => {
             let lib = library(lib.as_deref())?;
             let b = resolve(&bone, &lib)?;
-            let j = inspect_json(&b);
+            let summary = summarize(&b);
             if json {
-                println!("{}", serde_json::to_string_pretty(&j)?);
+                println!("{}", serde_json::to_string_pretty(&summary)?);
             } else {
-                print_inspect(&j);
+                print_inspect(&summary);
             }
-            Ok(
-                if j.pointer("/checks/solid").and_then(|s| s.as_str()) == Some("ok") {
-                    ExitCode::SUCCESS
-                } else {
-                    ExitCode::from(1)
-                },
-            )
+            Ok(if summary.is_solid() {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(1)
+            })
         }
         BonesCommand::Import {
             file,
