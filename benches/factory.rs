@@ -16,7 +16,7 @@
 //! wall time splits into plan, cases and finalize.
 
 use bonefrac::config::Config;
-use bonefrac::pipeline::{GenerateOptions, NoProgress, generate};
+use bonefrac::dataset::{GenerateOptions, NoProgress, generate};
 use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
 use std::path::Path;
 
@@ -32,8 +32,8 @@ fn config(formats: &str, cases: u32) -> Config {
 name = "bench"
 cases = {cases}
 seed = 3
-[bone]
-target_triangles = 100000
+[[bones]]
+spec = "femur:male:right:mean:tris=100000"
 [output]
 formats = [{formats}]
 intact = true

@@ -2,7 +2,7 @@
 //! patterns per type, and the outcome of `fracture` for each.
 //! `cargo run --example cut_types [seeds]`
 
-use bonefrac::bone::{ShaftParams, shaft_bone};
+use bonefrac::fixtures::{ShaftParams, shaft_bone};
 use bonefrac::fracture::{FractureOptions, Placement, fracture};
 use bonefrac::pattern::{AoType, Engine, Rules};
 use rand::SeedableRng;

@@ -1,8 +1,8 @@
 //! Run the A3 bench case many times, for a profiler:
 //! `cargo run --release --example profile_fracture -- 335000 50 [TYPE]`.
-use bonefrac::bone::{ShaftParams, shaft_bone};
+use bonefrac::fixtures::{ShaftParams, shaft_bone};
+use bonefrac::fixtures::{TransverseParams, sample_transverse};
 use bonefrac::fracture::{FractureOptions, Placement, PreparedBone};
-use bonefrac::pattern::{TransverseParams, sample_transverse};
 use rand::SeedableRng;
 
 fn main() {

@@ -3,10 +3,9 @@
 //! Every field has a default; unknown keys and bad values are errors that
 //! name the file, line and column.
 
-use crate::bone::ShaftParams;
 use crate::fracture::FractureOptions;
 use crate::mesh::io::Format;
-use crate::pattern::{AoType, TransverseParams};
+use crate::pattern::AoType;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -19,12 +18,9 @@ pub const EMBEDDED_DEFAULT: &str = include_str!("../configs/quickstart.toml");
 pub struct Config {
     /// Name, output folder, size and seed.
     pub dataset: DatasetConfig,
-    /// The procedural shaft every bone spec is built from (and the only bone when `bones` is empty).
-    #[serde(default)]
-    pub bone: ShaftParams,
     /// Bones to draw from, with weights (`[[bones]] spec = "femur", weight = 1.0`).
-    /// Default value: empty, meaning the `[bone]` section alone.
-    #[serde(default)]
+    /// Default value: one procedural femur (`femur`).
+    #[serde(default = "default_bones")]
     pub bones: Vec<BoneEntry>,
     /// Which fracture types to sample, and their sampler parameters.
     #[serde(default)]
@@ -98,7 +94,7 @@ impl Default for SplitConfig {
 #[serde(deny_unknown_fields)]
 pub struct BoneEntry {
     /// What bone: a procedural kind (`femur`, `tibia`, …). Resolved by
-    /// `pipeline::resolve_bone`.
+    /// `dataset::resolve_bone`.
     pub spec: String,
     /// Relative weight of this bone among `bones`. Unitless. Default value: 1.
     #[serde(default = "default_weight")]
@@ -107,6 +103,13 @@ pub struct BoneEntry {
 
 fn default_weight() -> f64 {
     1.0
+}
+
+fn default_bones() -> Vec<BoneEntry> {
+    vec![BoneEntry {
+        spec: "femur".into(),
+        weight: 1.0,
+    }]
 }
 
 /// An AO/OTA type in the type mix: a bare code (`"A3"`, weight 1) or `{ type = "A3", weight = 2 }`.
@@ -164,20 +167,11 @@ pub struct PatternConfig {
     /// Empty: each bone's type frequencies from the rule tables (`frequencies.csv`).
     /// Default value: `[]` (the tables).
     pub types: Vec<TypeEntry>,
-    /// Which sampler draws the patterns. Default value: `rules` (every
-    /// AO/OTA type from the rule tables, with the tables' zone frequencies).
-    pub sampler: SamplerKind,
-    /// Parameters of the legacy A3 transverse sampler (`sampler = "transverse"`).
-    pub transverse: TransverseParams,
-    /// Fracture centre range as a share of the diaphysis, from its proximal end. Default value: [0.2, 0.8].
-    pub centre_range: [f64; 2],
     /// Zone mix: relative weights of the proximal, middle and distal third of
     /// the diaphysis. When set, each case draws a third by weight and its
     /// fracture centre uniformly within that third (clamped so the pattern and
-    /// its margin fit in the diaphysis); `centre_range` is then not used.
-    /// Default value: none (uniform over `centre_range`). The per-bone zone
-    /// frequencies of the rule tables (`forensic_rules/frequencies.csv`) will
-    /// be the default later; this config key will then override them.
+    /// its margin fit in the diaphysis). Default value: none (the per-bone
+    /// zone frequencies of the rule tables, `forensic_rules/frequencies.csv`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub zones: Option<ZoneWeights>,
 }
@@ -294,9 +288,6 @@ impl Default for PatternConfig {
     fn default() -> Self {
         PatternConfig {
             types: Vec::new(),
-            sampler: SamplerKind::Rules,
-            transverse: TransverseParams::default(),
-            centre_range: [0.2, 0.8],
             zones: None,
         }
     }
@@ -338,16 +329,6 @@ impl Default for OutputConfig {
             fsync: false,
         }
     }
-}
-
-/// Which sampler draws a run's patterns.
-#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
-#[serde(rename_all = "snake_case")]
-pub enum SamplerKind {
-    /// The forensic pattern engine: every type, from the rule tables (`dataset.rules`, or the embedded tables).
-    Rules,
-    /// The first A3 sampler, parameterised by `[patterns.transverse]` (A3 only).
-    Transverse,
 }
 
 /// A configuration could not be read or is invalid.
@@ -397,6 +378,7 @@ impl Config {
 
     /// Parse and validate TOML text; `path` names it in messages.
     pub fn parse(text: &str, path: &Path) -> Result<Config, ConfigError> {
+        reject_removed_keys(text, path)?;
         let cfg: Config = toml::from_str(text).map_err(|e| {
             let (line, column) = e
                 .span()
@@ -441,12 +423,6 @@ impl Config {
         if self.dataset.max_attempts == 0 {
             return Err(bad("dataset.max_attempts", "must be at least 1".into()));
         }
-        if self.patterns.types.is_empty() && self.patterns.sampler == SamplerKind::Transverse {
-            return Err(bad(
-                "patterns.types",
-                "the transverse sampler needs types = [\"A3\"]; an empty list means the rule tables' type frequencies".into(),
-            ));
-        }
         for entry in &self.patterns.types {
             let t = entry.code();
             let w = entry.weight();
@@ -456,32 +432,12 @@ impl Config {
                     format!("type {t}: weight {w} must be positive"),
                 ));
             }
-            match AoType::parse(t) {
-                Some(AoType::A3) => {}
-                Some(other) if self.patterns.sampler == SamplerKind::Transverse => {
-                    return Err(bad(
-                        "patterns.types",
-                        format!(
-                            "type {} needs sampler = \"rules\"; the transverse sampler draws A3 only",
-                            other.code()
-                        ),
-                    ));
-                }
-                Some(_) => {}
-                None => {
-                    return Err(bad(
-                        "patterns.types",
-                        format!("'{t}' is not an AO/OTA diaphyseal type (A1..C3)"),
-                    ));
-                }
+            if AoType::parse(t).is_none() {
+                return Err(bad(
+                    "patterns.types",
+                    format!("'{t}' is not an AO/OTA diaphyseal type (A1..C3)"),
+                ));
             }
-        }
-        let [a, b] = self.patterns.centre_range;
-        if !(0.0..=1.0).contains(&a) || !(0.0..=1.0).contains(&b) || a > b {
-            return Err(bad(
-                "patterns.centre_range",
-                format!("[{a}, {b}] must be within [0, 1] and increasing"),
-            ));
         }
         if let Some(z) = &self.patterns.zones {
             let w = z.weights();
@@ -494,37 +450,6 @@ impl Config {
                     ),
                 ));
             }
-        }
-        let t = &self.patterns.transverse;
-        if !(t.max_angle_deg > 0.0 && t.max_angle_deg < 30.0) {
-            return Err(bad(
-                "patterns.transverse.max_angle_deg",
-                format!("{} must be in (0, 30) degrees for A3", t.max_angle_deg),
-            ));
-        }
-        if !(t.inner_radius_ratio > 0.0 && t.inner_radius_ratio < 1.0) {
-            return Err(bad(
-                "patterns.transverse.inner_radius_ratio",
-                format!("{} must be in (0, 1)", t.inner_radius_ratio),
-            ));
-        }
-        for (f, v) in [
-            ("waviness_sd", t.waviness_sd),
-            ("jag_sd", t.jag_sd),
-            ("max_bevel", t.max_bevel),
-        ] {
-            if !(v.is_finite() && (0.0..=2.0).contains(&v)) {
-                return Err(bad(
-                    &format!("patterns.transverse.{f}"),
-                    format!("{v} must be in [0, 2] R"),
-                ));
-            }
-        }
-        if !(8..=100_000).contains(&t.points) {
-            return Err(bad(
-                "patterns.transverse.points",
-                format!("{} must be in 8..=100000", t.points),
-            ));
         }
         let p = &self.fracture.perturbation;
         if !(p
@@ -557,34 +482,40 @@ impl Config {
                 "list at least one of \"ply\", \"obj\", \"stl\", \"glb\"".into(),
             ));
         }
-        crate::bone::shaft_bone_check(&self.bone).map_err(|e| bad("bone", e.to_string()))?;
+        if self.bones.is_empty() {
+            return Err(bad(
+                "bones",
+                "list at least one bone ([[bones]] spec = \"femur\")".into(),
+            ));
+        }
         for (i, b) in self.bones.iter().enumerate() {
             let field = format!("bones[{i}]");
             if !(b.weight.is_finite() && b.weight > 0.0) {
                 return Err(bad(&field, format!("weight {} must be positive", b.weight)));
             }
-            let shaft = b.spec == "shaft"
-                || b.spec
-                    .strip_prefix("shaft:")
-                    .is_some_and(|k| crate::bone::BoneKind::parse(k).is_some());
-            if !shaft {
-                let parsed = crate::bone::parse_spec(&b.spec).map_err(|e| {
-                    bad(
+            if b.spec == "shaft" || b.spec.starts_with("shaft:") {
+                return Err(bad(
+                    &field,
+                    format!(
+                        "spec '{}': the first-generation swept shaft was removed; use a procedural bone \
+                         (e.g. \"{}:tris=60000\", sizes from population statistics)",
+                        b.spec,
+                        b.spec.strip_prefix("shaft:").unwrap_or("femur")
+                    ),
+                ));
+            }
+            let parsed =
+                crate::bone::parse_spec(&b.spec).map_err(|e| bad(&field, e.to_string()))?;
+            if let crate::bone::BoneSpec::Named(name) = parsed {
+                if crate::bone::Library::embedded().get(&name).is_none() {
+                    return Err(bad(
                         &field,
-                        format!("{e} (or shaft / shaft:KIND for the [bone] section's shaft)"),
-                    )
-                })?;
-                if let crate::bone::BoneSpec::Named(name) = parsed {
-                    if crate::bone::Library::embedded().get(&name).is_none() {
-                        return Err(bad(
-                            &field,
-                            format!(
-                                "spec '{}' is not a bone kind (femur, tibia, fibula, humerus, radius, ulna), a mesh file, \
-                                 a name in configs/bones.toml, or shaft / shaft:KIND",
-                                b.spec
-                            ),
-                        ));
-                    }
+                        format!(
+                            "spec '{}' is not a bone kind (femur, tibia, fibula, humerus, radius, ulna), a mesh file \
+                             or a name in configs/bones.toml",
+                            b.spec
+                        ),
+                    ));
                 }
             }
         }
@@ -642,4 +573,74 @@ impl Config {
             .clone()
             .unwrap_or_else(|| PathBuf::from("outputs").join(&self.dataset.name))
     }
+}
+
+/// Keys of earlier versions and what replaced them: (table, key, header or
+/// assignment to find its line, message).
+const REMOVED_KEYS: &[(&str, &str, &str, &str)] = &[
+    (
+        "",
+        "bone",
+        "[bone]",
+        "the [bone] section (the first-generation swept shaft) was removed: list the bones in \
+         [[bones]] entries, e.g. spec = \"femur:tris=60000\" (a procedural femur from population \
+         statistics; `bonefrac bones list` shows every kind and library name)",
+    ),
+    (
+        "patterns",
+        "sampler",
+        "sampler",
+        "patterns.sampler was removed: every pattern comes from the rule tables (the legacy \
+         \"transverse\" sampler is gone; patterns.types = [\"A3\"] draws transverse fractures)",
+    ),
+    (
+        "patterns",
+        "transverse",
+        "[patterns.transverse]",
+        "[patterns.transverse] (the legacy A3 sampler) was removed: A3 patterns come from the rule \
+         tables (forensic_rules/sampling.csv), with patterns.types = [\"A3\"]",
+    ),
+    (
+        "patterns",
+        "centre_range",
+        "centre_range",
+        "patterns.centre_range was removed: the fracture centre's zone comes from the rule tables' \
+         zone frequencies, or from patterns.zones = { proximal = .., middle = .., distal = .. }",
+    ),
+];
+
+/// A config that names a removed key gets an error saying what replaced it,
+/// at the key's line.
+fn reject_removed_keys(text: &str, path: &Path) -> Result<(), ConfigError> {
+    let Ok(table) = toml::from_str::<toml::Table>(text) else {
+        return Ok(()); // the typed parse reports syntax errors with their position
+    };
+    for (section, key, marker, message) in REMOVED_KEYS {
+        let holder = if section.is_empty() {
+            Some(&table)
+        } else {
+            table.get(*section).and_then(|v| v.as_table())
+        };
+        if holder.is_some_and(|t| t.contains_key(*key)) {
+            let line = text
+                .lines()
+                .position(|l| {
+                    let l = l.trim_start();
+                    if marker.starts_with('[') {
+                        l.starts_with(marker)
+                    } else {
+                        l.strip_prefix(marker)
+                            .is_some_and(|r| r.trim_start().starts_with('='))
+                    }
+                })
+                .map_or(1, |i| i + 1);
+            return Err(ConfigError::Parse {
+                path: path.to_path_buf(),
+                line,
+                column: 1,
+                message: (*message).to_string(),
+            });
+        }
+    }
+    Ok(())
 }

@@ -5,7 +5,7 @@
 //! hollow bone ([`bone`]), cuts the outer and the canal shell along the
 //! pattern and closes the fracture surfaces between them ([`fracture`]), and
 //! writes one watertight, labelled mesh per fragment with a Parquet manifest
-//! ([`export`], driven by [`pipeline`] from a TOML [`config`]).
+//! ([`export`], driven by [`dataset`] from a TOML [`config`]).
 //!
 //! Every stage is a pure function from plain data to plain data with its own
 //! error type; only the bone library, the export and the CLI touch the disk.
@@ -13,14 +13,14 @@
 
 pub mod bone;
 pub mod config;
+pub mod dataset;
 pub mod displace;
 pub mod export;
+pub mod fixtures;
 pub mod fracture;
 pub mod fsutil;
-pub mod journal;
 pub mod manual;
 pub mod mesh;
 pub mod pattern;
-pub mod pipeline;
 pub mod seeds;
 pub mod stats;

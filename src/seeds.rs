@@ -34,3 +34,18 @@ pub(crate) const SPLIT_STREAM: u64 = u64::MAX - 1;
 pub(crate) const DISPLACE_STREAM: u64 = u64::MAX - 2;
 /// Stream indices of the point clouds count down from here, one per fragment.
 pub(crate) const POINTS_STREAM: u64 = u64::MAX - 16;
+
+/// The index drawn from `weights` (relative, ≥ 0) by `u` uniform in [0, 1):
+/// the first index whose running sum exceeds `u` × the total.
+pub(crate) fn weighted_index(weights: impl Iterator<Item = f64> + Clone, u: f64) -> usize {
+    let total: f64 = weights.clone().sum();
+    let mut acc = 0.0;
+    let n = weights.clone().count();
+    for (i, w) in weights.enumerate() {
+        acc += w;
+        if u * total < acc {
+            return i;
+        }
+    }
+    n.saturating_sub(1)
+}

@@ -4,9 +4,9 @@
 use bonefrac::bone::{
     Bone, BoneKind, ProceduralSpec, Resolution, Sex, Side, procedural_bone, thinnest_wall,
 };
+use bonefrac::fixtures::{TransverseParams, sample_transverse};
 use bonefrac::fracture::{FractureOptions, Placement, fracture};
 use bonefrac::mesh::{Label, check_solid};
-use bonefrac::pattern::{TransverseParams, sample_transverse};
 use glam::DVec3;
 use rand::SeedableRng;
 

@@ -4,8 +4,8 @@
 //! errors, and the manifests read back.
 
 use bonefrac::config::Config;
+use bonefrac::dataset::journal::read_journal;
 use bonefrac::export::{CaseRecord, read_parquet_rows};
-use bonefrac::journal::read_journal;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
@@ -20,7 +20,7 @@ fn scratch(name: &str) -> PathBuf {
     d
 }
 
-/// A small, quick config: `cases` cases on a coarse femur shaft; `extra` is appended.
+/// A small, quick config: `cases` cases on a coarse procedural femur; `extra` is appended.
 fn write_config(dir: &Path, cases: u32, extra: &str) -> PathBuf {
     let text = format!(
         r#"[dataset]
@@ -28,8 +28,8 @@ name = "test"
 cases = {cases}
 seed = 11
 
-[bone]
-target_triangles = 16000
+[[bones]]
+spec = "femur:male:right:mean:tris=16000"
 
 [output]
 formats = ["ply"]
@@ -632,7 +632,7 @@ fn config_errors_name_the_line() {
     let cfg = Config::parse(good, Path::new("good.toml")).unwrap();
     assert_eq!(cfg.bones.len(), 2);
     // The canonical text round-trips (merge re-reads it from config.toml).
-    let canon = bonefrac::pipeline::canonical_config(&cfg);
+    let canon = bonefrac::dataset::canonical_config(&cfg).unwrap();
     assert_eq!(Config::parse(&canon, Path::new("canon.toml")).unwrap(), cfg);
     // The CLI checks a config and reports an error with exit code 1.
     let d = scratch("config");
@@ -645,7 +645,7 @@ fn config_errors_name_the_line() {
 
 #[test]
 fn shard_arguments() {
-    use bonefrac::pipeline::Shard;
+    use bonefrac::dataset::Shard;
     assert_eq!(Shard::parse("1/4").unwrap(), Shard { index: 1, count: 4 });
     assert!(Shard::parse("4/4").is_err());
     assert!(Shard::parse("x").is_err());
@@ -667,7 +667,7 @@ fn shard_arguments() {
 fn record(case_id: u32, ao_type: &str, bone_id: &str, ok: bool) -> CaseRecord {
     CaseRecord {
         case_id,
-        seed: bonefrac::pipeline::case_seed(5, case_id as u64),
+        seed: bonefrac::dataset::case_seed(5, case_id as u64),
         status: if ok { "ok" } else { "failed" }.into(),
         attempts: 1,
         rejections: Vec::new(),
@@ -702,7 +702,7 @@ fn record(case_id: u32, ao_type: &str, bone_id: &str, ok: bool) -> CaseRecord {
 #[test]
 fn splits_are_stratified_and_depend_only_on_the_cases() {
     use bonefrac::config::SplitConfig;
-    use bonefrac::pipeline::assign_splits;
+    use bonefrac::dataset::assign_splits;
     let mut recs: Vec<CaseRecord> = (0..100)
         .map(|i| record(i, if i % 4 == 0 { "B2" } else { "A3" }, "femur_shaft", true))
         .collect();
@@ -812,8 +812,8 @@ fn point_clouds_lie_on_the_surface_with_unit_normals() {
 #[test]
 fn failed_cases_are_recorded_and_exit_2() {
     let d = scratch("failed");
-    // The centre at the very end of the diaphysis: every pattern leaves it.
-    let text = "[dataset]\nname = \"f\"\ncases = 2\nmax_attempts = 2\n[bone]\ntarget_triangles = 16000\n[patterns]\nsampler = \"transverse\"\ntypes = [\"A3\"]\ncentre_range = [0.0, 0.0]\n";
+    // Every fracture surface has a triangle worse than equilateral: every attempt is rejected.
+    let text = "[dataset]\nname = \"f\"\ncases = 2\nmax_attempts = 2\n[[bones]]\nspec = \"femur:male:right:mean:tris=16000\"\n[patterns]\ntypes = [\"A3\"]\n[fracture]\nmin_surface_quality = 0.9999\n";
     let cfg = d.join("f.toml");
     std::fs::write(&cfg, text).unwrap();
     let out = d.join("out");
@@ -860,7 +860,7 @@ fn failed_cases_are_recorded_and_exit_2() {
             .unwrap()
             .get(0)
             .unwrap()
-            .contains("outside the diaphysis")
+            .contains("below the bound")
     );
     assert_eq!(
         read_parquet_rows(&out.join("fragments.parquet"))
@@ -890,16 +890,16 @@ fn failed_cases_are_recorded_and_exit_2() {
 #[test]
 fn bones_and_types_are_drawn_by_weight() {
     let d = scratch("bones");
-    let cfg = write_config(
-        &d,
-        6,
-        "[[bones]]\nspec = \"shaft:femur\"\n[[bones]]\nspec = \"shaft:tibia\"\nweight = 2.0\n[patterns]\ntypes = [{ type = \"A3\", weight = 1 }]\n",
-    );
+    let cfg = d.join("bones.toml");
+    std::fs::write(
+        &cfg,
+        "[dataset]\nname = \"test\"\ncases = 6\nseed = 11\n[[bones]]\nspec = \"femur:male:right:mean:tris=12000\"\n[[bones]]\nspec = \"tibia:male:right:mean:tris=12000\"\nweight = 2.0\n[patterns]\ntypes = [{ type = \"A3\", weight = 1 }]\n[output]\nintact = true\n",
+    )
+    .unwrap();
     let out = d.join("out");
     generate(&cfg, &out, &[]);
-    assert!(
-        out.join("bones/femur_shaft.ply").is_file() && out.join("bones/tibia_shaft.ply").is_file()
-    );
+    let intact: Vec<_> = std::fs::read_dir(out.join("bones")).unwrap().collect();
+    assert_eq!(intact.len(), 2, "{intact:?}");
     let cases = read_parquet_rows(&out.join("cases.parquet")).unwrap();
     let bones: Vec<&str> = cases
         .column("bone")
@@ -960,4 +960,42 @@ fn procedural_and_imported_bones_run_end_to_end() {
         .flatten()
         .collect();
     assert_eq!(bones.len(), 2, "{bones:?}");
+}
+
+/// Keys of earlier versions get an error saying what replaced them, at their line.
+#[test]
+fn removed_keys_say_what_replaced_them() {
+    let cases = [
+        (
+            "[dataset]\nname = \"x\"\n\n[bone]\nlength = 400.0\n",
+            "x.toml:4:1",
+            "[[bones]]",
+        ),
+        (
+            "[dataset]\nname = \"x\"\n[patterns]\nsampler = \"transverse\"\n",
+            "x.toml:4:1",
+            "rule tables",
+        ),
+        (
+            "[dataset]\nname = \"x\"\n[patterns]\ncentre_range = [0.2, 0.8]\n",
+            "x.toml:4:1",
+            "patterns.zones",
+        ),
+        (
+            "[dataset]\nname = \"x\"\n[patterns.transverse]\npoints = 96\n",
+            "x.toml:3:1",
+            "patterns.types",
+        ),
+        (
+            "[dataset]\nname = \"x\"\n[[bones]]\nspec = \"shaft:tibia\"\n",
+            "bones[0]",
+            "tibia:tris=60000",
+        ),
+    ];
+    for (text, at, says) in cases {
+        let e = Config::parse(text, Path::new("x.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains(at) && e.contains(says), "{text}: {e}");
+    }
 }

@@ -21,7 +21,7 @@ fn scratch(name: &str) -> PathBuf {
 
 fn write_config(dir: &Path, file: &str, cases: u32, extra: &str) -> PathBuf {
     let text = format!(
-        "[dataset]\nname = \"outputs\"\ncases = {cases}\nseed = 23\n\n[bone]\ntarget_triangles = 8000\n\n{extra}\n"
+        "[dataset]\nname = \"outputs\"\ncases = {cases}\nseed = 23\n\n[[bones]]\nspec = \"femur:male:right:mean:tris=8000\"\n\n{extra}\n"
     );
     let p = dir.join(file);
     std::fs::write(&p, text).unwrap();

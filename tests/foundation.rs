@@ -2,12 +2,12 @@
 //! meshes, the A3 fracture's invariants over many seeds, the quickstart run,
 //! and bad input from the command line.
 
-use bonefrac::bone::{ShaftParams, shaft_bone};
 use bonefrac::config::{Config, EMBEDDED_DEFAULT};
+use bonefrac::fixtures::{ShaftParams, shaft_bone};
+use bonefrac::fixtures::{TransverseParams, sample_transverse};
 use bonefrac::fracture::{FractureOptions, Placement, fracture};
 use bonefrac::mesh::io::{Format, read_mesh, read_mesh_bytes, write_mesh};
 use bonefrac::mesh::{CheckOptions, Label, Mesh, Problem, check_mesh, check_solid, signed_volume};
-use bonefrac::pattern::{TransverseParams, sample_transverse};
 use glam::DVec3;
 use rand::SeedableRng;
 use std::path::{Path, PathBuf};
@@ -289,13 +289,13 @@ fn same_seed_same_fragments() {
 fn quickstart_run_writes_meshes_and_manifests() {
     let dir = tempfile::tempdir().unwrap();
     let mut cfg = Config::parse(EMBEDDED_DEFAULT, Path::new("embedded")).unwrap();
-    cfg.bone.target_triangles = 20_000;
+    cfg.bones[0].spec = "femur:male:right:mean:tris=20000".into();
     let out = dir.path().join("qs");
     struct Quiet;
-    impl bonefrac::pipeline::Progress for Quiet {
-        fn case_done(&self, _: &bonefrac::pipeline::CaseEvent) {}
+    impl bonefrac::dataset::Progress for Quiet {
+        fn case_done(&self, _: &bonefrac::dataset::CaseEvent) {}
     }
-    let s = bonefrac::pipeline::generate(&cfg, &out, &Default::default(), &Quiet).unwrap();
+    let s = bonefrac::dataset::generate(&cfg, &out, &Default::default(), &Quiet).unwrap();
     assert_eq!(s.ok, cfg.dataset.cases);
     let frags = bonefrac::export::read_parquet_rows(&out.join("fragments.parquet")).unwrap();
     let cases = bonefrac::export::read_parquet_rows(&out.join("cases.parquet")).unwrap();
@@ -343,7 +343,7 @@ fn bad_config_is_one_clear_error_and_writes_nothing() {
     let cfg = dir.path().join("bad.toml");
     std::fs::write(
         &cfg,
-        "[dataset]\nname = \"x\"\ncases = 2\n\n[bone]\nlenght = 400.0\n",
+        "[dataset]\nname = \"x\"\ncases = 2\n\n[output]\nlenght = 400.0\n",
     )
     .unwrap();
     let out = bonefrac_cmd()

@@ -1,7 +1,8 @@
 //! Fracture-engine tests on hand-drawn patterns with nodes (three regions
 //! meeting), seam crossings and several fragments.
 
-use bonefrac::bone::{Bone, ShaftParams, shaft_bone};
+use bonefrac::bone::Bone;
+use bonefrac::fixtures::{ShaftParams, shaft_bone};
 use bonefrac::fracture::{FractureOptions, Placement, fracture};
 use bonefrac::mesh::{Label, check_solid};
 use bonefrac::pattern::{AoType, Edge, Node, P2, Pattern, Region, Role};
@@ -211,8 +212,8 @@ fn pattern_outside_the_diaphysis_is_a_rejection_not_a_panic() {
 
 #[test]
 fn both_perturbation_methods_keep_fragments_closed_and_volume_conserved() {
+    use bonefrac::fixtures::{TransverseParams, sample_transverse};
     use bonefrac::fracture::PerturbMethod;
-    use bonefrac::pattern::{TransverseParams, sample_transverse};
     use rand::SeedableRng;
     let b = bone();
     for method in [
@@ -250,8 +251,8 @@ fn both_perturbation_methods_keep_fragments_closed_and_volume_conserved() {
 
 #[test]
 fn every_cut_strategy_gives_valid_fragments_and_snapping_improves_quality() {
+    use bonefrac::fixtures::{TransverseParams, sample_transverse};
     use bonefrac::fracture::CutStrategy;
-    use bonefrac::pattern::{TransverseParams, sample_transverse};
     use rand::SeedableRng;
     let b = bone();
     let mut worst = Vec::new();

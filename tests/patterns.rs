@@ -2,12 +2,13 @@
 //! lint, bounded rejection sampling, the manual-pattern route, determinism.
 
 use bonefrac::bone::BoneKind;
+use bonefrac::fixtures::{TransverseParams, sample_transverse};
 use bonefrac::pattern::rules::{
     EMBEDDED_FREQUENCIES, EMBEDDED_SAMPLING, EMBEDDED_VALIDATION, RuleIssue,
 };
 use bonefrac::pattern::{
     AoType, Edge, Engine, Layer, Pattern, Region, Role, Rules, RulesError, SampleError,
-    TransverseParams, check_topology, classify, measure, sample::check_pattern, sample_transverse,
+    check_topology, classify, measure, sample::check_pattern,
 };
 use proptest::prelude::*;
 use rand::SeedableRng;

@@ -10,7 +10,7 @@ pub mod import;
 pub mod library;
 pub mod picture;
 pub mod procedural;
-mod shaft;
+pub(crate) mod shaft;
 mod summary;
 mod sweep;
 
@@ -22,13 +22,7 @@ pub use import::{
 };
 pub use library::{BoneError, BoneSpec, Library, LibraryBase, parse_spec, resolve};
 pub use procedural::{ProceduralError, ProceduralSpec, Resolution, procedural_bone};
-pub use shaft::{ShaftError, ShaftParams, shaft_bone};
 pub use summary::{BoneSummary, Checks, Midshaft, Triangles, midshaft_diameters, summarize};
-
-/// Check shaft parameters without building the bone.
-pub fn shaft_bone_check(p: &ShaftParams) -> Result<(), ShaftError> {
-    p.validate()
-}
 
 use crate::mesh::Mesh;
 use serde::{Deserialize, Serialize};

@@ -8,10 +8,8 @@ mod patterns;
 
 use anyhow::{Context, Result, bail};
 use bonefrac::config::{Config, EMBEDDED_DEFAULT};
+use bonefrac::dataset::{CaseEvent, GenerateOptions, Progress, RunSummary, Shard, generate, merge};
 use bonefrac::mesh::{CheckOptions, check_mesh, io::read_mesh};
-use bonefrac::pipeline::{
-    CaseEvent, GenerateOptions, Progress, RunSummary, Shard, generate, merge,
-};
 use clap::{Parser, Subcommand};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -67,9 +65,9 @@ enum Command {
     },
     /// Fracture one bone with one pattern file (the manual route).
     Fracture {
-        /// The bone: a procedural spec (`femur`, `tibia:female:left:seed=3`), a
-        /// mesh file (STL, OBJ, PLY), a name in configs/bones.toml, or
-        /// `shaft:KIND` for the simple swept shaft.
+        /// The bone: a procedural spec (`femur`, `tibia:female:left:seed=3`,
+        /// `femur:tris=200000`), a mesh file (STL, OBJ, PLY) or a name in
+        /// configs/bones.toml (`bonefrac bones list`).
         #[arg(long, default_value = "femur")]
         bone: String,
         /// Pattern JSON (as `generate` writes it, or drawn by hand).
@@ -87,9 +85,6 @@ enum Command {
         /// Seed of the roughness field.
         #[arg(long, default_value_t = 0)]
         seed: u64,
-        /// Resolution of `shaft:KIND`, triangles (both shells); procedural specs take `:tris=N`.
-        #[arg(long, default_value_t = 60_000)]
-        triangles: usize,
     },
     /// Configuration tools.
     Config {
@@ -300,17 +295,11 @@ fn run(cli: Cli) -> Result<ExitCode> {
             at,
             rotation_deg,
             seed,
-            triangles,
         } => {
             if !(0.0..=1.0).contains(&at) {
                 bail!("--at {at}: expected a share of the diaphysis in [0, 1]");
             }
-            let base = bonefrac::bone::ShaftParams {
-                target_triangles: triangles,
-                ..Default::default()
-            };
-            let bone = bonefrac::pipeline::resolve_bone(&bone, &base)
-                .with_context(|| format!("--bone '{bone}'"))?;
+            let bone = bonefrac::dataset::resolve_bone(&bone).context("--bone")?;
             let pattern = bonefrac::manual::read_pattern(&pattern)?;
             match bonefrac::manual::fracture_at(
                 &bone,

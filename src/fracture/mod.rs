@@ -9,9 +9,11 @@
 mod close;
 mod cut;
 mod index;
+mod placement;
 mod split;
 
 pub use close::{PerturbMethod, Perturbation};
+pub use placement::{fit_share, zone_share};
 
 use crate::bone::Bone;
 use crate::mesh::{self, Label, Mesh};

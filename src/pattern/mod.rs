@@ -9,7 +9,7 @@
 //! the fragments, each with a role; the region below every line (y → −∞) is
 //! the proximal main fragment, the region above (y → +∞) the distal one.
 
-mod a3;
+pub(crate) mod a3;
 pub mod classify;
 mod geom;
 pub mod rules;
@@ -18,7 +18,6 @@ mod svg;
 pub mod topology;
 pub mod validate;
 
-pub use a3::{TransverseParams, sample_transverse};
 pub use classify::{Classification, classify};
 pub use rules::{Rules, RulesError};
 pub use sample::{Engine, SampleError, sample_pattern, sample_valid};

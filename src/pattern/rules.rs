@@ -460,7 +460,7 @@ pub struct Rules {
     pub validation: Vec<ValidationRow>,
     /// `frequencies.csv` rows.
     pub frequencies: Vec<FrequencyRow>,
-    /// FNV-1a hash of the three files' bytes (for manifests), hex.
+    /// BLAKE3 of the three tables' texts, 16 hex digits (the manifests' `rules_hash`).
     pub hash: String,
 }
 
@@ -602,14 +602,6 @@ fn parse_num(s: &str, empty: f64) -> Result<f64, ()> {
     s.parse::<f64>().ok().filter(|v| !v.is_nan()).ok_or(())
 }
 
-fn fnv(bytes: &[u8], mut h: u64) -> u64 {
-    for &b in bytes {
-        h ^= u64::from(b);
-        h = h.wrapping_mul(0x100000001b3);
-    }
-    h
-}
-
 const BONES: &str = "a bone (femur, tibia, fibula, humerus, radius, ulna) or *";
 const TYPES: &str = "an AO/OTA type (A1 A2 A3 B2 B3 C2 C3, or Müller B1 C1) or *";
 
@@ -661,10 +653,12 @@ impl Rules {
         let sampling = parse_sampling(sampling_text, &mut issues);
         let validation = parse_validation(validation_text, &mut issues);
         let frequencies = parse_frequencies(frequencies_text, &mut issues);
-        let mut h = 0xcbf29ce484222325u64;
+        // The content hash of the tables (the run's `rules_hash`): BLAKE3 of
+        // the three texts, each closed by a zero byte.
+        let mut h = blake3::Hasher::new();
         for t in [sampling_text, validation_text, frequencies_text] {
-            h = fnv(t.as_bytes(), h);
-            h = fnv(&[0], h);
+            h.update(t.as_bytes());
+            h.update(&[0]);
         }
         let mut rules = Rules {
             origin: origin.into(),
@@ -677,7 +671,7 @@ impl Rules {
         if !issues.is_empty() {
             return Err(RulesError::Table(issues));
         }
-        rules.hash = format!("{h:016x}");
+        rules.hash = h.finalize().to_hex()[..16].to_string();
         Ok(rules)
     }
 

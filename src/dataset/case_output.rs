@@ -1,0 +1,192 @@
+//! The files of one case: fragments in every format, pattern, points, displaced fragments, `case.json`.
+
+use crate::config::{Config, OutputFormat};
+use crate::displace::{apply_pose, draw_poses};
+use crate::export::{CaseRecord, FragmentRecord, glb_bytes, point_cloud_ply, sample_points};
+use crate::mesh::Label;
+use crate::mesh::Mesh;
+use crate::mesh::io::{Format, mesh_bytes, ply_bytes};
+use crate::pattern::pattern_svg;
+use rand::SeedableRng;
+use std::collections::{BTreeMap, BTreeSet};
+
+use super::{case::*, plan::*};
+use crate::seeds::case_seed;
+use crate::seeds::{DISPLACE_STREAM, POINTS_STREAM};
+
+/// The files of a case (name within the case folder, bytes), `case.json` among them, and its record.
+pub(crate) fn case_files(
+    cfg: &Config,
+    plan: &Plan,
+    inputs: &CaseInputs,
+    o: &CaseOutcome,
+) -> (CaseRecord, Vec<(String, Vec<u8>)>) {
+    let version = env!("CARGO_PKG_VERSION");
+    let pb = &plan.bones[inputs.bone];
+    let bone = pb.bone();
+    let rel = format!("cases/case_{:06}", inputs.case_id);
+    let mut files: Vec<(String, Vec<u8>)> = Vec::new();
+    let mut rec = CaseRecord {
+        case_id: inputs.case_id,
+        seed: inputs.seed,
+        status: if o.result.is_some() {
+            "ok".into()
+        } else {
+            "failed".into()
+        },
+        attempts: o.attempts,
+        rejections: o.rejections.clone(),
+        ao_type: inputs.ao_type.code().into(),
+        ao_code: String::new(),
+        zone: String::new(),
+        bone_spec: pb.spec.clone(),
+        bone: bone.meta.clone(),
+        bone_length_mm: bone.centerline.length(),
+        placement: None,
+        centre_share: None,
+        quality: None,
+        perturbation_mm: None,
+        pattern_params: Vec::new(),
+        intact_volume_mm3: pb.prepared.intact_volume(),
+        pattern_path: String::new(),
+        fragments: Vec::new(),
+        displacement: None,
+        input_hash: inputs.input_hash.clone(),
+        tool_version: version.into(),
+    };
+    if let Some((pattern, placement, share, fr)) = &o.result {
+        rec.ao_code = format!("{}{}", bone.meta.kind.ao_segment(), pattern.ao_type.code());
+        rec.zone = crate::pattern::Zone::of_position(*share)
+            .map_or("", |z| z.name())
+            .into();
+        rec.placement = Some(*placement);
+        rec.centre_share = Some(*share);
+        rec.quality = Some(fr.quality);
+        rec.perturbation_mm = Some(fr.perturbation_amplitude_mm);
+        rec.pattern_params = pattern.params.clone();
+        rec.pattern_path = format!("{rel}/pattern.json");
+        files.push((
+            "pattern.json".into(),
+            serde_json::to_vec_pretty(pattern).unwrap_or_default(),
+        ));
+        files.push((
+            "pattern.svg".into(),
+            pattern_svg(pattern, placement.radius).into_bytes(),
+        ));
+        let mut neighbours: BTreeMap<u32, BTreeSet<u32>> = BTreeMap::new();
+        for e in &pattern.edges {
+            if e.left != e.right {
+                neighbours.entry(e.left).or_default().insert(e.right);
+                neighbours.entry(e.right).or_default().insert(e.left);
+            }
+        }
+        let disp = &cfg.output.displacement;
+        let poses = if disp.enabled {
+            let (c, t, a, b) = bone.centerline.frame_at(placement.v_center);
+            let mut rng = rand_pcg::Pcg64::seed_from_u64(case_seed(inputs.seed, DISPLACE_STREAM));
+            let roles: Vec<_> = fr.fragments.iter().map(|f| f.role).collect();
+            let meshes: Vec<&Mesh> = fr.fragments.iter().map(|f| &f.mesh).collect();
+            draw_poses(&roles, &meshes, c, (t, a, b), disp, &mut rng)
+        } else {
+            Vec::new()
+        };
+        let encode = |mesh: &Mesh, fmt: OutputFormat, what: String| -> Vec<u8> {
+            match fmt.mesh_format() {
+                Some(Format::Ply) => ply_bytes(
+                    mesh,
+                    &[
+                        format!("bonefrac {version} case {} {what}", inputs.case_id),
+                        "face label: 1 outer cortex, 2 canal, 3 fracture surface".into(),
+                    ],
+                ),
+                Some(other) => mesh_bytes(mesh, other),
+                None => glb_bytes(mesh, &format!("case_{:06} {what}", inputs.case_id)),
+            }
+        };
+        for (k, frag) in fr.fragments.iter().enumerate() {
+            let stem = format!("{:02}_{}", frag.region, frag.role.name());
+            let what = format!("fragment {} {}", frag.region, frag.role.name());
+            let mut names = Vec::new();
+            for &fmt in &cfg.output.formats {
+                let file = format!("fragment_{stem}.{}", fmt.extension());
+                let bytes = encode(&frag.mesh, fmt, what.clone());
+                names.push(format!("{rel}/{file}"));
+                files.push((file, bytes));
+            }
+            let pose = poses.get(k);
+            let mut displaced_files = Vec::new();
+            if let Some(p) = pose {
+                let moved = apply_pose(&frag.mesh, &p.pose);
+                let formats = if disp.formats.is_empty() {
+                    &cfg.output.formats[..cfg.output.formats.len().min(1)]
+                } else {
+                    &disp.formats[..]
+                };
+                for &fmt in formats {
+                    let file = format!("fragment_{stem}.displaced.{}", fmt.extension());
+                    let bytes = encode(&moved, fmt, format!("{what} displaced"));
+                    displaced_files.push(format!("{rel}/{file}"));
+                    files.push((file, bytes));
+                }
+                if frag.role == crate::pattern::Role::DistalMain {
+                    rec.displacement = p.motion;
+                }
+            }
+            let mut points_path = String::new();
+            if cfg.output.points_per_fragment > 0 {
+                let mut rng = rand_pcg::Pcg64::seed_from_u64(case_seed(
+                    inputs.seed,
+                    POINTS_STREAM - frag.region as u64,
+                ));
+                let cloud = sample_points(
+                    &frag.mesh,
+                    cfg.output.points_per_fragment as usize,
+                    &mut rng,
+                );
+                let file = format!("points_{stem}.ply");
+                files.push((
+                    file.clone(),
+                    point_cloud_ply(
+                        &cloud,
+                        &[
+                            format!("bonefrac {version} case {} fragment {} {} points", inputs.case_id, frag.region, frag.role.name()),
+                            "normal: outward face normal; label: 1 outer cortex, 2 canal, 3 fracture surface".into(),
+                        ],
+                    ),
+                ));
+                points_path = format!("{rel}/{file}");
+            }
+            let (lo, hi) = frag.mesh.bounding_box().unwrap_or_default();
+            rec.fragments.push(FragmentRecord {
+                fragment_id: frag.region,
+                role: frag.role.name(),
+                volume_mm3: frag.volume,
+                area_outer_mm2: frag.areas[Label::OuterCortex.code() as usize],
+                area_canal_mm2: frag.areas[Label::Canal.code() as usize],
+                area_fracture_mm2: frag.areas[Label::Fracture.code() as usize],
+                triangles: frag.mesh.face_count() as u32,
+                vertices: frag.mesh.vertex_count() as u32,
+                bbox_min: lo.to_array(),
+                bbox_max: hi.to_array(),
+                files: names,
+                points_path,
+                neighbours: neighbours
+                    .get(&frag.region)
+                    .map(|s| s.iter().copied().collect())
+                    .unwrap_or_default(),
+                pose: pose.map(|p| p.pose),
+                motion: pose.and_then(|p| p.motion),
+                displaced_files,
+            });
+        }
+    }
+    files.push((
+        "case.json".into(),
+        serde_json::to_vec_pretty(&rec).unwrap_or_default(),
+    ));
+    (rec, files)
+}
+
+pub(crate) fn case_name(case_id: u32) -> String {
+    format!("case_{case_id:06}")
+}
