@@ -1,0 +1,240 @@
+//! `bonefrac generate`, `merge`, `stats` and `config check`: the dataset run
+//! and its progress on stderr.
+
+use anyhow::{Context, Result, bail};
+use bonefrac::config::{Config, EMBEDDED_DEFAULT};
+use bonefrac::dataset::{CaseEvent, GenerateOptions, Progress, RunSummary, Shard, generate, merge};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+/// Generate a dataset from a config (the embedded quickstart config when none is given).
+#[derive(clap::Args)]
+pub struct GenerateArgs {
+    /// Run config (TOML). Default: the embedded `configs/quickstart.toml`.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Output folder (overrides `dataset.output`).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Worker threads (default: all cores). Never changes the output.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Generate only shard I of N (0-based): the cases i with i % N = I.
+    #[arg(long, value_name = "I/N", conflicts_with = "shard_count")]
+    pub shard: Option<String>,
+    /// Number of shards, the index read from JOB_COMPLETION_INDEX or SLURM_ARRAY_TASK_ID.
+    #[arg(long, value_name = "N")]
+    pub shard_count: Option<u32>,
+    /// Keep cases already complete and current (journal inputs match, files verify); generate the rest.
+    #[arg(long)]
+    pub resume: bool,
+    /// Write nothing: report which cases are current (exit 0) or stale / missing (exit 2).
+    #[arg(long)]
+    pub check: bool,
+}
+
+/// Merge the output folders of the shards of one run into one dataset.
+#[derive(clap::Args)]
+pub struct MergeArgs {
+    /// Shard output folders.
+    #[arg(required = true)]
+    pub shards: Vec<PathBuf>,
+    /// The merged dataset folder.
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// Statistics of a dataset from its manifests: counts by type, bone and split, rejection reasons, fragment sizes (CSV + SVG in DIR/stats/).
+#[derive(clap::Args)]
+pub struct StatsArgs {
+    /// The dataset folder.
+    pub dir: PathBuf,
+}
+
+/// `bonefrac config check FILE`.
+#[derive(clap::Args)]
+pub struct ConfigCheckArgs {
+    /// The config (TOML).
+    pub file: PathBuf,
+}
+
+/// Progress on stderr: an indicatif bar on a terminal, JSON lines otherwise.
+struct CliProgress {
+    bar: Option<indicatif::ProgressBar>,
+    rejections: std::sync::atomic::AtomicU64,
+}
+
+impl CliProgress {
+    fn new() -> CliProgress {
+        let bar = std::io::stderr().is_terminal().then(|| {
+            let b = indicatif::ProgressBar::new(0);
+            b.set_style(
+                indicatif::ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:40} {pos}/{len} cases ({per_sec}, ETA {eta}) {msg}")
+                    .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+            );
+            b
+        });
+        CliProgress {
+            bar,
+            rejections: std::sync::atomic::AtomicU64::new(0),
+        }
+    }
+
+    fn finish(&self, summary: &RunSummary) {
+        match &self.bar {
+            Some(b) => {
+                b.finish_and_clear();
+                eprintln!(
+                    "{}: {} cases planned: {} ok, {} failed, {} missing; {} generated, {} current; {} rejected attempts, {} fragments in {:.1} s",
+                    summary.output.display(),
+                    summary.planned,
+                    summary.ok,
+                    summary.failed,
+                    summary.missing,
+                    summary.generated,
+                    summary.current,
+                    summary.rejections,
+                    summary.fragments,
+                    summary.total_ms / 1e3
+                );
+            }
+            None => eprintln!(
+                "{}",
+                serde_json::json!({"event": "summary", "summary": summary})
+            ),
+        }
+    }
+}
+
+impl Progress for CliProgress {
+    fn start(&self, planned: u32) {
+        match &self.bar {
+            Some(b) => b.set_length(planned as u64),
+            None => eprintln!(
+                "{}",
+                serde_json::json!({"event": "start", "planned": planned})
+            ),
+        }
+    }
+
+    fn case_done(&self, e: &CaseEvent) {
+        let total = self
+            .rejections
+            .fetch_add(e.rejections as u64, std::sync::atomic::Ordering::Relaxed)
+            + e.rejections as u64;
+        match &self.bar {
+            Some(bar) => {
+                bar.inc(1);
+                bar.set_message(format!("{total} rejections"));
+                if !e.ok && !e.skipped {
+                    bar.println(format!("case {} failed: {}", e.case_id, e.reason));
+                }
+            }
+            None => {
+                let mut v = serde_json::json!({"event": "case", "case": e.case_id, "ok": e.ok, "rejections": e.rejections, "skipped": e.skipped});
+                if !e.reason.is_empty() {
+                    v["reason"] = e.reason.clone().into();
+                }
+                eprintln!("{v}")
+            }
+        }
+    }
+}
+
+fn load_config(path: Option<&Path>) -> Result<Config> {
+    Ok(match path {
+        Some(p) => Config::load(p)?,
+        None => Config::parse(
+            EMBEDDED_DEFAULT,
+            Path::new("<embedded configs/quickstart.toml>"),
+        )?,
+    })
+}
+
+fn set_threads(threads: Option<usize>) -> Result<()> {
+    if let Some(n) = threads {
+        if n == 0 {
+            bail!("--threads must be at least 1");
+        }
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build_global()
+            .context("setting up the thread pool")?;
+    }
+    Ok(())
+}
+
+/// `bonefrac generate`.
+pub fn run_generate(args: GenerateArgs) -> Result<ExitCode> {
+    let GenerateArgs {
+        config,
+        out,
+        threads,
+        shard,
+        shard_count,
+        resume,
+        check,
+    } = args;
+
+    let cfg = load_config(config.as_deref())?;
+    let out = out.unwrap_or_else(|| cfg.output_dir());
+    set_threads(threads)?;
+    let shard = match (shard, shard_count) {
+        (Some(s), _) => Some(Shard::parse(&s).map_err(anyhow::Error::msg)?),
+        (None, Some(n)) => {
+            Some(Shard::from_env(n, |v| std::env::var(v).ok()).map_err(anyhow::Error::msg)?)
+        }
+        (None, None) => None,
+    };
+    let progress = CliProgress::new();
+    let opts = GenerateOptions {
+        resume,
+        shard,
+        check_only: check,
+    };
+    let summary = generate(&cfg, &out, &opts, &progress)
+        .with_context(|| format!("generating dataset '{}'", cfg.dataset.name))?;
+    progress.finish(&summary);
+    Ok(ExitCode::from(summary.exit_code()))
+}
+
+/// `bonefrac merge`.
+pub fn run_merge(args: MergeArgs) -> Result<ExitCode> {
+    let MergeArgs { shards, out } = args;
+
+    let progress = CliProgress::new();
+    let summary = merge(&shards, &out, &progress)
+        .with_context(|| format!("merging into {}", out.display()))?;
+    progress.finish(&summary);
+    Ok(ExitCode::from(summary.exit_code()))
+}
+
+/// `bonefrac stats`.
+pub fn run_stats(args: StatsArgs) -> Result<ExitCode> {
+    let StatsArgs { dir } = args;
+
+    let report = bonefrac::stats::dataset_stats(&dir)
+        .with_context(|| format!("statistics of {}", dir.display()))?;
+    // A closed pipe (`| head`) is not an error.
+    let _ = std::io::Write::write_all(&mut std::io::stdout(), report.text.as_bytes());
+    eprintln!(
+        "{}: tables and histogram in {}",
+        dir.display(),
+        report.folder.display()
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
+/// `bonefrac config_check`.
+pub fn run_config_check(args: ConfigCheckArgs) -> Result<ExitCode> {
+    let ConfigCheckArgs { file } = args;
+
+    let cfg = Config::load(&file)?;
+    println!(
+        "{}",
+        toml::to_string_pretty(&cfg).context("printing the config")?
+    );
+    eprintln!("{}: ok", file.display());
+    Ok(ExitCode::SUCCESS)
+}
