@@ -24,3 +24,4 @@ pub mod pattern;
 pub mod pipeline;
 pub mod seeds;
 pub mod stats;
+pub mod svg;

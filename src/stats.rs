@@ -1,10 +1,11 @@
 //! `bonefrac stats DIR`: counts by AO/OTA type, bone and split, rejection
 //! reasons and the fragment volume distribution, read from the Parquet
 //! manifests with polars and written as CSV tables and an SVG histogram
-//! (drawn by hand) into `DIR/stats/`.
+//! ([`crate::svg::histogram_svg`]) into `DIR/stats/`.
 
 use crate::export::read_parquet_rows;
 use crate::fsutil::write_atomic;
+use crate::svg::{Bin, Histogram, histogram_svg};
 use polars::prelude::*;
 use std::collections::BTreeMap;
 use std::fmt::Write;
@@ -47,7 +48,7 @@ pub struct StatsReport {
     /// Rejection reasons of every rejected attempt (numbers replaced by `#`) with their counts.
     pub rejections: BTreeMap<String, u64>,
     /// Fragment volume histogram: (lower edge mm³, upper edge mm³, count).
-    pub volume_histogram: Vec<(f64, f64, u64)>,
+    pub volume_histogram: Vec<Bin>,
 }
 
 fn strs(df: &DataFrame, name: &str, path: &Path) -> Result<Vec<String>, StatsError> {
@@ -107,85 +108,24 @@ fn csv_field(s: &str) -> String {
     }
 }
 
-/// An SVG bar chart of a histogram, with axes in the given unit.
-pub fn histogram_svg(title: &str, unit: &str, bins: &[(f64, f64, u64)]) -> String {
-    let (w, h, ml, mb, mt, mr) = (640.0, 360.0, 60.0, 50.0, 30.0, 20.0);
-    let pw = w - ml - mr;
-    let ph = h - mt - mb;
-    let max = bins.iter().map(|b| b.2).max().unwrap_or(0).max(1) as f64;
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}" font-family="sans-serif" font-size="11">"#
-    );
-    let _ = writeln!(s, r#"<rect width="{w}" height="{h}" fill="white"/>"#);
-    let _ = writeln!(
-        s,
-        r#"<text x="{}" y="18" text-anchor="middle" font-size="13">{title}</text>"#,
-        w / 2.0
-    );
-    let n = bins.len().max(1) as f64;
-    for (i, b) in bins.iter().enumerate() {
-        let bh = ph * b.2 as f64 / max;
-        let x = ml + pw * i as f64 / n;
-        let _ = writeln!(
-            s,
-            r##"<rect x="{x:.2}" y="{:.2}" width="{:.2}" height="{bh:.2}" fill="#4c78a8"><title>{:.1}–{:.1} {unit}: {}</title></rect>"##,
-            mt + ph - bh,
-            (pw / n - 1.0).max(0.5),
-            b.0,
-            b.1,
-            b.2
-        );
+/// `bins` equal bars from the smallest to the largest value (none when there are no values).
+fn equal_bins(values: &[f64], bins: usize) -> Vec<Bin> {
+    let (Some(lo), Some(hi)) = (
+        values.iter().copied().reduce(f64::min),
+        values.iter().copied().reduce(f64::max),
+    ) else {
+        return Vec::new();
+    };
+    let width = ((hi - lo) / bins as f64).max(1e-9);
+    let mut counts = vec![0u64; bins];
+    for v in values {
+        counts[(((v - lo) / width) as usize).min(bins - 1)] += 1;
     }
-    let _ = writeln!(
-        s,
-        r#"<line x1="{ml}" y1="{}" x2="{}" y2="{}" stroke="black"/>"#,
-        mt + ph,
-        ml + pw,
-        mt + ph
-    );
-    let _ = writeln!(
-        s,
-        r#"<line x1="{ml}" y1="{mt}" x2="{ml}" y2="{}" stroke="black"/>"#,
-        mt + ph
-    );
-    if let (Some(first), Some(last)) = (bins.first(), bins.last()) {
-        for k in 0..=4 {
-            let t = k as f64 / 4.0;
-            let v = first.0 + t * (last.1 - first.0);
-            let _ = writeln!(
-                s,
-                r#"<text x="{:.1}" y="{}" text-anchor="middle">{v:.0}</text>"#,
-                ml + t * pw,
-                mt + ph + 16.0
-            );
-        }
-    }
-    for k in 0..=4 {
-        let t = k as f64 / 4.0;
-        let _ = writeln!(
-            s,
-            r#"<text x="{}" y="{:.1}" text-anchor="end">{:.0}</text>"#,
-            ml - 6.0,
-            mt + ph - t * ph + 4.0,
-            t * max
-        );
-    }
-    let _ = writeln!(
-        s,
-        r#"<text x="{}" y="{}" text-anchor="middle">{unit}</text>"#,
-        ml + pw / 2.0,
-        h - 10.0
-    );
-    let _ = writeln!(
-        s,
-        r#"<text x="14" y="{}" text-anchor="middle" transform="rotate(-90 14 {})">count</text>"#,
-        mt + ph / 2.0,
-        mt + ph / 2.0
-    );
-    s.push_str("</svg>\n");
-    s
+    counts
+        .iter()
+        .enumerate()
+        .map(|(k, &c)| (lo + k as f64 * width, lo + (k + 1) as f64 * width, c))
+        .collect()
 }
 
 /// Compute the statistics of the dataset in `dir` and write them to `dir/stats/`.
@@ -248,22 +188,7 @@ pub fn dataset_stats(dir: &Path) -> Result<StatsReport, StatsError> {
             *r.rejections.entry(reason_class(reason)).or_default() += 1;
         }
     }
-    let bins = 20;
-    if let (Some(lo), Some(hi)) = (
-        volumes.iter().copied().reduce(f64::min),
-        volumes.iter().copied().reduce(f64::max),
-    ) {
-        let width = ((hi - lo) / bins as f64).max(1e-9);
-        let mut counts = vec![0u64; bins];
-        for v in &volumes {
-            counts[(((v - lo) / width) as usize).min(bins - 1)] += 1;
-        }
-        r.volume_histogram = counts
-            .iter()
-            .enumerate()
-            .map(|(k, &c)| (lo + k as f64 * width, lo + (k + 1) as f64 * width, c))
-            .collect();
-    }
+    r.volume_histogram = equal_bins(&volumes, 20);
     std::fs::create_dir_all(&r.folder).map_err(|source| StatsError::Write {
         path: r.folder.clone(),
         source,
@@ -298,7 +223,13 @@ pub fn dataset_stats(dir: &Path) -> Result<StatsReport, StatsError> {
     put("fragment_volume.csv", t)?;
     put(
         "fragment_volume.svg",
-        histogram_svg("Fragment volume", "mm³", &r.volume_histogram),
+        histogram_svg(&Histogram {
+            title: "Fragment volume",
+            unit: "mm³",
+            bins: &r.volume_histogram,
+            markers: &[],
+            decimals: 0,
+        }),
     )?;
 
     let mut text = String::new();
