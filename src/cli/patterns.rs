@@ -2,15 +2,12 @@
 //! and `bonefrac rules check`. The binary only parses and dispatches here.
 
 use bonefrac::bone::BoneKind;
-use bonefrac::pattern::rules::{MEASURES, Rules, RulesError};
+use bonefrac::pattern::report::{PatternReport, pattern_report};
+use bonefrac::pattern::rules::{Rules, RulesError};
 use bonefrac::pattern::sample::{Engine, SampleError, check_pattern};
-use bonefrac::pattern::validate::measure_values;
-use bonefrac::pattern::{AoType, Pattern, Zone, full_code, pattern_svg};
+use bonefrac::pattern::{AoType, Pattern, full_code, pattern_svg};
 use bonefrac::seeds::{attempt_rng, case_seed};
-use rand::SeedableRng;
-use rand_pcg::Pcg64;
-use std::collections::BTreeMap;
-use std::fmt::Write as _;
+use bonefrac::svg::{Histogram, histogram_svg};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -120,6 +117,14 @@ pub enum CliError {
         /// The cause.
         source: serde_json::Error,
     },
+    /// Something could not be serialised as JSON.
+    #[error("serialising {what} as JSON: {source}")]
+    Serialize {
+        /// What.
+        what: String,
+        /// The cause.
+        source: serde_json::Error,
+    },
     /// CSV writing.
     #[error("{path}: {source}")]
     Csv {
@@ -193,90 +198,15 @@ pub fn run_patterns(cmd: PatternsCommand) -> Result<ExitCode, CliError> {
             no_svg,
         } => {
             let rules = Rules::resolve(rules.as_deref())?;
-            let (ao, bone) = (parse_type(&ao)?, parse_bone(&bone)?);
-            let engine = Engine::new(&rules, bone, ao)?;
+            let engine = Engine::new(&rules, parse_bone(&bone)?, parse_type(&ao)?)?;
             let radius = radius_mm.unwrap_or(engine.radius_mm);
-            std::fs::create_dir_all(&out).map_err(io(&out))?;
-            let csv_path = out.join("samples.csv");
-            let mut w = csv_writer(&csv_path)?;
-            csv_row(
-                &mut w,
-                &csv_path,
-                [
-                    "index",
-                    "seed",
-                    "code",
-                    "classified",
-                    "attempts",
-                    "fragments",
-                    "edges",
-                    "line_angle_deg",
-                    "axial_extent_r",
-                    "contact_share",
-                    "error",
-                ],
-            )?;
-            let mut failed = 0usize;
-            for i in 0..n {
-                let s = case_seed(seed, i as u64);
-                let mut rng = attempt_rng(s, 0);
-                match engine.sample_valid(&mut rng, max_attempts) {
-                    Ok((p, r)) => {
-                        let stem = out.join(format!("pattern_{i:05}"));
-                        let json =
-                            serde_json::to_string_pretty(&p).map_err(|source| CliError::Json {
-                                path: stem.clone(),
-                                source,
-                            })?;
-                        write(&stem.with_extension("json"), json.as_bytes())?;
-                        if !no_svg {
-                            write(
-                                &stem.with_extension("svg"),
-                                pattern_svg(&p, radius).as_bytes(),
-                            )?;
-                        }
-                        let m = &r.measures;
-                        csv_row(
-                            &mut w,
-                            &csv_path,
-                            [
-                                i.to_string(),
-                                s.to_string(),
-                                full_code(bone, ao, r.classification.zone),
-                                r.classification.code(bone).unwrap_or_default(),
-                                r.attempts.to_string(),
-                                m.fragments.to_string(),
-                                m.edges.to_string(),
-                                format!("{:.3}", m.line_angle_deg),
-                                format!("{:.4}", m.axial_extent_r),
-                                format!("{:.4}", m.contact_share),
-                                String::new(),
-                            ],
-                        )?;
-                    }
-                    Err(e) => {
-                        failed += 1;
-                        eprintln!("pattern {i}: {e}");
-                        let row = [
-                            i.to_string(),
-                            s.to_string(),
-                            full_code(bone, ao, None),
-                            String::new(),
-                            max_attempts.to_string(),
-                        ];
-                        let mut row: Vec<String> = row.into();
-                        row.extend(std::iter::repeat_n(String::new(), 5));
-                        row.push(e.to_string());
-                        csv_row(&mut w, &csv_path, row)?;
-                    }
-                }
-            }
-            w.flush().map_err(io(&csv_path))?;
+            let svg_radius = (!no_svg).then_some(radius);
+            let failed = sample(&engine, n, seed, max_attempts, svg_radius, &out)?;
             eprintln!(
                 "{}: {} {} patterns, {failed} failed (rules {})",
                 out.display(),
                 n - failed,
-                full_code(bone, ao, None),
+                full_code(engine.bone, engine.ao, None),
                 rules.hash
             );
             Ok(if failed > 0 {
@@ -309,48 +239,139 @@ pub fn run_patterns(cmd: PatternsCommand) -> Result<ExitCode, CliError> {
                     .map(|t| parse_type(t.trim()))
                     .collect::<Result<_, _>>()?
             };
-            std::fs::create_dir_all(out.join("plots")).map_err(io(&out))?;
-            report(&rules, &bones, &types, n, seed, max_attempts, &out)?;
+            let report = pattern_report(&rules, &bones, &types, n, seed, max_attempts)?;
+            write_report(&report, &out)?;
             eprintln!("{}: report written (rules {})", out.display(), rules.hash);
             Ok(ExitCode::SUCCESS)
         }
-        PatternsCommand::Check { file, bone, rules } => {
-            let rules = Rules::resolve(rules.as_deref())?;
-            let text = std::fs::read_to_string(&file).map_err(io(&file))?;
-            let p: Pattern = serde_json::from_str(&text).map_err(|source| CliError::Json {
-                path: file.clone(),
-                source,
-            })?;
-            let bone = match bone {
-                Some(b) => parse_bone(&b)?,
-                None => p.bone.unwrap_or(BoneKind::Femur),
-            };
-            let r = check_pattern(&rules, bone, &p)?;
-            let out = serde_json::json!({
-                "file": file.display().to_string(),
-                "bone": bone.name(),
-                "drawn_as": p.ao_type.code(),
-                "classified_as": r.classification.code(bone),
-                "accepted": r.accepted(),
-                "classification": r.classification,
-                "violations": r.violations,
-                "measures": r.measures,
-            });
-            println!("{}", serde_json::to_string_pretty(&out).unwrap_or_default());
-            for v in &r.violations {
-                eprintln!("{}: {v}", file.display());
+        PatternsCommand::Check { file, bone, rules } => check(&file, bone.as_deref(), rules),
+    }
+}
+
+/// `patterns sample`: pattern `i` is the first attempt of case `i` of a run
+/// seeded `seed` (`case_seed`, `attempt_rng`). Writes the JSON (and SVG
+/// drawings when `svg_radius` is given) and `samples.csv`; returns the
+/// number of patterns that found no accepted sample.
+fn sample(
+    engine: &Engine,
+    n: usize,
+    seed: u64,
+    max_attempts: u32,
+    svg_radius: Option<f64>,
+    out: &Path,
+) -> Result<usize, CliError> {
+    let (bone, ao) = (engine.bone, engine.ao);
+    std::fs::create_dir_all(out).map_err(io(out))?;
+    let csv_path = out.join("samples.csv");
+    let mut w = csv_writer(&csv_path)?;
+    csv_row(
+        &mut w,
+        &csv_path,
+        [
+            "index",
+            "seed",
+            "code",
+            "classified",
+            "attempts",
+            "fragments",
+            "edges",
+            "line_angle_deg",
+            "axial_extent_r",
+            "contact_share",
+            "error",
+        ],
+    )?;
+    let mut failed = 0usize;
+    for i in 0..n {
+        let s = case_seed(seed, i as u64);
+        let mut rng = attempt_rng(s, 0);
+        let row: Vec<String> = match engine.sample_valid(&mut rng, max_attempts) {
+            Ok((p, r)) => {
+                let stem = out.join(format!("pattern_{i:05}"));
+                let json =
+                    serde_json::to_string_pretty(&p).map_err(|source| CliError::Serialize {
+                        what: stem.with_extension("json").display().to_string(),
+                        source,
+                    })?;
+                write(&stem.with_extension("json"), json.as_bytes())?;
+                if let Some(radius) = svg_radius {
+                    write(
+                        &stem.with_extension("svg"),
+                        pattern_svg(&p, radius).as_bytes(),
+                    )?;
+                }
+                let m = &r.measures;
+                vec![
+                    i.to_string(),
+                    s.to_string(),
+                    full_code(bone, ao, r.classification.zone),
+                    r.classification.code(bone).unwrap_or_default(),
+                    r.attempts.to_string(),
+                    m.fragments.to_string(),
+                    m.edges.to_string(),
+                    format!("{:.3}", m.line_angle_deg),
+                    format!("{:.4}", m.axial_extent_r),
+                    format!("{:.4}", m.contact_share),
+                    String::new(),
+                ]
             }
-            if r.accepted() {
-                eprintln!(
-                    "{}: ok, {}",
-                    file.display(),
-                    r.classification.code(bone).unwrap_or_default()
-                );
-                Ok(ExitCode::SUCCESS)
-            } else {
-                Ok(ExitCode::from(1))
+            Err(e) => {
+                failed += 1;
+                eprintln!("pattern {i}: {e}");
+                let mut row = vec![
+                    i.to_string(),
+                    s.to_string(),
+                    full_code(bone, ao, None),
+                    String::new(),
+                    max_attempts.to_string(),
+                ];
+                row.extend(std::iter::repeat_n(String::new(), 5));
+                row.push(e.to_string());
+                row
             }
-        }
+        };
+        csv_row(&mut w, &csv_path, row)?;
+    }
+    w.flush().map_err(io(&csv_path))?;
+    Ok(failed)
+}
+
+/// `patterns check`: print the check as JSON, the violations on stderr; exit 1 when rejected.
+fn check(file: &Path, bone: Option<&str>, rules: Option<PathBuf>) -> Result<ExitCode, CliError> {
+    let rules = Rules::resolve(rules.as_deref())?;
+    let text = std::fs::read_to_string(file).map_err(io(file))?;
+    let p: Pattern = serde_json::from_str(&text).map_err(|source| CliError::Json {
+        path: file.to_path_buf(),
+        source,
+    })?;
+    let bone = match bone {
+        Some(b) => parse_bone(b)?,
+        None => p.bone.unwrap_or(BoneKind::Femur),
+    };
+    let r = check_pattern(&rules, bone, &p)?;
+    let out = serde_json::json!({
+        "file": file.display().to_string(),
+        "bone": bone.name(),
+        "drawn_as": p.ao_type.code(),
+        "classified_as": r.classification.code(bone),
+        "accepted": r.accepted(),
+        "classification": r.classification,
+        "violations": r.violations,
+        "measures": r.measures,
+    });
+    println!("{}", serde_json::to_string_pretty(&out).unwrap_or_default());
+    for v in &r.violations {
+        eprintln!("{}: {v}", file.display());
+    }
+    if r.accepted() {
+        eprintln!(
+            "{}: ok, {}",
+            file.display(),
+            r.classification.code(bone).unwrap_or_default()
+        );
+        Ok(ExitCode::SUCCESS)
+    } else {
+        Ok(ExitCode::from(1))
     }
 }
 
@@ -385,359 +406,186 @@ pub fn run_rules(cmd: RulesCommand) -> Result<ExitCode, CliError> {
     }
 }
 
-struct TypeStats {
-    accepted: usize,
-    attempts: usize,
-    failed: usize,
-    rejections: BTreeMap<String, usize>,
-    values: BTreeMap<&'static str, Vec<f64>>,
-    zones: [usize; 3],
+/// Write a pattern report into `out`: `acceptance.csv`, `rejections.csv`,
+/// `measures.csv`, `frequencies.csv` and one histogram per bone, type and
+/// measure in `plots/`.
+fn write_report(report: &PatternReport, out: &Path) -> Result<(), CliError> {
+    std::fs::create_dir_all(out.join("plots")).map_err(io(out))?;
+    write_acceptance(report, &out.join("acceptance.csv"))?;
+    write_rejections(report, &out.join("rejections.csv"))?;
+    write_measures(report, &out.join("measures.csv"))?;
+    write_plots(report, &out.join("plots"))?;
+    write_frequencies(report, &out.join("frequencies.csv"))
 }
 
-fn quantile(sorted: &[f64], q: f64) -> f64 {
-    if sorted.is_empty() {
-        return f64::NAN;
+/// Write a CSV file: the header, then the rows.
+fn write_csv(path: &Path, header: &[&str], rows: Vec<Vec<String>>) -> Result<(), CliError> {
+    let mut w = csv_writer(path)?;
+    csv_row(&mut w, path, header)?;
+    for row in rows {
+        csv_row(&mut w, path, row)?;
     }
-    let t = q * (sorted.len() - 1) as f64;
-    let (i, j) = (t.floor() as usize, t.ceil() as usize);
-    sorted[i] + (t - i as f64) * (sorted[j] - sorted[i])
+    w.flush().map_err(io(path))
 }
 
-fn report(
-    rules: &Rules,
-    bones: &[BoneKind],
-    types: &[AoType],
-    n: usize,
-    seed: u64,
-    max_attempts: u32,
-    out: &Path,
-) -> Result<(), CliError> {
-    let acc_path = out.join("acceptance.csv");
-    let rej_path = out.join("rejections.csv");
-    let mea_path = out.join("measures.csv");
-    let fre_path = out.join("frequencies.csv");
-    let mut acc = csv_writer(&acc_path)?;
-    let mut rej = csv_writer(&rej_path)?;
-    let mut mea = csv_writer(&mea_path)?;
-    let mut fre = csv_writer(&fre_path)?;
-    csv_row(
-        &mut acc,
-        &acc_path,
-        [
-            "bone",
-            "type",
-            "accepted",
-            "failed",
-            "attempts",
-            "acceptance_rate",
-        ],
-    )?;
-    csv_row(
-        &mut rej,
-        &rej_path,
-        ["bone", "type", "rule_id", "count", "share_of_attempts"],
-    )?;
-    csv_row(
-        &mut mea,
-        &mea_path,
-        [
-            "bone",
-            "type",
-            "measure",
-            "unit",
-            "n",
-            "mean",
-            "min",
-            "p05",
-            "median",
-            "p95",
-            "max",
-            "target_min",
-            "target_max",
-            "rule_id",
-            "share_within",
-        ],
-    )?;
-    csv_row(
-        &mut fre,
-        &fre_path,
-        ["bone", "kind", "key", "target_share", "measured_share", "n"],
-    )?;
-    for (bi, &bone) in bones.iter().enumerate() {
-        for (ti, &ao) in types.iter().enumerate() {
-            let engine = Engine::new(rules, bone, ao)?;
-            let mut st = TypeStats {
-                accepted: 0,
-                attempts: 0,
-                failed: 0,
-                rejections: BTreeMap::new(),
-                values: BTreeMap::new(),
-                zones: [0; 3],
-            };
-            for i in 0..n {
-                let mut rng = Pcg64::seed_from_u64(case_seed(
-                    seed ^ ((bi as u64) << 40) ^ ((ti as u64) << 48),
-                    i as u64,
-                ));
-                let mut ok = false;
-                for _ in 0..max_attempts.max(1) {
-                    st.attempts += 1;
-                    let p = engine.sample(&mut rng);
-                    let r = engine.evaluate(&p);
-                    if r.accepted() {
-                        for &(name, _, _) in MEASURES {
-                            let vals = st.values.entry(name).or_default();
-                            vals.extend(
-                                measure_values(&r.measures, name)
-                                    .into_iter()
-                                    .map(|x| x.1)
-                                    .filter(|v| v.is_finite()),
-                            );
-                        }
-                        if let Some(z) = r.classification.zone {
-                            st.zones[Zone::ALL.iter().position(|q| *q == z).unwrap_or(1)] += 1;
-                        }
-                        ok = true;
-                        break;
-                    }
-                    for v in &r.violations {
-                        *st.rejections.entry(v.rule_id.clone()).or_default() += 1;
-                    }
-                }
-                if ok {
-                    st.accepted += 1;
-                } else {
-                    st.failed += 1;
-                }
-            }
-            let (b, t) = (bone.name(), ao.code());
-            csv_row(
-                &mut acc,
-                &acc_path,
-                [
+/// Every (bone, type) of a report with the bone's name and the type's code.
+fn each_type(
+    report: &PatternReport,
+) -> impl Iterator<
+    Item = (
+        &'static str,
+        &'static str,
+        &bonefrac::pattern::report::TypeReport,
+    ),
+> {
+    report
+        .bones
+        .iter()
+        .flat_map(|b| b.types.iter().map(move |t| (b.bone.name(), t.ao.code(), t)))
+}
+
+fn write_acceptance(report: &PatternReport, path: &Path) -> Result<(), CliError> {
+    let rows = each_type(report)
+        .map(|(b, t, st)| {
+            vec![
+                b.into(),
+                t.into(),
+                st.accepted.to_string(),
+                st.failed.to_string(),
+                st.attempts.to_string(),
+                format!("{:.4}", st.acceptance_rate),
+            ]
+        })
+        .collect();
+    let header = [
+        "bone",
+        "type",
+        "accepted",
+        "failed",
+        "attempts",
+        "acceptance_rate",
+    ];
+    write_csv(path, &header, rows)
+}
+
+fn write_rejections(report: &PatternReport, path: &Path) -> Result<(), CliError> {
+    let rows = each_type(report)
+        .flat_map(|(b, t, st)| {
+            st.rejections.iter().map(move |r| {
+                vec![
                     b.into(),
                     t.into(),
-                    st.accepted.to_string(),
-                    st.failed.to_string(),
-                    st.attempts.to_string(),
-                    format!("{:.4}", st.accepted as f64 / st.attempts.max(1) as f64),
-                ],
-            )?;
-            let mut rj: Vec<(&String, &usize)> = st.rejections.iter().collect();
-            rj.sort_by(|a, b| b.1.cmp(a.1).then(a.0.cmp(b.0)));
-            for (rule, c) in rj {
-                csv_row(
-                    &mut rej,
-                    &rej_path,
-                    [
-                        b.into(),
-                        t.into(),
-                        rule.clone(),
-                        c.to_string(),
-                        format!("{:.4}", *c as f64 / st.attempts.max(1) as f64),
-                    ],
-                )?;
-            }
-            let checks = rules.checks(bone, ao);
-            for &(name, unit, _) in MEASURES {
-                let mut vals = st.values.remove(name).unwrap_or_default();
-                if vals.is_empty() {
-                    continue;
-                }
-                vals.sort_by(f64::total_cmp);
-                let rule = checks.iter().find(|c| c.measure == name);
-                let (lo, hi) = rule
-                    .map(|r| (r.min, r.max))
-                    .unwrap_or((f64::NEG_INFINITY, f64::INFINITY));
-                let within = vals
-                    .iter()
-                    .filter(|v| **v >= lo - 1e-9 && **v <= hi + 1e-9)
-                    .count() as f64
-                    / vals.len() as f64;
-                let mean = vals.iter().sum::<f64>() / vals.len() as f64;
-                let f = |v: f64| {
-                    if v.is_finite() {
-                        format!("{v:.4}")
-                    } else {
-                        String::new()
-                    }
-                };
-                csv_row(
-                    &mut mea,
-                    &mea_path,
-                    [
-                        b.into(),
-                        t.into(),
-                        name.into(),
-                        unit.into(),
-                        vals.len().to_string(),
-                        f(mean),
-                        f(vals[0]),
-                        f(quantile(&vals, 0.05)),
-                        f(quantile(&vals, 0.5)),
-                        f(quantile(&vals, 0.95)),
-                        f(vals[vals.len() - 1]),
-                        f(lo),
-                        f(hi),
-                        rule.map(|r| r.rule_id.clone()).unwrap_or_default(),
-                        format!("{within:.4}"),
-                    ],
-                )?;
-                let svg = histogram_svg(
-                    &format!("{} {}: {name} ({unit}), n = {}", b, t, vals.len()),
-                    &vals,
-                    lo,
-                    hi,
-                );
-                write(
-                    &out.join("plots").join(format!("{b}_{t}_{name}.svg")),
-                    svg.as_bytes(),
-                )?;
-            }
-            let zn: usize = st.zones.iter().sum();
-            for (z, target) in rules.zone_shares(bone) {
-                let k = Zone::ALL.iter().position(|q| *q == z).unwrap_or(1);
-                csv_row(
-                    &mut fre,
-                    &fre_path,
-                    [
-                        b.into(),
-                        format!("zone:{t}"),
-                        z.name().into(),
-                        format!("{target:.4}"),
-                        format!("{:.4}", st.zones[k] as f64 / zn.max(1) as f64),
-                        zn.to_string(),
-                    ],
-                )?;
-            }
+                    r.rule_id.clone(),
+                    r.count.to_string(),
+                    format!("{:.4}", r.share_of_attempts),
+                ]
+            })
+        })
+        .collect();
+    let header = ["bone", "type", "rule_id", "count", "share_of_attempts"];
+    write_csv(path, &header, rows)
+}
+
+fn write_measures(report: &PatternReport, path: &Path) -> Result<(), CliError> {
+    let f = |v: f64| {
+        if v.is_finite() {
+            format!("{v:.4}")
+        } else {
+            String::new()
         }
-        // Type mix: draw n types by the table's shares and compare.
-        let shares = rules.type_shares(bone);
-        let mut rng = Pcg64::seed_from_u64(case_seed(seed, 0xF00D + bi as u64));
-        let mut counts = vec![0usize; shares.len()];
-        let total: f64 = shares.iter().map(|s| s.1).sum();
-        for _ in 0..n {
-            let u: f64 = rand::RngExt::random::<f64>(&mut rng) * total;
-            let mut acc_s = 0.0;
-            let k = shares.iter().position(|s| {
-                acc_s += s.1;
-                u < acc_s
+    };
+    let rows = each_type(report)
+        .flat_map(|(b, t, st)| {
+            st.measures.iter().map(move |m| {
+                vec![
+                    b.into(),
+                    t.into(),
+                    m.measure.into(),
+                    m.unit.into(),
+                    m.n.to_string(),
+                    f(m.mean),
+                    f(m.min),
+                    f(m.p05),
+                    f(m.median),
+                    f(m.p95),
+                    f(m.max),
+                    f(m.target_min),
+                    f(m.target_max),
+                    m.rule_id.clone().unwrap_or_default(),
+                    format!("{:.4}", m.share_within),
+                ]
+            })
+        })
+        .collect();
+    let header = [
+        "bone",
+        "type",
+        "measure",
+        "unit",
+        "n",
+        "mean",
+        "min",
+        "p05",
+        "median",
+        "p95",
+        "max",
+        "target_min",
+        "target_max",
+        "rule_id",
+        "share_within",
+    ];
+    write_csv(path, &header, rows)
+}
+
+/// One histogram per bone, type and measure, `{bone}_{type}_{measure}.svg`,
+/// with the rule's limits as markers.
+fn write_plots(report: &PatternReport, dir: &Path) -> Result<(), CliError> {
+    for (b, t, st) in each_type(report) {
+        for m in &st.measures {
+            let markers: Vec<(f64, String)> = [(m.target_min, "min"), (m.target_max, "max")]
+                .into_iter()
+                .filter(|(v, _)| v.is_finite())
+                .map(|(v, name)| (v, format!("{name} {v}")))
+                .collect();
+            let title = format!("{b} {t}: {} ({}), n = {}", m.measure, m.unit, m.n);
+            let svg = histogram_svg(&Histogram {
+                title: &title,
+                unit: m.unit,
+                bins: &m.histogram,
+                markers: &markers,
+                decimals: 3,
             });
-            counts[k.unwrap_or(shares.len() - 1)] += 1;
+            let path = dir.join(format!("{b}_{t}_{}.svg", m.measure));
+            write(&path, svg.as_bytes())?;
         }
-        for ((t, s), c) in shares.iter().zip(&counts) {
-            csv_row(
-                &mut fre,
-                &fre_path,
-                [
-                    bone.name().into(),
-                    "type".into(),
-                    t.code().into(),
-                    format!("{s:.4}"),
-                    format!("{:.4}", *c as f64 / n.max(1) as f64),
-                    n.to_string(),
-                ],
-            )?;
-        }
-    }
-    for (w, p) in [
-        (&mut acc, &acc_path),
-        (&mut rej, &rej_path),
-        (&mut mea, &mea_path),
-        (&mut fre, &fre_path),
-    ] {
-        w.flush().map_err(io(p))?;
     }
     Ok(())
 }
 
-/// An SVG histogram of sorted `vals` with the target limits drawn in red.
-pub fn histogram_svg(title: &str, vals: &[f64], lo: f64, hi: f64) -> String {
-    let (w, h, ml, mb, mt) = (560.0, 300.0, 50.0, 40.0, 30.0);
-    let mut vmin = vals.first().copied().unwrap_or(0.0);
-    let mut vmax = vals.last().copied().unwrap_or(1.0);
-    for l in [lo, hi] {
-        if l.is_finite() {
-            vmin = vmin.min(l);
-            vmax = vmax.max(l);
+/// Zone shares per bone and type, then the type mix per bone.
+fn write_frequencies(report: &PatternReport, path: &Path) -> Result<(), CliError> {
+    let row = |bone: &str, kind: String, s: &bonefrac::pattern::report::Share| {
+        vec![
+            bone.into(),
+            kind,
+            s.key.clone(),
+            format!("{:.4}", s.target_share),
+            format!("{:.4}", s.measured_share),
+            s.n.to_string(),
+        ]
+    };
+    let mut rows = Vec::new();
+    for b in &report.bones {
+        let name = b.bone.name();
+        for st in &b.types {
+            for z in &st.zones {
+                rows.push(row(name, format!("zone:{}", st.ao.code()), z));
+            }
+        }
+        for s in &b.type_mix {
+            rows.push(row(name, "type".into(), s));
         }
     }
-    if vmax - vmin < 1e-9 {
-        vmin -= 0.5;
-        vmax += 0.5;
-    }
-    let pad = 0.03 * (vmax - vmin);
-    let (vmin, vmax) = (vmin - pad, vmax + pad);
-    let bins = 40usize;
-    let mut counts = vec![0usize; bins];
-    for v in vals {
-        let k = (((v - vmin) / (vmax - vmin)) * bins as f64)
-            .floor()
-            .clamp(0.0, bins as f64 - 1.0) as usize;
-        counts[k] += 1;
-    }
-    let cmax = counts.iter().copied().max().unwrap_or(1).max(1) as f64;
-    let pw = w - ml - 20.0;
-    let ph = h - mt - mb;
-    let px = |v: f64| ml + (v - vmin) / (vmax - vmin) * pw;
-    let mut s = String::new();
-    let _ = writeln!(
-        s,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" font-family="sans-serif" font-size="11">"#
-    );
-    let _ = writeln!(
-        s,
-        r#"<rect width="100%" height="100%" fill="white"/><text x="{ml}" y="18" font-weight="bold">{}</text>"#,
-        xml(title)
-    );
-    for (k, c) in counts.iter().enumerate() {
-        let bh = *c as f64 / cmax * ph;
-        let x = ml + k as f64 / bins as f64 * pw;
-        let _ = writeln!(
-            s,
-            r##"<rect x="{x:.1}" y="{:.1}" width="{:.1}" height="{bh:.1}" fill="#7aa6d6"/>"##,
-            mt + ph - bh,
-            pw / bins as f64 - 1.0
-        );
-    }
-    for (l, name) in [(lo, "min"), (hi, "max")] {
-        if l.is_finite() {
-            let x = px(l);
-            let _ = writeln!(
-                s,
-                r##"<line x1="{x:.1}" y1="{mt}" x2="{x:.1}" y2="{:.1}" stroke="#c00" stroke-dasharray="4,3"/><text x="{x:.1}" y="{:.1}" fill="#c00" text-anchor="middle">{name} {l}</text>"##,
-                mt + ph,
-                mt - 2.0
-            );
-        }
-    }
-    let _ = writeln!(
-        s,
-        r##"<line x1="{ml}" y1="{:.1}" x2="{:.1}" y2="{:.1}" stroke="#444"/>"##,
-        mt + ph,
-        ml + pw,
-        mt + ph
-    );
-    for k in 0..=4 {
-        let v = vmin + (vmax - vmin) * k as f64 / 4.0;
-        let _ = writeln!(
-            s,
-            r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">{v:.3}</text>"#,
-            px(v),
-            mt + ph + 15.0
-        );
-    }
-    let _ = writeln!(
-        s,
-        r#"<text x="{ml}" y="{:.1}">count (max {cmax})</text>"#,
-        h - 6.0
-    );
-    s.push_str("</svg>\n");
-    s
-}
-
-fn xml(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
+    let header = ["bone", "kind", "key", "target_share", "measured_share", "n"];
+    write_csv(path, &header, rows)
 }

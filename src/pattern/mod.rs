@@ -12,6 +12,7 @@
 mod a3;
 pub mod classify;
 mod geom;
+pub mod report;
 pub mod rules;
 pub mod sample;
 mod svg;
@@ -20,6 +21,7 @@ pub mod validate;
 
 pub use a3::{TransverseParams, sample_transverse};
 pub use classify::{Classification, classify};
+pub use report::{PatternReport, pattern_report};
 pub use rules::{Rules, RulesError};
 pub use sample::{Engine, SampleError, sample_pattern, sample_valid};
 pub use svg::pattern_svg;
