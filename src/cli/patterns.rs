@@ -4,7 +4,7 @@
 use bonefrac::bone::BoneKind;
 use bonefrac::pattern::report::{PatternReport, pattern_report};
 use bonefrac::pattern::rules::{Rules, RulesError};
-use bonefrac::pattern::sample::{Engine, SampleError, check_pattern};
+use bonefrac::pattern::sample::{Engine, SampleError, pattern_check};
 use bonefrac::pattern::{AoType, Pattern, full_code, pattern_svg};
 use bonefrac::seeds::{attempt_rng, case_seed};
 use bonefrac::svg::{Histogram, histogram_svg};
@@ -31,7 +31,7 @@ pub enum PatternsCommand {
         /// Output folder.
         #[arg(long)]
         out: PathBuf,
-        /// Rule tables folder (default: `forensic_rules/` if present, else the embedded tables).
+        /// Rule tables folder (default: the embedded tables; a `forensic_rules/` folder in the working directory is not read).
         #[arg(long)]
         rules: Option<PathBuf>,
         /// Attempts per pattern before giving up.
@@ -336,6 +336,14 @@ fn sample(
     Ok(failed)
 }
 
+/// The JSON `patterns check` prints: the file and the library's check.
+#[derive(serde::Serialize)]
+struct CheckOutput<'a> {
+    file: String,
+    #[serde(flatten)]
+    check: &'a bonefrac::pattern::sample::PatternCheck,
+}
+
 /// `patterns check`: print the check as JSON, the violations on stderr; exit 1 when rejected.
 fn check(file: &Path, bone: Option<&str>, rules: Option<PathBuf>) -> Result<ExitCode, CliError> {
     let rules = Rules::resolve(rules.as_deref())?;
@@ -348,26 +356,24 @@ fn check(file: &Path, bone: Option<&str>, rules: Option<PathBuf>) -> Result<Exit
         Some(b) => parse_bone(b)?,
         None => p.bone.unwrap_or(BoneKind::Femur),
     };
-    let r = check_pattern(&rules, bone, &p)?;
-    let out = serde_json::json!({
-        "file": file.display().to_string(),
-        "bone": bone.name(),
-        "drawn_as": p.ao_type.code(),
-        "classified_as": r.classification.code(bone),
-        "accepted": r.accepted(),
-        "classification": r.classification,
-        "violations": r.violations,
-        "measures": r.measures,
-    });
-    println!("{}", serde_json::to_string_pretty(&out).unwrap_or_default());
-    for v in &r.violations {
+    let c = pattern_check(&rules, bone, &p)?;
+    let out = CheckOutput {
+        file: file.display().to_string(),
+        check: &c,
+    };
+    let json = serde_json::to_string_pretty(&out).map_err(|source| CliError::Serialize {
+        what: format!("the check of {}", file.display()),
+        source,
+    })?;
+    println!("{json}");
+    for v in &c.violations {
         eprintln!("{}: {v}", file.display());
     }
-    if r.accepted() {
+    if c.accepted {
         eprintln!(
             "{}: ok, {}",
             file.display(),
-            r.classification.code(bone).unwrap_or_default()
+            c.classified_as.as_deref().unwrap_or_default()
         );
         Ok(ExitCode::SUCCESS)
     } else {

@@ -698,3 +698,42 @@ impl Builder {
 pub fn check_pattern(rules: &Rules, bone: BoneKind, p: &Pattern) -> Result<Report, SampleError> {
     Ok(Engine::new(rules, bone, p.ao_type)?.evaluate(p))
 }
+
+/// What `bonefrac patterns check` prints: [`check_pattern`]'s report with
+/// the bone, the type the pattern was drawn as and the full code it classifies as.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct PatternCheck {
+    /// The bone whose rules applied.
+    pub bone: BoneKind,
+    /// The type recorded in the pattern.
+    pub drawn_as: AoType,
+    /// The full code the geometry classifies as (e.g. `32B2(b)`), if any.
+    pub classified_as: Option<String>,
+    /// No violation.
+    pub accepted: bool,
+    /// What the geometry classifies as, and why.
+    pub classification: Classification,
+    /// Every rule the pattern breaks.
+    pub violations: Vec<Violation>,
+    /// The measured geometry.
+    pub measures: Measures,
+}
+
+/// Check a pattern as [`check_pattern`] does and gather what
+/// `bonefrac patterns check` prints.
+pub fn pattern_check(
+    rules: &Rules,
+    bone: BoneKind,
+    p: &Pattern,
+) -> Result<PatternCheck, SampleError> {
+    let r = check_pattern(rules, bone, p)?;
+    Ok(PatternCheck {
+        bone,
+        drawn_as: p.ao_type,
+        classified_as: r.classification.code(bone),
+        accepted: r.accepted(),
+        classification: r.classification,
+        violations: r.violations,
+        measures: r.measures,
+    })
+}
