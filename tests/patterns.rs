@@ -730,3 +730,147 @@ fn lint_unreadable_folder() {
     assert!(matches!(e, RulesError::Io { .. }));
     assert!(e.to_string().contains("sampling.csv"));
 }
+
+// ---------------------------------------------------------------- the binary
+
+const BIN: &str = env!("CARGO_BIN_EXE_bonefrac");
+
+/// Run the binary in `dir`; panics with its stderr unless it exits 0.
+fn bonefrac_in(dir: &std::path::Path, args: &[&str]) -> std::process::Output {
+    let o = std::process::Command::new(BIN)
+        .args(args)
+        .current_dir(dir)
+        .env_remove("JOB_COMPLETION_INDEX")
+        .env_remove("SLURM_ARRAY_TASK_ID")
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "bonefrac {args:?} failed: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    o
+}
+
+fn read_pattern(path: &std::path::Path) -> Pattern {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// `patterns sample --seed S` pattern i is case i's first attempt in a
+/// dataset of run seed S (both use `seeds::case_seed` and `seeds::attempt_rng`).
+#[test]
+fn patterns_sample_reproduces_the_dataset_cases() {
+    let (seed, cases) = (3u64, 6usize);
+    let d = tempfile::tempdir().unwrap();
+    let cfg = d.path().join("b2.toml");
+    std::fs::write(
+        &cfg,
+        format!(
+            "[dataset]\nname = \"b2\"\ncases = {cases}\nseed = {seed}\n\n[bone]\nkind = \"femur\"\ntarget_triangles = 16000\n\n[patterns]\ntypes = [\"B2\"]\n\n[output]\nformats = [\"ply\"]\n"
+        ),
+    )
+    .unwrap();
+    bonefrac_in(
+        d.path(),
+        &["generate", "--config", "b2.toml", "--out", "ds"],
+    );
+    let (seed_s, n_s) = (seed.to_string(), cases.to_string());
+    bonefrac_in(
+        d.path(),
+        &[
+            "patterns", "sample", "--type", "B2", "--bone", "femur", "--seed", &seed_s, "-n", &n_s,
+            "--out", "samples", "--no-svg",
+        ],
+    );
+    let manifest = bonefrac::export::read_parquet_rows(&d.path().join("ds/cases.parquet")).unwrap();
+    let col = |name: &str| {
+        manifest
+            .column(name)
+            .unwrap()
+            .cast(&polars::prelude::DataType::UInt64)
+            .unwrap()
+            .u64()
+            .unwrap()
+            .into_no_null_iter()
+            .collect::<Vec<u64>>()
+    };
+    let (ids, attempts) = (col("case_id"), col("attempts"));
+    assert_eq!(ids.len(), cases);
+    let mut compared = 0;
+    for (&id, &a) in ids.iter().zip(&attempts) {
+        if a != 1 {
+            continue;
+        }
+        let case = read_pattern(&d.path().join(format!("ds/cases/case_{id:06}/pattern.json")));
+        let sample = read_pattern(&d.path().join(format!("samples/pattern_{id:05}.json")));
+        assert_eq!(case.nodes, sample.nodes, "case {id}: nodes differ");
+        assert_eq!(case.edges, sample.edges, "case {id}: edges differ");
+        assert_eq!(case, sample, "case {id}: patterns differ");
+        compared += 1;
+    }
+    assert!(
+        compared >= cases / 2,
+        "only {compared} cases took one attempt"
+    );
+}
+
+/// The pattern commands read the embedded tables unless `--rules DIR` is
+/// given; a `forensic_rules/` folder in the working directory is not read.
+#[test]
+fn pattern_commands_ignore_forensic_rules_in_the_working_directory() {
+    let d = tempfile::tempdir().unwrap();
+    let broken = d.path().join("forensic_rules");
+    std::fs::create_dir_all(&broken).unwrap();
+    std::fs::write(broken.join("sampling.csv"), "not,a\nrule table\n").unwrap();
+    std::fs::write(broken.join("validation.csv"), EMBEDDED_VALIDATION).unwrap();
+    std::fs::write(broken.join("frequencies.csv"), EMBEDDED_FREQUENCIES).unwrap();
+    let sample = |out: &str, rules: Option<&str>| {
+        let mut args = vec![
+            "patterns", "sample", "--type", "B2", "-n", "3", "--out", out,
+        ];
+        args.extend(rules.map(|r| ["--rules", r]).into_iter().flatten());
+        std::process::Command::new(BIN)
+            .args(&args)
+            .current_dir(d.path())
+            .output()
+            .unwrap()
+    };
+    let hash_in = |o: &std::process::Output| {
+        let err = String::from_utf8_lossy(&o.stderr).to_string();
+        err.rsplit("(rules ")
+            .next()
+            .unwrap()
+            .trim_end()
+            .trim_end_matches(')')
+            .to_string()
+    };
+    // No --rules: the embedded tables.
+    let o = sample("embedded", None);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(hash_in(&o), rules().hash);
+    // --rules DIR: DIR, broken or not.
+    let o = sample("broken", Some("forensic_rules"));
+    assert!(!o.status.success(), "the broken tables were not read");
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("sampling.csv"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let coarse = d.path().join("coarse");
+    std::fs::create_dir_all(&coarse).unwrap();
+    assert!(EMBEDDED_SAMPLING.contains("\n*,*,points,const,64,"));
+    let fewer = EMBEDDED_SAMPLING.replace("\n*,*,points,const,64,", "\n*,*,points,const,40,");
+    std::fs::write(coarse.join("sampling.csv"), fewer).unwrap();
+    std::fs::write(coarse.join("validation.csv"), EMBEDDED_VALIDATION).unwrap();
+    std::fs::write(coarse.join("frequencies.csv"), EMBEDDED_FREQUENCIES).unwrap();
+    let o = sample("coarse", Some("coarse"));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(hash_in(&o), Rules::load(&coarse).unwrap().hash);
+    let a = read_pattern(&d.path().join("embedded/pattern_00000.json"));
+    let b = read_pattern(&d.path().join("coarse/pattern_00000.json"));
+    assert_ne!(
+        a.edges, b.edges,
+        "--rules coarse drew the embedded patterns"
+    );
+}
