@@ -24,3 +24,4 @@ pub mod mesh;
 pub mod pattern;
 pub mod seeds;
 pub mod stats;
+pub mod svg;

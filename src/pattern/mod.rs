@@ -12,6 +12,7 @@
 pub(crate) mod a3;
 pub mod classify;
 mod geom;
+pub mod report;
 pub mod rules;
 pub mod sample;
 mod svg;
@@ -19,6 +20,7 @@ pub mod topology;
 pub mod validate;
 
 pub use classify::{Classification, classify};
+pub use report::{PatternReport, pattern_report};
 pub use rules::{Rules, RulesError};
 pub use sample::{Engine, SampleError, sample_pattern, sample_valid};
 pub use svg::pattern_svg;
