@@ -25,3 +25,4 @@ pub mod pattern;
 pub mod seeds;
 pub mod stats;
 pub mod svg;
+pub mod vocab;

@@ -212,12 +212,13 @@ pub fn parse_spec(spec: &str) -> Result<BoneSpec, BoneError> {
                     }
                     "side" => {
                         o.side = Some(
-                            parse_side(val.unwrap_or(""))
+                            Side::parse(val.unwrap_or(""))
                                 .ok_or_else(|| err("side must be left or right".into()))?,
                         )
                     }
-                    "left" | "l" => o.side = Some(Side::Left),
-                    "right" | "r" => o.side = Some(Side::Right),
+                    flag if val.is_none() && Side::parse(flag).is_some() => {
+                        o.side = Side::parse(flag)
+                    }
                     "repair" => o.repair = true,
                     "edge" => o.edge_length_mm = num(val)?,
                     _ => {
@@ -253,11 +254,16 @@ pub fn parse_spec(spec: &str) -> Result<BoneSpec, BoneError> {
             v.and_then(|x| x.parse::<f64>().ok())
                 .ok_or_else(|| err(format!("field '{key}' needs a number")))
         };
+        let flag = (val.is_none()).then_some(key);
+        if let Some(sex) = flag.and_then(Sex::parse) {
+            p.sex = sex;
+            continue;
+        }
+        if let Some(side) = flag.and_then(Side::parse) {
+            p.side = side;
+            continue;
+        }
         match key.to_ascii_lowercase().as_str() {
-            "male" | "m" => p.sex = Sex::Male,
-            "female" | "f" => p.sex = Sex::Female,
-            "left" | "l" => p.side = Side::Left,
-            "right" | "r" => p.side = Side::Right,
             "mean" => p.mean = true,
             "seed" => {
                 p.seed = val
@@ -265,14 +271,11 @@ pub fn parse_spec(spec: &str) -> Result<BoneSpec, BoneError> {
                     .ok_or_else(|| err("seed needs a whole number".into()))?
             }
             "sex" => {
-                p.sex = match val.unwrap_or("") {
-                    "male" | "m" => Sex::Male,
-                    "female" | "f" => Sex::Female,
-                    _ => return Err(err("sex must be male or female".into())),
-                }
+                p.sex = Sex::parse(val.unwrap_or(""))
+                    .ok_or_else(|| err("sex must be male or female".into()))?
             }
             "side" => {
-                p.side = parse_side(val.unwrap_or(""))
+                p.side = Side::parse(val.unwrap_or(""))
                     .ok_or_else(|| err("side must be left or right".into()))?
             }
             "tris" | "triangles" => p.resolution = Resolution::Triangles(num(val)? as usize),
@@ -284,14 +287,6 @@ pub fn parse_spec(spec: &str) -> Result<BoneSpec, BoneError> {
         }
     }
     Ok(BoneSpec::Procedural(p))
-}
-
-fn parse_side(s: &str) -> Option<Side> {
-    match s.to_ascii_lowercase().as_str() {
-        "left" | "l" => Some(Side::Left),
-        "right" | "r" => Some(Side::Right),
-        _ => None,
-    }
 }
 
 /// Build the bone a BONE string stands for: procedural, imported, or from the library.

@@ -210,10 +210,8 @@ pub fn run(cmd: BonesCommand) -> Result<ExitCode> {
                 })
                 .transpose()?;
             o.side = side
-                .map(|s| match s.to_ascii_lowercase().as_str() {
-                    "left" | "l" => Ok(Side::Left),
-                    "right" | "r" => Ok(Side::Right),
-                    _ => Err(anyhow::anyhow!("--side {s}: expected left or right")),
+                .map(|s| {
+                    Side::parse(&s).with_context(|| format!("--side {s}: expected left or right"))
                 })
                 .transpose()?;
             o.component = component;
