@@ -93,7 +93,7 @@ pub enum LibraryBase {
     /// A folder on the disk (a listing read from a file: the file's folder).
     Folder(PathBuf),
     /// The embedded listing: its `../bones/NAME` paths are the meshes embedded
-    /// in the binary ([`super::embedded`]), whatever the current folder.
+    /// in the binary ([`super::embedded_mesh`]), whatever the current folder.
     Embedded,
 }
 

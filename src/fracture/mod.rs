@@ -161,7 +161,7 @@ pub struct Fractured {
 }
 
 /// A bone made ready for many fractures: its mesh sorted along the
-/// centerline once ([`AxisIndex`]), so that each case costs one bulk copy of
+/// centerline once (an axis index), so that each case costs one bulk copy of
 /// the untouched parts plus work that grows with the fracture zone.
 #[derive(Clone, Debug)]
 pub struct PreparedBone {

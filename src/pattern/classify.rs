@@ -32,7 +32,7 @@ pub struct Classification {
 
 impl Classification {
     /// The full code for a bone, e.g. `32A3(b)`.
-    pub fn code(&self, bone: crate::bone::BoneKind) -> Option<String> {
+    pub fn code(&self, bone: crate::vocab::BoneKind) -> Option<String> {
         self.ao_type.map(|t| super::full_code(bone, t, self.zone))
     }
 }

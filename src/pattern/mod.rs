@@ -120,7 +120,7 @@ pub struct Pattern {
     pub params: Vec<(String, f64)>,
     /// The bone it was sampled for, if known.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub bone: Option<crate::bone::BoneKind>,
+    pub bone: Option<crate::vocab::BoneKind>,
     /// Position of the fracture centre along the diaphysis: 0 at its proximal
     /// end, 1 at its distal end (unitless), if known. The zone is read from it.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -128,7 +128,7 @@ pub struct Pattern {
 }
 
 /// The full AO/OTA code of a bone, type and optional zone: `32A3(b)`.
-pub fn full_code(bone: crate::bone::BoneKind, ao: AoType, zone: Option<Zone>) -> String {
+pub fn full_code(bone: crate::vocab::BoneKind, ao: AoType, zone: Option<Zone>) -> String {
     match zone {
         Some(z) => format!("{}{}({})", bone.ao_segment(), ao.code(), z.qualifier(ao)),
         None => format!("{}{}", bone.ao_segment(), ao.code()),

@@ -16,7 +16,7 @@
 //! was expected ([`RuleIssue`]).
 
 use super::{AoType, Zone};
-use crate::bone::BoneKind;
+use crate::vocab::BoneKind;
 use rand::Rng;
 use rand_distr::{Bernoulli, Distribution, LogNormal, Normal, Uniform};
 use std::fmt;

@@ -15,7 +15,7 @@ use super::rules::{Dist, Rules, RulesError};
 use super::topology::check_topology_with;
 use super::validate::{Check, Measures, Violation, measure_with, validate};
 use super::{AoType, Edge, Node, P2, Pattern, Region, Role, Zone};
-use crate::bone::BoneKind;
+use crate::vocab::BoneKind;
 use rand::{Rng, RngExt};
 use std::f64::consts::TAU;
 

@@ -216,8 +216,8 @@ fn nice_step(raw: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::bone::BoneKind;
     use crate::pattern::{AoType, Engine, Rules};
+    use crate::vocab::BoneKind;
     use rand::SeedableRng;
 
     #[test]
