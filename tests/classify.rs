@@ -1,0 +1,687 @@
+//! The classifier with teeth: hand-drawn fixtures of every AO/OTA type.
+//!
+//! The round trip in `patterns.rs` classifies only what the sampler drew and
+//! the same classifier already accepted. Here the patterns come from
+//! elsewhere:
+//!
+//! 1. **Fixtures**, one (or two) per type, drawn from the AO/OTA 2018
+//!    definitions as sections of the shaft (R = 1) and of the canal
+//!    (r = [`K`] R) by planes and helicoids, not from the sampler's code.
+//!    Each must classify to its type, pass the topology checks and pass
+//!    `check_pattern` with the embedded femur rules. The same fixtures are
+//!    kept as JSON under `tests/fixtures/patterns/` (written by
+//!    `BONEFRAC_BLESS=1 cargo test --test classify`) and checked with the
+//!    `bonefrac patterns check` binary.
+
+use bonefrac::bone::BoneKind;
+use bonefrac::pattern::sample::check_pattern;
+use bonefrac::pattern::{
+    AoType, Edge, Node, P2, Pattern, Region, Role, Rules, Zone, check_topology, classify,
+    full_code, measure,
+};
+use std::f64::consts::{PI, TAU};
+use std::path::PathBuf;
+use std::sync::OnceLock;
+
+use AoType::{A1, A2, A3, B2, B3, C2, C3};
+
+fn rules() -> &'static Rules {
+    static R: OnceLock<Rules> = OnceLock::new();
+    R.get_or_init(|| Rules::embedded().expect("embedded rules load"))
+}
+
+/// The femur's generalized radius in the rules (Parra-Cabrera 2025), mm.
+const R_FEMUR: f64 = 13.08;
+
+/// What the geometry classifies as, with the classifier's reason. The
+/// recorded type and the roles are scrambled first: the classifier must not
+/// read them.
+fn class(p: &Pattern) -> (Option<AoType>, String) {
+    let mut blind = p.clone();
+    blind.ao_type = if p.ao_type == A3 { C3 } else { A3 };
+    for r in blind.regions.iter_mut().skip(2) {
+        r.role = Role::Intermediate(7);
+    }
+    let c = classify(&blind, &measure(&blind, R_FEMUR));
+    (c.ao_type, c.reason)
+}
+
+fn tan(deg: f64) -> f64 {
+    deg.to_radians().tan()
+}
+
+// ====================================================================
+// 1. Hand-drawn fixtures
+// ====================================================================
+
+/// Canal / outer radius ratio of the fixtures (femur 0.50–0.59, reference.md).
+const K: f64 = 0.55;
+/// Points per turn of a drawn line.
+const N: usize = 48;
+
+/// A drawn point, rounded to 1e-6 (as a hand-written file would have it).
+fn pt(x: f64, y: f64) -> P2 {
+    let r = |v: f64| (v * 1e6).round() / 1e6;
+    [r(x), r(y)]
+}
+
+/// Points of `y(x)` on `[x0, x1]` at about [`N`] per turn, ends set to `pa`, `pb`.
+fn span(x0: f64, x1: f64, y: impl Fn(f64) -> f64, pa: P2, pb: P2) -> Vec<P2> {
+    let n = (((x1 - x0) * N as f64).ceil() as usize).max(4);
+    let mut v: Vec<P2> = (0..=n)
+        .map(|i| {
+            let x = x0 + (x1 - x0) * i as f64 / n as f64;
+            pt(x, y(x))
+        })
+        .collect();
+    v[0] = pa;
+    v[n] = pb;
+    v
+}
+
+/// A closed line of the periodic `y(x)` over one turn from `x0`.
+fn ring(x0: f64, y: impl Fn(f64) -> f64) -> Vec<P2> {
+    let a = pt(x0, y(x0));
+    span(x0, x0 + 1.0, y, a, pt(a[0] + 1.0, a[1]))
+}
+
+/// A small irregularity of a fracture edge, R (harmonics 7 and 11, slope < 0.3).
+fn jag(x: f64) -> f64 {
+    0.02 * (TAU * 7.0 * x + 1.0).sin() + 0.012 * (TAU * 11.0 * x + 2.0).sin()
+}
+
+/// Height on the cylinder of radius `rho` (R) of the plane through the axis
+/// at height `y0`, tilted by `deg` from the transverse plane, highest at turn
+/// `phase + 1/4`: y = y0 + ρ·tanθ·sin 2π(x − phase) (reference.md).
+fn plane(y0: f64, deg: f64, phase: f64) -> impl Fn(f64, f64) -> f64 + Copy {
+    move |rho, x| y0 + rho * tan(deg) * (TAU * (x - phase)).sin()
+}
+
+/// A pattern being drawn.
+struct Draw(Pattern);
+
+impl Draw {
+    fn new(ao: AoType, extra: &[Role]) -> Draw {
+        let mut regions = vec![
+            Region {
+                role: Role::ProximalMain,
+            },
+            Region {
+                role: Role::DistalMain,
+            },
+        ];
+        regions.extend(extra.iter().map(|&role| Region { role }));
+        Draw(Pattern {
+            ao_type: ao,
+            nodes: vec![],
+            edges: vec![],
+            regions,
+            params: vec![],
+            bone: Some(BoneKind::Femur),
+            centre: Some(0.5),
+        })
+    }
+    fn node(&mut self, outer: P2, inner: P2) -> u32 {
+        self.0.nodes.push(Node { outer, inner });
+        self.0.nodes.len() as u32 - 1
+    }
+    fn node_at(&self, n: u32, outer: bool) -> P2 {
+        let n = &self.0.nodes[n as usize];
+        if outer { n.outer } else { n.inner }
+    }
+    /// An edge from node `a` to node `b` (both `None`: a closed line), regions
+    /// on its left (+y when walking +x) and right.
+    fn edge(&mut self, ends: Option<(u32, u32)>, outer: Vec<P2>, inner: Vec<P2>, lr: (u32, u32)) {
+        self.0.edges.push(Edge {
+            start: ends.map(|e| e.0),
+            end: ends.map(|e| e.1),
+            outer,
+            inner,
+            left: lr.0,
+            right: lr.1,
+        });
+    }
+    /// An edge along `y(ρ, x)` from node `a` to node `b` (x increasing; `b`
+    /// may lie a turn further on), on both layers.
+    fn edge_along(
+        &mut self,
+        a: u32,
+        b: u32,
+        xs: [[f64; 2]; 2],
+        y: impl Fn(f64, f64) -> f64,
+        lr: (u32, u32),
+    ) {
+        let lay = |outer: bool, [x0, x1]: [f64; 2]| {
+            let rho = if outer { 1.0 } else { K };
+            let (pa, pb) = (self.node_at(a, outer), self.node_at(b, outer));
+            let pb = pt(pb[0] + (x1 - pb[0]).round(), pb[1]);
+            span(x0, x1, |x| y(rho, x), pa, pb)
+        };
+        let (o, i) = (lay(true, xs[0]), lay(false, xs[1]));
+        self.edge(Some((a, b)), o, i, lr);
+    }
+    /// A closed line along `y(ρ, x)`, distal region `above`, `below` under it.
+    fn ring_along(&mut self, x0: f64, y: impl Fn(f64, f64) -> f64, above: u32, below: u32) {
+        let (o, i) = (ring(x0, |x| y(1.0, x)), ring(x0, |x| y(K, x)));
+        self.edge(None, o, i, (above, below));
+    }
+}
+
+/// 32-A1, spiral: a torsional fracture is a helicoid. On the unwrapped shaft
+/// its line is a helix at 45° (the plane of maximum tension, Turner 2001)
+/// over 0.96 turn, closed by one axial (longitudinal) segment over 0.04 turn.
+/// A helicoid's heights do not depend on the radius: the canal carries the
+/// same line.
+fn a1_spiral() -> Pattern {
+    let (x0, w) = (0.15, 0.04);
+    let rise = TAU * (1.0 - w) * tan(45.0);
+    let saw = move |x: f64| {
+        let u = (x - x0).rem_euclid(1.0);
+        if u <= 1.0 - w {
+            rise * (u / (1.0 - w) - 0.5)
+        } else {
+            rise * (0.5 - (u - (1.0 - w)) / w)
+        }
+    };
+    // The helix on its own grid, then the axial segment (so its foot is a vertex).
+    let line = || {
+        let top = pt(x0 + 1.0 - w, saw(x0 + 1.0 - w) + jag(x0 + 1.0 - w));
+        let a = pt(x0, saw(x0) + jag(x0));
+        let mut v = span(x0, x0 + 1.0 - w, |x| saw(x) + jag(x), a, top);
+        v.pop();
+        v.extend(span(
+            x0 + 1.0 - w,
+            x0 + 1.0,
+            |x| saw(x) + jag(x),
+            top,
+            pt(a[0] + 1.0, a[1]),
+        ));
+        v
+    };
+    let mut d = Draw::new(A1, &[]);
+    d.edge(None, line(), line(), (1, 0));
+    d.0
+}
+
+/// 32-A2, oblique: one plane at 45° to the transverse plane (≥ 30°), an
+/// ellipse on the shaft: the sinusoid of amplitude tan 45° = 1 R, and
+/// K·1 R on the canal; an irregular edge.
+fn a2_oblique() -> Pattern {
+    let mut d = Draw::new(A2, &[]);
+    let f = plane(0.0, 45.0, 0.3);
+    d.ring_along(0.0, move |rho, x| f(rho, x) + rho * jag(x), 1, 0);
+    d.0
+}
+
+/// 32-A3, transverse: one plane at 12° (< 30°), an irregular edge.
+fn a3_transverse() -> Pattern {
+    let mut d = Draw::new(A3, &[]);
+    let f = plane(0.0, 12.0, 0.7);
+    d.ring_along(0.1, move |rho, x| f(rho, x) + rho * jag(x), 1, 0);
+    d.0
+}
+
+/// The bending wedge's geometry (reference.md: a Y, transverse on the tension
+/// side, two arms at ±45° to the compression side). Bending about the axis
+/// across the shaft at turn `XC ± 1/4`, compression at turn `XC`: the
+/// transverse crack is the plane y = 0 where X < X0 (X = ρ cos 2π(x − XC),
+/// the depth towards the compression side), the two arms the planes
+/// y = ±tan 45°·(X − X0) where X > X0. The arms meet the transverse crack on
+/// the chord X = X0 = cos(π·0.4): on the shaft the wedge spans 0.4 turn and
+/// is 1.38 R high, on the canal it is narrower (cos 2π(x − XC) = X0/K).
+const XC: f64 = 0.5;
+fn wedge_x0() -> f64 {
+    (PI * 0.4).cos()
+}
+/// Half the wedge's width on the layer of radius `rho`, turns.
+fn wedge_half(rho: f64) -> f64 {
+    (wedge_x0() / rho).acos() / TAU
+}
+/// The upper (+1) or lower (−1) arm.
+fn arm(sign: f64) -> impl Fn(f64, f64) -> f64 + Copy {
+    let x0 = wedge_x0();
+    move |rho, x| sign * tan(45.0) * (rho * (TAU * (x - XC)).cos() - x0).max(0.0)
+}
+
+/// The butterfly: nodes where the arms leave the transverse crack, the
+/// transverse main line round the tension side, the arms. Returns the nodes.
+fn bending_wedge(d: &mut Draw) -> (u32, u32) {
+    let (ho, hi) = (wedge_half(1.0), wedge_half(K));
+    let na = d.node(pt(XC - ho, 0.0), pt(XC - hi, 0.0));
+    let nb = d.node(pt(XC + ho, 0.0), pt(XC + hi, 0.0));
+    // The tension side: transverse, irregular, the irregularity tapered to the nodes.
+    let main = |rho: f64, x: f64| {
+        let h = wedge_half(rho);
+        let u = (x - (XC + h)) / (1.0 - 2.0 * h);
+        rho * jag(x) * (PI * u.clamp(0.0, 1.0)).sin()
+    };
+    d.edge_along(
+        nb,
+        na,
+        [[XC + ho, XC - ho + 1.0], [XC + hi, XC - hi + 1.0]],
+        main,
+        (1, 0),
+    );
+    (na, nb)
+}
+
+/// 32-B2, intact wedge (bending): the butterfly in one piece; the main
+/// fragments touch over the 0.6 turn of the tension side.
+fn b2_bending_wedge() -> Pattern {
+    let mut d = Draw::new(B2, &[Role::Wedge(0)]);
+    let (na, nb) = bending_wedge(&mut d);
+    let (ho, hi) = (wedge_half(1.0), wedge_half(K));
+    let xs = [[XC - ho, XC + ho], [XC - hi, XC + hi]];
+    d.edge_along(na, nb, xs, arm(1.0), (1, 2));
+    d.edge_along(na, nb, xs, arm(-1.0), (2, 0));
+    d.0
+}
+
+/// 32-B3, fragmentary wedge: the same butterfly broken in two by a crack from
+/// the lower arm to the upper arm across its middle.
+fn b3_fragmentary_wedge() -> Pattern {
+    let mut d = Draw::new(B3, &[Role::Wedge(0), Role::Wedge(1)]);
+    let (na, nb) = bending_wedge(&mut d);
+    let (ho, hi) = (wedge_half(1.0), wedge_half(K));
+    let (xl, xu) = (XC - 0.03, XC + 0.03);
+    let (lo, up) = (arm(-1.0), arm(1.0));
+    let nl = d.node(pt(xl, lo(1.0, xl)), pt(xl, lo(K, xl)));
+    let nu = d.node(pt(xu, up(1.0, xu)), pt(xu, up(K, xu)));
+    // The crack: a smooth step from the lower arm to the upper one.
+    let crack = move |rho: f64, x: f64| {
+        let t = ((x - xl) / (xu - xl)).clamp(0.0, 1.0);
+        let s = t * t * (3.0 - 2.0 * t);
+        lo(rho, x) + s * (up(rho, x) - lo(rho, x))
+    };
+    // Walking +x from the lower arm up to the upper one: piece 0 (x < XC) on the left.
+    d.edge_along(nl, nu, [[xl, xu], [xl, xu]], crack, (2, 3));
+    d.edge_along(na, nl, [[XC - ho, xl], [XC - hi, xl]], arm(-1.0), (2, 0));
+    d.edge_along(nl, nb, [[xl, XC + ho], [xl, XC + hi]], arm(-1.0), (3, 0));
+    d.edge_along(na, nu, [[XC - ho, xu], [XC - hi, xu]], arm(1.0), (1, 2));
+    d.edge_along(nu, nb, [[xu, XC + ho], [xu, XC + hi]], arm(1.0), (1, 3));
+    d.0
+}
+
+/// 32-B2 as a spiral wedge (Müller B1): a 45° helix like [`a1_spiral`]'s
+/// with a butterfly on the helix, lens-shaped between two arcs over 0.3 turn.
+fn b2_spiral_wedge() -> Pattern {
+    let (x0, w, ww) = (0.0, 0.04, 0.3);
+    let rise = TAU * (1.0 - w) * tan(45.0);
+    let helix = move |x: f64| {
+        let u = (x - x0).rem_euclid(1.0);
+        if u <= 1.0 - w {
+            rise * (u / (1.0 - w) - 0.5)
+        } else {
+            rise * (0.5 - (u - (1.0 - w)) / w)
+        }
+    };
+    let (xa, xb) = (0.3, 0.3 + ww);
+    let bump = move |x: f64| (PI * ((x - xa) / ww).clamp(0.0, 1.0)).sin();
+    let mut d = Draw::new(B2, &[Role::Wedge(0)]);
+    let na = d.node(pt(xa, helix(xa)), pt(xa, helix(xa)));
+    let nb = d.node(pt(xb, helix(xb)), pt(xb, helix(xb)));
+    // The main line from the wedge round through the axial segment (at x0 + 0.96 … x0 + 1).
+    let foot = x0 + 1.0 - w;
+    let main = |d: &Draw, outer: bool| {
+        let (pa, pb) = (d.node_at(nb, outer), d.node_at(na, outer));
+        let top = pt(foot, helix(foot));
+        let mut v = span(xb, foot, helix, pa, top);
+        v.pop();
+        let bottom = pt(x0 + 1.0, helix(x0));
+        v.extend(span(foot, x0 + 1.0, helix, top, bottom));
+        v.pop();
+        v.extend(span(
+            x0 + 1.0,
+            xa + 1.0,
+            helix,
+            bottom,
+            pt(pb[0] + 1.0, pb[1]),
+        ));
+        v
+    };
+    let (mo, mi) = (main(&d, true), main(&d, false));
+    d.edge(Some((nb, na)), mo, mi, (1, 0));
+    let xs = [[xa, xb], [xa, xb]];
+    d.edge_along(
+        na,
+        nb,
+        xs,
+        move |rho, x| helix(x) + 0.9 * rho * bump(x),
+        (1, 2),
+    );
+    d.edge_along(
+        na,
+        nb,
+        xs,
+        move |rho, x| helix(x) - 0.9 * rho * bump(x),
+        (2, 0),
+    );
+    d.0
+}
+
+/// 32-C2, segmental: two complete lines (planes at 15° and 22°, 2.4 R apart)
+/// around an intact intermediate segment, a ring: the main fragments share no line.
+fn c2_segmental() -> Pattern {
+    let mut d = Draw::new(C2, &[Role::Intermediate(0)]);
+    let (lo, up) = (plane(-1.2, 15.0, 0.1), plane(1.2, 22.0, 0.6));
+    d.ring_along(0.05, move |rho, x| lo(rho, x) + rho * jag(x), 2, 0);
+    d.ring_along(0.05, move |rho, x| up(rho, x) + rho * jag(x + 0.4), 1, 2);
+    d.0
+}
+
+/// 32-C3, fragmentary segmental: the segment of [`c2_segmental`] broken into
+/// three pieces by three short longitudinal-oblique cracks from the lower
+/// line to the upper one.
+fn c3_fragmentary_segmental() -> Pattern {
+    let mut d = Draw::new(
+        C3,
+        &[
+            Role::Intermediate(0),
+            Role::Intermediate(1),
+            Role::Intermediate(2),
+        ],
+    );
+    let (pl, pu) = (plane(-1.2, 15.0, 0.1), plane(1.2, 22.0, 0.6));
+    let lo = move |rho: f64, x: f64| pl(rho, x) + rho * jag(x);
+    let up = move |rho: f64, x: f64| pu(rho, x) + rho * jag(x + 0.4);
+    let m = 3;
+    let dx = 0.03;
+    let c: Vec<f64> = (0..m).map(|i| 0.2 + i as f64 / m as f64).collect();
+    let nl: Vec<u32> = c
+        .iter()
+        .map(|&c| d.node(pt(c - dx, lo(1.0, c - dx)), pt(c - dx, lo(K, c - dx))))
+        .collect();
+    let nu: Vec<u32> = c
+        .iter()
+        .map(|&c| d.node(pt(c + dx, up(1.0, c + dx)), pt(c + dx, up(K, c + dx))))
+        .collect();
+    for i in 0..m {
+        let (a, b) = (c[i] - dx, c[i] + dx);
+        let crack = move |rho: f64, x: f64| {
+            let t = ((x - a) / (b - a)).clamp(0.0, 1.0);
+            let s = t * t * (3.0 - 2.0 * t);
+            lo(rho, x) + s * (up(rho, x) - lo(rho, x))
+        };
+        // Piece i lies between crack i and crack i + 1.
+        let (left, right) = (2 + ((i + m - 1) % m) as u32, 2 + i as u32);
+        d.edge_along(nl[i], nu[i], [[a, b], [a, b]], crack, (left, right));
+    }
+    for i in 0..m {
+        let j = (i + 1) % m;
+        let turn = if j == 0 { 1.0 } else { 0.0 };
+        let piece = 2 + i as u32;
+        let xl = [c[i] - dx, c[j] - dx + turn];
+        let xu = [c[i] + dx, c[j] + dx + turn];
+        d.edge_along(nl[i], nl[j], [xl, xl], lo, (piece, 0));
+        d.edge_along(nu[i], nu[j], [xu, xu], up, (1, piece));
+    }
+    d.0
+}
+
+/// Every fixture with the type it is drawn as, and its file name.
+fn fixtures() -> Vec<(&'static str, Pattern)> {
+    vec![
+        ("a1_spiral", a1_spiral()),
+        ("a2_oblique", a2_oblique()),
+        ("a3_transverse", a3_transverse()),
+        ("b2_bending_wedge", b2_bending_wedge()),
+        ("b2_spiral_wedge", b2_spiral_wedge()),
+        ("b3_fragmentary_wedge", b3_fragmentary_wedge()),
+        ("c2_segmental", c2_segmental()),
+        ("c3_fragmentary_segmental", c3_fragmentary_segmental()),
+    ]
+}
+
+/// A fixture is a valid drawing of its type: topology, class, and the femur rules.
+fn check_fixture(name: &str, p: &Pattern) {
+    let v = check_topology(p);
+    assert!(v.is_empty(), "{name}: topology: {v:?}");
+    let (t, reason) = class(p);
+    assert_eq!(t, Some(p.ao_type), "{name}: classified as {t:?}: {reason}");
+    let r = check_pattern(rules(), BoneKind::Femur, p).unwrap();
+    // The femur's code in its middle third: 32A3(b), 32C2(j).
+    let want = full_code(BoneKind::Femur, p.ao_type, Some(Zone::Middle));
+    assert_eq!(r.classification.code(BoneKind::Femur), Some(want));
+    assert!(
+        r.accepted(),
+        "{name}: femur rules: {:#?}\n{:#?}",
+        r.violations,
+        r.measures
+    );
+}
+
+#[test]
+fn fixture_a1_spiral() {
+    check_fixture("a1_spiral", &a1_spiral());
+}
+
+#[test]
+fn fixture_a2_oblique() {
+    check_fixture("a2_oblique", &a2_oblique());
+}
+
+#[test]
+fn fixture_a3_transverse() {
+    check_fixture("a3_transverse", &a3_transverse());
+}
+
+#[test]
+fn fixture_b2_bending_wedge() {
+    let p = b2_bending_wedge();
+    check_fixture("b2_bending_wedge", &p);
+    // The geometry is what the definition says: the main fragments touch over
+    // the tension side only (0.6 turn), the wedge is 2 (1 − X0)·tan 45° high.
+    let m = measure(&p, R_FEMUR);
+    assert!((m.contact_share - 0.6).abs() < 1e-6, "{}", m.contact_share);
+    assert!((m.axial_extent_r - 2.0 * (1.0 - wedge_x0())).abs() < 2e-3);
+}
+
+#[test]
+fn fixture_b2_spiral_wedge() {
+    check_fixture("b2_spiral_wedge", &b2_spiral_wedge());
+}
+
+#[test]
+fn fixture_b3_fragmentary_wedge() {
+    check_fixture("b3_fragmentary_wedge", &b3_fragmentary_wedge());
+}
+
+#[test]
+fn fixture_c2_segmental() {
+    check_fixture("c2_segmental", &c2_segmental());
+}
+
+#[test]
+fn fixture_c3_fragmentary_segmental() {
+    check_fixture("c3_fragmentary_segmental", &c3_fragmentary_segmental());
+}
+
+/// A long oblique fracture is still one plane: at 75° (tan 75° = 3.7; on a
+/// femur 2·3.7·13 mm ≈ 97 mm long, a plausible long oblique) it is A2 by the
+/// AO/OTA definition (≥ 30°, no helix). The femur rules keep A2 samples
+/// within 70° and 6.5 R, so only the classifier is asked.
+#[test]
+#[ignore = "classifier finding: a planar cut steeper than ~72° is called A1. The spiral test \
+            sums |dy| of steep (> 71.6°) segments; an ellipse's two steep flanks (one rising, \
+            one falling) add up to more than half its extent. A signed sum (a helix's axial \
+            segment falls by what the helix rises) would tell them apart"]
+fn fixture_a2_long_oblique_75_deg() {
+    let mut d = Draw::new(A2, &[]);
+    let f = plane(0.0, 75.0, 0.2);
+    d.ring_along(0.0, f, 1, 0);
+    let p = d.0;
+    assert!(check_topology(&p).is_empty());
+    let (t, reason) = class(&p);
+    assert_eq!(t, Some(A2), "{reason}");
+}
+
+/// A transverse fracture with a tongue: the line is transverse (y = 0) but
+/// steps up by 0.6 R for 0.1 turn (an interlocking step, as on a
+/// transverse X-ray with a spike). There is no helix; its plane angle is
+/// small: A3 by the definition.
+#[test]
+#[ignore = "classifier finding: a transverse line with a 0.6 R step up and back down is called \
+            A1: both steep flanks count as 'axial rise' (1.2 R > 1 R and > half the 0.6 R \
+            extent) although nothing winds round the shaft"]
+fn fixture_a3_stepped_transverse() {
+    let p = stepped_transverse(0.6);
+    assert!(check_topology(&p).is_empty());
+    let (t, reason) = class(&p);
+    assert_eq!(t, Some(A3), "{reason}");
+}
+
+fn stepped_transverse(step: f64) -> Pattern {
+    let mut d = Draw::new(A3, &[]);
+    let y = move |x: f64| {
+        // Steps over 0.004 turn (about 88° on the shaft) at x = 0.4 and 0.5.
+        let s = |x0: f64| ((x - x0) / 0.004).clamp(0.0, 1.0);
+        step * (s(0.4) - s(0.5))
+    };
+    let mut xs: Vec<f64> = (0..N).map(|i| i as f64 / N as f64).collect();
+    xs.extend([0.4, 0.404, 0.5, 0.504]);
+    xs.sort_by(f64::total_cmp);
+    xs.dedup();
+    let mut line: Vec<P2> = xs.iter().map(|&x| pt(x, y(x))).collect();
+    line.push([line[0][0] + 1.0, line[0][1]]);
+    let inner = line.iter().map(|p| [p[0], K * p[1]]).collect();
+    d.edge(None, line, inner, (1, 0));
+    d.0
+}
+
+// ---------------------------------------------------------------- JSON fixtures
+
+fn fixture_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/patterns")
+}
+
+/// Pretty JSON with short arrays of numbers (points) inline, about 100 columns.
+fn json_text(v: &serde_json::Value) -> String {
+    fn flat(v: &serde_json::Value) -> bool {
+        match v {
+            serde_json::Value::Array(a) => a.iter().all(|x| x.is_number()),
+            _ => !v.is_object(),
+        }
+    }
+    fn go(v: &serde_json::Value, ind: usize, out: &mut String) {
+        let pad = |n: usize| " ".repeat(n);
+        match v {
+            serde_json::Value::Object(m) if !m.is_empty() => {
+                out.push_str("{\n");
+                for (i, (k, x)) in m.iter().enumerate() {
+                    out.push_str(&format!("{}{}: ", pad(ind + 2), serde_json::json!(k)));
+                    go(x, ind + 2, out);
+                    out.push_str(if i + 1 < m.len() { ",\n" } else { "\n" });
+                }
+                out.push_str(&format!("{}}}", pad(ind)));
+            }
+            serde_json::Value::Array(a) if !a.is_empty() && a.iter().all(flat) => {
+                let items: Vec<String> = a.iter().map(|x| x.to_string()).collect();
+                if items.iter().map(|s| s.len() + 2).sum::<usize>() + ind < 100 {
+                    out.push_str(&format!("[{}]", items.join(", ")));
+                    return;
+                }
+                out.push_str("[\n");
+                let mut line = String::new();
+                for (i, s) in items.iter().enumerate() {
+                    let s = if i + 1 < items.len() {
+                        format!("{s},")
+                    } else {
+                        s.clone()
+                    };
+                    if !line.is_empty() && ind + 2 + line.len() + 1 + s.len() > 100 {
+                        out.push_str(&format!("{}{}\n", pad(ind + 2), line));
+                        line.clear();
+                    }
+                    if !line.is_empty() {
+                        line.push(' ');
+                    }
+                    line.push_str(&s);
+                }
+                out.push_str(&format!("{}{}\n{}]", pad(ind + 2), line, pad(ind)));
+            }
+            serde_json::Value::Array(a) if !a.is_empty() => {
+                out.push_str("[\n");
+                for (i, x) in a.iter().enumerate() {
+                    out.push_str(&pad(ind + 2));
+                    go(x, ind + 2, out);
+                    out.push_str(if i + 1 < a.len() { ",\n" } else { "\n" });
+                }
+                out.push_str(&format!("{}]", pad(ind)));
+            }
+            _ => out.push_str(&v.to_string()),
+        }
+    }
+    let mut s = String::new();
+    go(v, 0, &mut s);
+    s.push('\n');
+    s
+}
+
+fn same_pattern(a: &Pattern, b: &Pattern) -> bool {
+    let pts = |u: &[P2], v: &[P2]| {
+        u.len() == v.len()
+            && u.iter()
+                .zip(v)
+                .all(|(p, q)| (p[0] - q[0]).abs() < 1e-12 && (p[1] - q[1]).abs() < 1e-12)
+    };
+    a.ao_type == b.ao_type
+        && a.regions == b.regions
+        && a.bone == b.bone
+        && a.centre == b.centre
+        && a.nodes.len() == b.nodes.len()
+        && a.nodes
+            .iter()
+            .zip(&b.nodes)
+            .all(|(m, n)| pts(&[m.outer, m.inner], &[n.outer, n.inner]))
+        && a.edges.len() == b.edges.len()
+        && a.edges.iter().zip(&b.edges).all(|(e, f)| {
+            (e.start, e.end, e.left, e.right) == (f.start, f.end, f.left, f.right)
+                && pts(&e.outer, &f.outer)
+                && pts(&e.inner, &f.inner)
+        })
+}
+
+/// The JSON files are the fixtures (`BONEFRAC_BLESS=1` rewrites them), and
+/// the command line accepts each: `bonefrac patterns check FILE` exits 0 and
+/// names the type the file was drawn as.
+#[test]
+fn json_fixtures_match_and_pass_the_cli() {
+    let dir = fixture_dir();
+    let bless = std::env::var_os("BONEFRAC_BLESS").is_some();
+    if bless {
+        std::fs::create_dir_all(&dir).unwrap();
+    }
+    for (name, p) in fixtures() {
+        let path = dir.join(format!("{name}.json"));
+        if bless {
+            let text = json_text(&serde_json::to_value(&p).unwrap());
+            std::fs::write(&path, text).unwrap();
+        }
+        let text = std::fs::read_to_string(&path)
+            .unwrap_or_else(|e| panic!("{}: {e} (BONEFRAC_BLESS=1 writes it)", path.display()));
+        let q: Pattern = serde_json::from_str(&text).unwrap();
+        assert!(
+            same_pattern(&p, &q),
+            "{}: differs from {name}() (BONEFRAC_BLESS=1 rewrites it)",
+            path.display()
+        );
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_bonefrac"))
+            .args(["patterns", "check"])
+            .arg(&path)
+            .output()
+            .unwrap();
+        let report: serde_json::Value = serde_json::from_slice(&out.stdout)
+            .unwrap_or_else(|e| panic!("{name}: {e}: {}", String::from_utf8_lossy(&out.stderr)));
+        assert!(
+            out.status.success(),
+            "{name}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        assert_eq!(report["accepted"], true, "{name}");
+        assert_eq!(
+            report["classified_as"],
+            full_code(BoneKind::Femur, p.ao_type, Some(Zone::Middle)),
+            "{name}"
+        );
+    }
+}
