@@ -1,4 +1,5 @@
-//! The classifier with teeth: hand-drawn fixtures of every AO/OTA type.
+//! The classifier with teeth: hand-drawn fixtures of every AO/OTA type, and
+//! sampled patterns edited so that their class must change.
 //!
 //! The round trip in `patterns.rs` classifies only what the sampler drew and
 //! the same classifier already accepted. Here the patterns come from
@@ -12,13 +13,19 @@
 //!    kept as JSON under `tests/fixtures/patterns/` (written by
 //!    `BONEFRAC_BLESS=1 cargo test --test classify`) and checked with the
 //!    `bonefrac patterns check` binary.
+//! 2. **Edits**: sampled patterns (several seeds, femur rules) with one
+//!    geometric edit each — tilt a line through 30°, wind it into a helix,
+//!    add, split, fuse or remove a wedge, add a second complete line, split
+//!    or fuse a segment — and the class the edit must lead to.
 
 use bonefrac::bone::BoneKind;
 use bonefrac::pattern::sample::check_pattern;
 use bonefrac::pattern::{
-    AoType, Edge, Node, P2, Pattern, Region, Role, Rules, Zone, check_topology, classify,
+    AoType, Edge, Engine, Node, P2, Pattern, Region, Role, Rules, Zone, check_topology, classify,
     full_code, measure,
 };
+use rand::SeedableRng;
+use rand_pcg::Pcg64;
 use std::f64::consts::{PI, TAU};
 use std::path::PathBuf;
 use std::sync::OnceLock;
@@ -682,6 +689,802 @@ fn json_fixtures_match_and_pass_the_cli() {
             report["classified_as"],
             full_code(BoneKind::Femur, p.ao_type, Some(Zone::Middle)),
             "{name}"
+        );
+    }
+}
+
+// ====================================================================
+// 2. Sampled patterns, edited: the class must change
+// ====================================================================
+
+/// Accepted femur samples of `ao` (the edits' starting points).
+fn samples(ao: AoType, n: u64) -> Vec<(u64, Pattern)> {
+    let e = Engine::new(rules(), BoneKind::Femur, ao).unwrap();
+    (0..n)
+        .map(|s| {
+            let mut rng = Pcg64::seed_from_u64(7_000 + s);
+            (s, e.sample_valid(&mut rng, 200).unwrap().0)
+        })
+        .collect()
+}
+
+/// Seeds per starting type.
+const SEEDS: u64 = 12;
+
+/// The canal ratio the sample was drawn with (the inner layer follows edits scaled by it).
+fn ratio(p: &Pattern) -> f64 {
+    p.params
+        .iter()
+        .find(|(n, _)| n == "inner_radius_ratio")
+        .map_or(0.55, |v| v.1)
+}
+
+/// The edited pattern is a valid drawing and classifies as one of `want`.
+#[track_caller]
+fn expect(what: &str, seed: u64, before: &Pattern, after: &Pattern, want: &[AoType]) {
+    let (t0, _) = class(before);
+    assert_eq!(t0, Some(before.ao_type), "{what} seed {seed}: start");
+    let v = check_topology(after);
+    assert!(
+        v.is_empty(),
+        "{what} seed {seed}: the edit broke the drawing: {v:?}"
+    );
+    let (t, reason) = class(after);
+    assert!(
+        t.is_some_and(|t| want.contains(&t)),
+        "{what} seed {seed}: {:?} edited classifies as {t:?}, want {want:?}: {reason}",
+        before.ao_type
+    );
+}
+
+// ---------------------------------------------------------------- polylines
+
+/// y at `x` on an x-increasing polyline (clamped at its ends).
+fn poly_y(line: &[P2], x: f64) -> f64 {
+    let i = line.partition_point(|p| p[0] <= x).clamp(1, line.len() - 1);
+    let (a, b) = (line[i - 1], line[i]);
+    if b[0] <= a[0] {
+        return a[1];
+    }
+    let t = ((x - a[0]) / (b[0] - a[0])).clamp(0.0, 1.0);
+    a[1] + t * (b[1] - a[1])
+}
+
+/// y at `x` (any turn) on a closed x-increasing line over one turn.
+fn loop_y(line: &[P2], x: f64) -> f64 {
+    let s = line[0][0];
+    poly_y(line, x - (x - s).div_euclid(1.0))
+}
+
+/// The part of a closed line between `xa` and `xb` (xa < xb ≤ xa + 1), ends interpolated.
+fn loop_part(line: &[P2], xa: f64, xb: f64) -> Vec<P2> {
+    let mut mid: Vec<P2> = line[..line.len() - 1]
+        .iter()
+        .map(|p| [p[0] + (xa - p[0]).ceil(), p[1]])
+        .filter(|p| p[0] > xa + 1e-9 && p[0] < xb - 1e-9)
+        .collect();
+    mid.sort_by(|a, b| a[0].total_cmp(&b[0]));
+    let mut v = vec![[xa, loop_y(line, xa)]];
+    v.extend(mid);
+    v.push([xb, loop_y(line, xb)]);
+    v
+}
+
+/// The part of an open x-increasing polyline between `xa` and `xb`, ends interpolated.
+fn poly_part(line: &[P2], xa: f64, xb: f64) -> Vec<P2> {
+    let mut v = vec![[xa, poly_y(line, xa)]];
+    v.extend(
+        line.iter()
+            .filter(|p| p[0] > xa + 1e-9 && p[0] < xb - 1e-9)
+            .copied(),
+    );
+    v.push([xb, poly_y(line, xb)]);
+    v
+}
+
+/// The only edge of a simple (type A) pattern, checked to be a closed x-increasing line.
+fn simple_line(p: &Pattern) -> &Edge {
+    assert_eq!((p.edges.len(), p.regions.len()), (1, 2));
+    let e = &p.edges[0];
+    assert!(e.start.is_none() && e.outer.windows(2).all(|w| w[1][0] > w[0][0]));
+    e
+}
+
+fn simple(mut p: Pattern, outer: Vec<P2>, inner: Vec<P2>) -> Pattern {
+    p.nodes.clear();
+    p.regions.truncate(2);
+    p.edges = vec![Edge {
+        start: None,
+        end: None,
+        outer,
+        inner,
+        left: 1,
+        right: 0,
+    }];
+    p
+}
+
+/// First-harmonic coefficients (b, c) of a closed line, y ≈ b sin 2πx + c cos 2πx + …
+/// (Simpson's rule on each segment of the polyline).
+fn first_harmonic(line: &[P2]) -> (f64, f64) {
+    let (mut b, mut c) = (0.0, 0.0);
+    for w in line.windows(2) {
+        let (p, q) = (w[0], w[1]);
+        let dx = q[0] - p[0];
+        let m = [0.5 * (p[0] + q[0]), 0.5 * (p[1] + q[1])];
+        for (pt, wt) in [(p, 1.0), (m, 4.0), (q, 1.0)] {
+            b += 2.0 * wt / 6.0 * dx * pt[1] * (TAU * pt[0]).sin();
+            c += 2.0 * wt / 6.0 * dx * pt[1] * (TAU * pt[0]).cos();
+        }
+    }
+    (b, c)
+}
+
+// ---------------------------------------------------------------- edits
+
+/// Turn the plane of a simple line to `deg` from the transverse plane: its
+/// first harmonic (the best-fit plane) is rescaled to tan(deg), its
+/// direction and everything else kept; the canal follows scaled by the ratio.
+fn tilt_to(p: &Pattern, deg: f64) -> Pattern {
+    let e = simple_line(p);
+    let (b, c) = first_harmonic(&e.outer);
+    let a = b.hypot(c);
+    let f = (tan(deg) - a) / a;
+    let k = ratio(p);
+    let d = |x: f64| f * (b * (TAU * x).sin() + c * (TAU * x).cos());
+    let outer = e.outer.iter().map(|q| [q[0], q[1] + d(q[0])]).collect();
+    let inner = e.inner.iter().map(|q| [q[0], q[1] + k * d(q[0])]).collect();
+    simple(p.clone(), outer, inner)
+}
+
+/// Wind a simple line round the shaft as a helix at `deg` over 1 − `w`
+/// turns, closed by an axial segment over `w` turns (heights added on both
+/// layers, as a helicoid's are).
+fn wind(p: &Pattern, deg: f64, w: f64, right_handed: bool) -> Pattern {
+    let e = simple_line(p);
+    let s = e.outer[0][0];
+    let rise = TAU * (1.0 - w) * tan(deg) * if right_handed { 1.0 } else { -1.0 };
+    let saw = |x: f64| {
+        let u = x - s;
+        if u <= 1.0 - w {
+            rise * (u / (1.0 - w) - 0.5)
+        } else {
+            rise * (0.5 - (u - (1.0 - w)) / w)
+        }
+    };
+    let mut xs: Vec<f64> = (0..96).map(|i| s + (1.0 - w) * i as f64 / 96.0).collect();
+    xs.extend((0..4).map(|i| s + 1.0 - w + w * i as f64 / 4.0));
+    let lay = |line: &[P2]| {
+        let mut v: Vec<P2> = xs.iter().map(|&x| [x, loop_y(line, x) + saw(x)]).collect();
+        v.push([v[0][0] + 1.0, v[0][1]]);
+        v
+    };
+    simple(p.clone(), lay(&e.outer), lay(&e.inner))
+}
+
+/// Spread a spiral's axial segment: the line keeps its heights, but its
+/// lowest and highest points move half a turn apart, so it rises over half
+/// the shaft and falls over the other half (a zigzag, no axial segment).
+fn spread_axial(p: &Pattern) -> Pattern {
+    let e = simple_line(p);
+    let body = &e.outer[..e.outer.len() - 1];
+    let arg = |better: fn(f64, f64) -> bool| {
+        (0..body.len())
+            .reduce(|i, j| if better(body[j][1], body[i][1]) { j } else { i })
+            .unwrap()
+    };
+    let (lo, hi) = (body[arg(|a, b| a < b)][0], body[arg(|a, b| a > b)][0]);
+    let l1 = (hi - lo).rem_euclid(1.0);
+    let map = |x: f64| {
+        let u = (x - lo).rem_euclid(1.0);
+        if u <= l1 {
+            lo + 0.5 * u / l1
+        } else {
+            lo + 0.5 + 0.5 * (u - l1) / (1.0 - l1)
+        }
+    };
+    let lay = |line: &[P2]| {
+        let mut v: Vec<P2> = line[..line.len() - 1]
+            .iter()
+            .map(|q| [map(q[0]), q[1]])
+            .collect();
+        v.sort_by(|a, b| a[0].total_cmp(&b[0]));
+        v.push([v[0][0] + 1.0, v[0][1]]);
+        v
+    };
+    simple(p.clone(), lay(&e.outer), lay(&e.inner))
+}
+
+/// Add a second complete line `dy` R distal of a simple one (a copy of it):
+/// the band between becomes an intermediate segment.
+fn add_second_line(p: &Pattern, dy: f64) -> Pattern {
+    let e = simple_line(p).clone();
+    let mut q = p.clone();
+    q.regions.push(Region {
+        role: Role::Intermediate(0),
+    });
+    q.edges[0].left = 2;
+    let up = |l: &[P2]| l.iter().map(|a| [a[0], a[1] + dy]).collect();
+    q.edges.push(Edge {
+        start: None,
+        end: None,
+        outer: up(&e.outer),
+        inner: up(&e.inner),
+        left: 1,
+        right: 2,
+    });
+    q
+}
+
+/// Build `pieces` fragments between a lower and an upper arc that both run
+/// from node `na` to node `nb` (x increasing), split by cracks from the lower
+/// arc to the upper one; `below` / `above` the regions outside the band.
+/// New regions are `Wedge` pieces; `first` is the region of the first piece.
+#[allow(clippy::too_many_arguments)]
+fn band_pieces(
+    q: &mut Pattern,
+    lower: [&[P2]; 2],
+    upper: [&[P2]; 2],
+    na: u32,
+    nb: u32,
+    pieces: usize,
+    first: u32,
+    below: u32,
+    above: u32,
+) {
+    let (xa, xb) = (lower[0][0][0], lower[0][lower[0].len() - 1][0]);
+    let mut roles = vec![first];
+    for k in 1..pieces {
+        q.regions.push(Region {
+            role: Role::Wedge(k as u16),
+        });
+        roles.push(q.regions.len() as u32 - 1);
+    }
+    let d = 0.06 * (xb - xa) / pieces as f64;
+    let mut lo_nodes = vec![(na, xa)];
+    let mut up_nodes = vec![(na, xa)];
+    for i in 1..pieces {
+        let c = xa + (xb - xa) * i as f64 / pieces as f64;
+        let (xl, xu) = (c - d, c + d);
+        let at = |l: &[&[P2]; 2], x: f64| [[x, poly_y(l[0], x)], [x, poly_y(l[1], x)]];
+        let [lo_o, lo_i] = at(&lower, xl);
+        let [up_o, up_i] = at(&upper, xu);
+        q.nodes.push(Node {
+            outer: lo_o,
+            inner: lo_i,
+        });
+        let nl = q.nodes.len() as u32 - 1;
+        q.nodes.push(Node {
+            outer: up_o,
+            inner: up_i,
+        });
+        let nu = nl + 1;
+        lo_nodes.push((nl, xl));
+        up_nodes.push((nu, xu));
+        let crack = |layer: usize| {
+            let m = 8;
+            (0..=m)
+                .map(|j| {
+                    let x = xl + (xu - xl) * j as f64 / m as f64;
+                    let t = j as f64 / m as f64;
+                    let s = t * t * (3.0 - 2.0 * t);
+                    let (a, b) = (poly_y(lower[layer], x), poly_y(upper[layer], x));
+                    [x, a + s * (b - a)]
+                })
+                .collect::<Vec<P2>>()
+        };
+        q.edges.push(Edge {
+            start: Some(nl),
+            end: Some(nu),
+            outer: crack(0),
+            inner: crack(1),
+            left: roles[i - 1],
+            right: roles[i],
+        });
+    }
+    lo_nodes.push((nb, xb));
+    up_nodes.push((nb, xb));
+    for (nodes, arc, side) in [(&lo_nodes, lower, 0), (&up_nodes, upper, 1)] {
+        for (k, w) in nodes.windows(2).enumerate() {
+            let part = |l: &[P2]| poly_part(l, w[0].1, w[1].1);
+            let (left, right) = if side == 0 {
+                (roles[k], below)
+            } else {
+                (above, roles[k])
+            };
+            q.edges.push(Edge {
+                start: Some(w[0].0),
+                end: Some(w[1].0),
+                outer: part(arc[0]),
+                inner: part(arc[1]),
+                left,
+                right,
+            });
+        }
+    }
+}
+
+/// Add a wedge (butterfly) over `xa..xa + width` turns to a simple line: the
+/// line splits at two nodes; between them a lower arc `h_down` R below it and
+/// an upper arc `h_up` R above it (bumps) enclose the wedge, in `pieces` pieces.
+fn add_wedge(p: &Pattern, xa: f64, width: f64, h: [f64; 2], pieces: usize) -> Pattern {
+    let e = simple_line(p).clone();
+    let k = ratio(p);
+    let xb = xa + width;
+    let mut q = simple(p.clone(), vec![], vec![]);
+    q.edges.clear();
+    let at = |x: f64| [[x, loop_y(&e.outer, x)], [x, loop_y(&e.inner, x)]];
+    for x in [xa, xb] {
+        let [o, i] = at(x);
+        q.nodes.push(Node { outer: o, inner: i });
+    }
+    q.edges.push(Edge {
+        start: Some(1),
+        end: Some(0),
+        outer: loop_part(&e.outer, xb, xa + 1.0),
+        inner: loop_part(&e.inner, xb, xa + 1.0),
+        left: 1,
+        right: 0,
+    });
+    let arc = |line: &[P2], s: f64| -> Vec<P2> {
+        loop_part(line, xa, xb)
+            .into_iter()
+            .map(|a| [a[0], a[1] + s * (PI * (a[0] - xa) / width).sin().max(0.0)])
+            .collect()
+    };
+    let (lo_o, lo_i) = (arc(&e.outer, -h[1]), arc(&e.inner, -k * h[1]));
+    let (up_o, up_i) = (arc(&e.outer, h[0]), arc(&e.inner, k * h[0]));
+    q.regions.push(Region {
+        role: Role::Wedge(0),
+    });
+    band_pieces(
+        &mut q,
+        [&lo_o, &lo_i],
+        [&up_o, &up_i],
+        0,
+        1,
+        pieces,
+        2,
+        0,
+        1,
+    );
+    q
+}
+
+/// Where to put a wedge on a simple line: away from a spiral's axial segment
+/// (the steepest segment of the line), else anywhere.
+fn wedge_site(p: &Pattern, width: f64) -> f64 {
+    let l = &simple_line(p).outer;
+    let steep = l
+        .windows(2)
+        .max_by(|a, b| {
+            let s = |w: &[P2]| (w[1][1] - w[0][1]).abs() / (w[1][0] - w[0][0]);
+            s(a).total_cmp(&s(b))
+        })
+        .unwrap()[1][0];
+    steep + 0.5 * (1.0 - width)
+}
+
+/// The wedge arcs of a sampled B2 pattern: the indices of its (lower, upper) edges.
+fn wedge_arcs(p: &Pattern) -> (usize, usize) {
+    let lo = p
+        .edges
+        .iter()
+        .position(|e| e.right == 0 && e.left >= 2)
+        .unwrap();
+    let up = p
+        .edges
+        .iter()
+        .position(|e| e.left == 1 && e.right >= 2)
+        .unwrap();
+    (lo, up)
+}
+
+/// Split the wedge of a B2 pattern into `pieces` by cracks across it.
+fn split_wedge(p: &Pattern, pieces: usize) -> Pattern {
+    let (lo, up) = wedge_arcs(p);
+    let (l, u) = (p.edges[lo].clone(), p.edges[up].clone());
+    assert_eq!((l.start, l.end), (u.start, u.end));
+    let mut q = p.clone();
+    q.edges.retain(|e| e.left < 2 && e.right < 2);
+    band_pieces(
+        &mut q,
+        [&l.outer, &l.inner],
+        [&u.outer, &u.inner],
+        l.start.unwrap(),
+        l.end.unwrap(),
+        pieces,
+        l.left,
+        0,
+        1,
+    );
+    q
+}
+
+/// Chain edges (each walked +x, left side up) that meet at nodes of degree
+/// two into single edges; a chain that closes becomes a loop. Unused nodes
+/// are dropped.
+fn join_chains(p: &mut Pattern) {
+    loop {
+        let mut ends = vec![0usize; p.nodes.len()];
+        for e in &p.edges {
+            for n in [e.start, e.end].into_iter().flatten() {
+                ends[n as usize] += 1;
+            }
+        }
+        let Some(n) = (0..p.nodes.len()).find(|&n| ends[n] == 2) else {
+            break;
+        };
+        let n = Some(n as u32);
+        let i = p.edges.iter().position(|e| e.end == n).unwrap();
+        let j = p.edges.iter().position(|e| e.start == n).unwrap();
+        if i == j {
+            // A line from the node round to itself: a closed line.
+            p.edges[i].start = None;
+            p.edges[i].end = None;
+            continue;
+        }
+        let (a, b) = (p.edges[i].clone(), p.edges[j].clone());
+        assert_eq!(
+            (a.left, a.right),
+            (b.left, b.right),
+            "chain of different sides"
+        );
+        let cat = |u: &[P2], v: &[P2]| {
+            let sh = (u[u.len() - 1][0] - v[0][0]).round();
+            let mut w = u.to_vec();
+            w.extend(v[1..].iter().map(|q| [q[0] + sh, q[1]]));
+            w
+        };
+        let joined = Edge {
+            start: a.start,
+            end: b.end,
+            outer: cat(&a.outer, &b.outer),
+            inner: cat(&a.inner, &b.inner),
+            left: a.left,
+            right: a.right,
+        };
+        p.edges.remove(i.max(j));
+        p.edges.remove(i.min(j));
+        p.edges.push(joined);
+    }
+    let mut used = vec![false; p.nodes.len()];
+    for e in &p.edges {
+        for n in [e.start, e.end].into_iter().flatten() {
+            used[n as usize] = true;
+        }
+    }
+    let mut map = vec![u32::MAX; p.nodes.len()];
+    let mut nodes = Vec::new();
+    for (i, n) in p.nodes.iter().enumerate() {
+        if used[i] {
+            map[i] = nodes.len() as u32;
+            nodes.push(n.clone());
+        }
+    }
+    p.nodes = nodes;
+    for e in &mut p.edges {
+        e.start = e.start.map(|n| map[n as usize]);
+        e.end = e.end.map(|n| map[n as usize]);
+    }
+}
+
+/// Glue every non-main fragment onto the distal main fragment: only the
+/// proximal fragment's boundary stays, as one line.
+fn merge_into_distal(p: &Pattern) -> Pattern {
+    let mut q = p.clone();
+    q.edges.retain(|e| e.left == 0 || e.right == 0);
+    for e in &mut q.edges {
+        assert_eq!(e.right, 0, "walked −x");
+        e.left = 1;
+    }
+    q.regions.truncate(2);
+    join_chains(&mut q);
+    q
+}
+
+/// Fuse all the fragments between the main ones into one (region 2): the
+/// cracks between them go.
+fn fuse_pieces(p: &Pattern) -> Pattern {
+    let mut q = p.clone();
+    q.edges.retain(|e| e.left < 2 || e.right < 2);
+    for e in &mut q.edges {
+        if e.left >= 2 {
+            e.left = 2;
+        }
+        if e.right >= 2 {
+            e.right = 2;
+        }
+    }
+    q.regions.truncate(3);
+    join_chains(&mut q);
+    q
+}
+
+/// Split the intermediate segment of a C2 pattern (two closed lines) into
+/// `m` pieces by cracks from the lower line to the upper one.
+fn split_segment(p: &Pattern, m: usize) -> Pattern {
+    assert_eq!((p.edges.len(), p.regions.len()), (2, 3));
+    let lo = p.edges.iter().find(|e| e.right == 0).unwrap().clone();
+    let up = p.edges.iter().find(|e| e.left == 1).unwrap().clone();
+    let mut q = p.clone();
+    q.edges.clear();
+    q.nodes.clear();
+    let roles: Vec<u32> = (0..m as u32).map(|i| 2 + i).collect();
+    for i in 1..m {
+        q.regions.push(Region {
+            role: Role::Intermediate(i as u16),
+        });
+    }
+    let s = lo.outer[0][0];
+    let d = 0.02;
+    let c: Vec<f64> = (0..m).map(|i| s + (i as f64 + 0.5) / m as f64).collect();
+    for &ci in &c {
+        for (line, x) in [(&lo, ci - d), (&up, ci + d)] {
+            q.nodes.push(Node {
+                outer: [x, loop_y(&line.outer, x)],
+                inner: [x, loop_y(&line.inner, x)],
+            });
+        }
+    }
+    let (nl, nu) = (|i: usize| 2 * i as u32, |i: usize| 2 * i as u32 + 1);
+    for i in 0..m {
+        let (xl, xu) = (c[i] - d, c[i] + d);
+        let crack = |a: &[P2], b: &[P2]| {
+            (0..=8)
+                .map(|j| {
+                    let t = j as f64 / 8.0;
+                    let x = xl + (xu - xl) * t;
+                    let s = t * t * (3.0 - 2.0 * t);
+                    let (ya, yb) = (loop_y(a, x), loop_y(b, x));
+                    [x, ya + s * (yb - ya)]
+                })
+                .collect::<Vec<P2>>()
+        };
+        q.edges.push(Edge {
+            start: Some(nl(i)),
+            end: Some(nu(i)),
+            outer: crack(&lo.outer, &up.outer),
+            inner: crack(&lo.inner, &up.inner),
+            left: roles[(i + m - 1) % m],
+            right: roles[i],
+        });
+        let j = (i + 1) % m;
+        let turn = if j == 0 { 1.0 } else { 0.0 };
+        for (line, n, x0, x1, lr) in [
+            (
+                &lo,
+                nl as fn(usize) -> u32,
+                xl,
+                c[j] - d + turn,
+                (roles[i], 0),
+            ),
+            (
+                &up,
+                nu as fn(usize) -> u32,
+                xu,
+                c[j] + d + turn,
+                (1, roles[i]),
+            ),
+        ] {
+            q.edges.push(Edge {
+                start: Some(n(i)),
+                end: Some(n(j)),
+                outer: loop_part(&line.outer, x0, x1),
+                inner: loop_part(&line.inner, x0, x1),
+                left: lr.0,
+                right: lr.1,
+            });
+        }
+    }
+    q
+}
+
+/// Open a B pattern's main line into a band: the main line moves `gap`·bump
+/// down and a copy of it `gap`·bump up, the strip between them becomes a
+/// new intermediate fragment (or, for a one-piece wedge, part of the wedge,
+/// which so becomes a ring): the main fragments no longer share a line.
+fn detach_main(p: &Pattern, gap: f64) -> Pattern {
+    let mi = p
+        .edges
+        .iter()
+        .position(|e| e.left == 1 && e.right == 0)
+        .unwrap();
+    let m = p.edges[mi].clone();
+    let k = ratio(p);
+    let mut q = p.clone();
+    let strip = if p.regions.len() == 3 {
+        2
+    } else {
+        q.regions.push(Region {
+            role: Role::Intermediate(0),
+        });
+        q.regions.len() as u32 - 1
+    };
+    let shift = |line: &[P2], s: f64| -> Vec<P2> {
+        let (a, b) = (line[0][0], line[line.len() - 1][0]);
+        line.iter()
+            .map(|v| [v[0], v[1] + s * (PI * (v[0] - a) / (b - a)).sin().max(0.0)])
+            .collect()
+    };
+    q.edges[mi] = Edge {
+        outer: shift(&m.outer, -gap),
+        inner: shift(&m.inner, -k * gap),
+        left: strip,
+        right: 0,
+        ..m.clone()
+    };
+    q.edges.push(Edge {
+        outer: shift(&m.outer, gap),
+        inner: shift(&m.inner, k * gap),
+        left: 1,
+        right: strip,
+        ..m
+    });
+    q
+}
+
+// ---------------------------------------------------------------- the tests
+
+/// A transverse line turned past 30° is oblique; turned to just under 30° it stays transverse.
+#[test]
+fn a3_tilted_past_30_deg_is_a2() {
+    for (seed, p) in samples(A3, SEEDS) {
+        expect("A3 tilted to 31°", seed, &p, &tilt_to(&p, 31.0), &[A2]);
+        expect("A3 tilted to 45°", seed, &p, &tilt_to(&p, 45.0), &[A2]);
+        expect("A3 tilted to 29°", seed, &p, &tilt_to(&p, 29.0), &[A3]);
+    }
+}
+
+/// An oblique line flattened under 30° is transverse; flattened to just over it stays oblique.
+#[test]
+fn a2_flattened_below_30_deg_is_a3() {
+    for (seed, p) in samples(A2, SEEDS) {
+        expect("A2 flattened to 29°", seed, &p, &tilt_to(&p, 29.0), &[A3]);
+        expect("A2 flattened to 5°", seed, &p, &tilt_to(&p, 5.0), &[A3]);
+        expect("A2 flattened to 31°", seed, &p, &tilt_to(&p, 31.0), &[A2]);
+    }
+}
+
+/// A transverse or oblique line wound once round the shaft as a helix is a spiral.
+#[test]
+fn simple_line_wound_into_a_helix_is_a1() {
+    for ao in [A2, A3] {
+        for (seed, p) in samples(ao, SEEDS) {
+            let right = seed % 2 == 0;
+            expect("helix 45°", seed, &p, &wind(&p, 45.0, 0.04, right), &[A1]);
+            expect("helix 35°", seed, &p, &wind(&p, 35.0, 0.06, !right), &[A1]);
+        }
+    }
+}
+
+/// A spiral whose axial segment is spread over half the shaft (no axial
+/// segment left) is an oblique line, not a spiral.
+#[test]
+fn spiral_without_its_axial_segment_is_a2() {
+    for (seed, p) in samples(A1, SEEDS) {
+        expect(
+            "A1 axial segment spread",
+            seed,
+            &p,
+            &spread_axial(&p),
+            &[A2],
+        );
+    }
+}
+
+/// A wedge added to a simple line (any of A1–A3) makes it B2; a wedge in two
+/// or three pieces makes it B3.
+#[test]
+fn wedge_added_to_a_simple_line_is_b() {
+    for ao in [A1, A2, A3] {
+        for (seed, p) in samples(ao, SEEDS) {
+            let width = 0.25 + 0.01 * seed as f64;
+            let xa = wedge_site(&p, width);
+            let h = [0.8, 0.6];
+            expect(
+                "wedge added",
+                seed,
+                &p,
+                &add_wedge(&p, xa, width, h, 1),
+                &[B2],
+            );
+            let pieces = 2 + seed as usize % 2;
+            let q = add_wedge(&p, xa, width, h, pieces);
+            expect("broken wedge added", seed, &p, &q, &[B3]);
+        }
+    }
+}
+
+/// Breaking a B2's wedge makes it B3; fusing a B3's wedge pieces makes it B2.
+#[test]
+fn wedge_broken_is_b3_and_fused_is_b2() {
+    for (seed, p) in samples(B2, SEEDS) {
+        let q = split_wedge(&p, 2 + seed as usize % 2);
+        expect("B2 wedge broken", seed, &p, &q, &[B3]);
+    }
+    for (seed, p) in samples(B3, SEEDS) {
+        expect("B3 wedge fused", seed, &p, &fuse_pieces(&p), &[B2]);
+    }
+}
+
+/// Gluing the wedge (all its pieces) back onto a main fragment leaves a simple line.
+#[test]
+fn wedge_glued_back_is_a() {
+    for ao in [B2, B3] {
+        for (seed, p) in samples(ao, SEEDS) {
+            let spiral = p
+                .params
+                .iter()
+                .any(|(n, v)| n == "spiral_wedge" && *v > 0.5);
+            let want: &[AoType] = if spiral { &[A1] } else { &[A2, A3] };
+            expect("wedge glued on", seed, &p, &merge_into_distal(&p), want);
+        }
+    }
+}
+
+/// Opening a wedge fracture's main line into a strip, so that the main
+/// fragments no longer touch, makes it C: a one-piece wedge becomes an
+/// intact segment (C2), a broken one a fragmentary segment (C3).
+#[test]
+fn main_fragments_no_longer_touching_is_c() {
+    for (seed, p) in samples(B2, SEEDS) {
+        expect(
+            "B2 main line opened",
+            seed,
+            &p,
+            &detach_main(&p, 0.3),
+            &[C2],
+        );
+    }
+    for (seed, p) in samples(B3, SEEDS) {
+        expect(
+            "B3 main line opened",
+            seed,
+            &p,
+            &detach_main(&p, 0.3),
+            &[C3],
+        );
+    }
+}
+
+/// A second complete line beside a simple one makes it segmental (C2); its
+/// segment broken in pieces makes it C3.
+#[test]
+fn second_complete_line_is_c2_and_its_segment_broken_c3() {
+    for ao in [A1, A2, A3] {
+        for (seed, p) in samples(ao, SEEDS) {
+            let mut q = add_second_line(&p, 1.5 + 0.1 * seed as f64);
+            expect("second line", seed, &p, &q, &[C2]);
+            q.ao_type = C2;
+            let m = 2 + seed as usize % 3;
+            expect("segment broken", seed, &q, &split_segment(&q, m), &[C3]);
+        }
+    }
+}
+
+/// A C3's segment pieces fused is C2; a segmental fracture with its
+/// segment glued onto the distal fragment is a simple (planar) line.
+#[test]
+fn segment_fused_is_c2_and_glued_back_is_a() {
+    for (seed, p) in samples(C3, SEEDS) {
+        expect("C3 segment fused", seed, &p, &fuse_pieces(&p), &[C2]);
+        expect(
+            "C3 segment glued on",
+            seed,
+            &p,
+            &merge_into_distal(&p),
+            &[A2, A3],
+        );
+    }
+    for (seed, p) in samples(C2, SEEDS) {
+        expect("C2 segment broken", seed, &p, &split_segment(&p, 3), &[C3]);
+        expect(
+            "C2 segment glued on",
+            seed,
+            &p,
+            &merge_into_distal(&p),
+            &[A2, A3],
         );
     }
 }
