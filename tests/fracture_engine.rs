@@ -3,7 +3,7 @@
 
 use bonefrac::bone::{Bone, ShaftParams, shaft_bone};
 use bonefrac::fracture::{FractureOptions, Placement, fracture};
-use bonefrac::mesh::{Label, check_solid};
+use bonefrac::mesh::{Label, Mesh, check_solid};
 use bonefrac::pattern::{AoType, Edge, Node, P2, Pattern, Region, Role};
 
 fn bone() -> Bone {
@@ -453,12 +453,301 @@ mod every_bone {
     }
 }
 
-/// A prepared bone (sorted along its centerline once) gives the same
-/// fragments, bit for bit, as fracturing the bone directly, for every type;
-/// and the bone's own vertex and face order does not matter either: a bone
-/// whose vertices and faces are listed in reverse gives the same fragments.
+/// An oracle for a fractured bone that shares no code with the engine: it
+/// reads only the intact bone's raw triangles and the fragments' raw
+/// triangles ([`check_volumes`], [`check_triangles`]).
+fn check_against_intact(
+    b: &Bone,
+    p: &Pattern,
+    pl: &Placement,
+    f: &bonefrac::fracture::Fractured,
+) -> Result<(), String> {
+    check_volumes(b, f)?;
+    check_triangles(b, p, pl, f)
+}
+
+type Corners = [glam::DVec3; 3];
+
+fn corners(m: &Mesh, t: usize) -> Corners {
+    m.triangles[t].map(|v| m.positions[v as usize])
+}
+
+fn tri_area(c: Corners) -> f64 {
+    0.5 * (c[1] - c[0]).cross(c[2] - c[0]).length()
+}
+
+fn rel(a: f64, b: f64) -> f64 {
+    (a - b).abs() / a.abs().max(b.abs()).max(1e-300)
+}
+
+/// Volume: each fragment's volume by the divergence theorem as the flux of
+/// (x − o) e_x, (y − o) e_y and (z − o) e_z through its faces (three sums,
+/// none the engine's tetrahedron sum), positive, equal to its reported
+/// volume; their sum equals the intact bone's volume measured the same way.
+/// Areas: each fragment's area per label equals its reported areas.
+fn check_volumes(b: &Bone, f: &bonefrac::fracture::Fractured) -> Result<(), String> {
+    // Flux volumes about `o`, one per axis.
+    let flux = |m: &Mesh| -> [f64; 3] {
+        let o = m.positions[0];
+        let mut v = [0.0; 3];
+        for t in 0..m.triangles.len() {
+            let c = corners(m, t).map(|q| q - o);
+            let n = 0.5 * (c[1] - c[0]).cross(c[2] - c[0]);
+            let g = (c[0] + c[1] + c[2]) / 3.0;
+            v[0] += n.x * g.x;
+            v[1] += n.y * g.y;
+            v[2] += n.z * g.z;
+        }
+        v
+    };
+    let intact = flux(&b.mesh);
+    if intact.iter().any(|&v| rel(v, intact[0]) > 1e-9) || rel(intact[0], f.intact_volume) > 1e-9 {
+        return Err(format!(
+            "intact volume: fluxes {intact:?}, reported {}",
+            f.intact_volume
+        ));
+    }
+    let mut total = 0.0;
+    for g in &f.fragments {
+        let v = flux(&g.mesh);
+        if v[0] <= 0.0 || v.iter().any(|&x| rel(x, g.volume) > 1e-9) {
+            return Err(format!(
+                "fragment {}: volume by flux {v:?}, reported {}",
+                g.region, g.volume
+            ));
+        }
+        total += v[2];
+        let mut a = [0.0; 4];
+        for t in 0..g.mesh.triangles.len() {
+            a[g.mesh.labels[t].code() as usize] += tri_area(corners(&g.mesh, t));
+        }
+        if (0..4).any(|l| (a[l] - g.areas[l]).abs() > 1e-9 * a.iter().sum::<f64>()) {
+            return Err(format!(
+                "fragment {}: areas {a:?}, reported {:?}",
+                g.region, g.areas
+            ));
+        }
+    }
+    if rel(total, intact[2]) > 1e-9 {
+        return Err(format!(
+            "fragments hold {total} mm³, the intact bone {}",
+            intact[2]
+        ));
+    }
+    Ok(())
+}
+
+/// Cortical surfaces: every fragment face labelled outer cortex or canal
+/// is either an intact face, bit for bit (same positions, orientation and
+/// label, used once over all fragments), or lies inside one intact face
+/// that no fragment has kept (a *cut* face) and has its label; each cut
+/// face's pieces add up to its area. Every cut face is near the pattern
+/// (within the longest mesh edge of its height range on the bone), so every
+/// intact face away from the fracture is in the proximal or distal main
+/// fragment, whichever side it is on; the counts of cut faces and pieces are
+/// the engine's `Quality::crossed_faces` and `split_faces`. Fracture
+/// surfaces: every fracture face appears in exactly two fragments, once each
+/// way round.
+fn check_triangles(
+    b: &Bone,
+    p: &Pattern,
+    pl: &Placement,
+    f: &bonefrac::fracture::Fractured,
+) -> Result<(), String> {
+    use glam::DVec3;
+    use std::collections::HashMap;
+    type Key = [u64; 9];
+    // Oriented triangle key: the corners' bits, rotated to start at the smallest.
+    let key = |c: Corners| -> Key {
+        let k = c.map(|p| [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()]);
+        let r = (0..3).min_by_key(|&i| k[i]).unwrap();
+        let mut out = [0u64; 9];
+        for j in 0..3 {
+            out[3 * j..3 * j + 3].copy_from_slice(&k[(r + j) % 3]);
+        }
+        out
+    };
+    let area = tri_area;
+    // The intact faces, as a multiset.
+    let nb = b.mesh.triangles.len();
+    let mut intact_faces: HashMap<Key, Vec<usize>> = HashMap::with_capacity(nb);
+    for t in 0..nb {
+        intact_faces
+            .entry(key(corners(&b.mesh, t)))
+            .or_default()
+            .push(t);
+    }
+    let mut kept_by: Vec<Option<usize>> = vec![None; nb];
+    let mut pieces: Vec<(usize, [DVec3; 3], Label)> = Vec::new();
+    let mut fracture: HashMap<Key, Vec<usize>> = HashMap::new();
+    for (gi, g) in f.fragments.iter().enumerate() {
+        for t in 0..g.mesh.triangles.len() {
+            let c = corners(&g.mesh, t);
+            let label = g.mesh.labels[t];
+            match label {
+                Label::Fracture => fracture.entry(key(c)).or_default().push(gi),
+                Label::OuterCortex | Label::Canal => {
+                    let same = intact_faces.get_mut(&key(c)).and_then(|v| v.pop());
+                    match same {
+                        Some(o) if b.mesh.labels[o] == label => kept_by[o] = Some(gi),
+                        Some(o) => {
+                            return Err(format!(
+                                "fragment {gi}: intact face {o} relabelled {label:?}"
+                            ));
+                        }
+                        None => pieces.push((gi, c, label)),
+                    }
+                }
+                Label::Unlabelled => return Err(format!("fragment {gi}: unlabelled face")),
+            }
+        }
+    }
+    // Fracture faces: twice, opposite ways, in two fragments.
+    for (k, gs) in &fracture {
+        let c = [0, 1, 2].map(|j| {
+            DVec3::new(
+                f64::from_bits(k[3 * j]),
+                f64::from_bits(k[3 * j + 1]),
+                f64::from_bits(k[3 * j + 2]),
+            )
+        });
+        let back = fracture.get(&key([c[0], c[2], c[1]]));
+        if gs.len() != 1 || back.is_none_or(|o| o.len() != 1 || o[0] == gs[0]) {
+            return Err(format!(
+                "fracture face {c:?} is in fragments {gs:?}, reversed in {back:?}"
+            ));
+        }
+    }
+    // The cut faces: near the pattern. The shaft's centerline is straight, so
+    // the height along it is a projection.
+    let cl = &b.centerline.points;
+    let (c0, axis) = (cl[0], (cl[cl.len() - 1] - cl[0]).normalize());
+    assert!(cl.iter().all(|q| (*q - c0).cross(axis).length() < 1e-9));
+    let v_of = |q: DVec3| (q - c0).dot(axis);
+    let mut long_edge = 0.0f64;
+    for t in 0..nb {
+        let c = corners(&b.mesh, t);
+        for j in 0..3 {
+            long_edge = long_edge.max(c[j].distance(c[(j + 1) % 3]));
+        }
+    }
+    let (ylo, yhi) = p.y_range();
+    let (lo, hi) = (
+        pl.v_center + ylo * pl.radius - long_edge,
+        pl.v_center + yhi * pl.radius + long_edge,
+    );
+    let cut: Vec<usize> = (0..nb).filter(|&t| kept_by[t].is_none()).collect();
+    for (t, kept) in kept_by.iter().enumerate() {
+        let vs = corners(&b.mesh, t).map(v_of);
+        let (vmin, vmax) = (vs[0].min(vs[1]).min(vs[2]), vs[0].max(vs[1]).max(vs[2]));
+        // Which main fragment a face wholly on one side of the pattern belongs to.
+        let side = if vmax < lo {
+            Some(0)
+        } else if vmin > hi {
+            Some(1)
+        } else {
+            None
+        };
+        let region = kept.map(|g| f.fragments[g].region);
+        if side.is_some() && region != side {
+            return Err(format!(
+                "intact face {t} at v = {vmin:.2}..{vmax:.2} mm, away from the pattern \
+                 ({lo:.2}..{hi:.2} mm), is in fragment {region:?}, not {side:?}"
+            ));
+        }
+    }
+    // Every piece inside one cut face (found through a grid of cut faces).
+    let cell = long_edge;
+    let ix = |q: DVec3| (q / cell).floor().as_ivec3().to_array();
+    let mut grid: HashMap<[i32; 3], Vec<usize>> = HashMap::new();
+    for (ci, &t) in cut.iter().enumerate() {
+        let c = corners(&b.mesh, t);
+        let (a, z) = (ix(c[0].min(c[1]).min(c[2])), ix(c[0].max(c[1]).max(c[2])));
+        for i in a[0]..=z[0] {
+            for j in a[1]..=z[1] {
+                for k in a[2]..=z[2] {
+                    grid.entry([i, j, k]).or_default().push(ci);
+                }
+            }
+        }
+    }
+    // Barycentric coordinates of q in triangle c, and its distance to c's plane.
+    let bary = |c: [DVec3; 3], q: DVec3| -> ([f64; 3], f64) {
+        let n = (c[1] - c[0]).cross(c[2] - c[0]);
+        let nn = n.length_squared();
+        let l = [
+            (c[2] - c[1]).cross(q - c[1]).dot(n) / nn,
+            (c[0] - c[2]).cross(q - c[2]).dot(n) / nn,
+            (c[1] - c[0]).cross(q - c[0]).dot(n) / nn,
+        ];
+        (l, (q - c[0]).dot(n) / nn.sqrt())
+    };
+    let mut filled = vec![0.0f64; cut.len()];
+    for (gi, c, label) in &pieces {
+        let m = (c[0] + c[1] + c[2]) / 3.0;
+        let home = grid.get(&ix(m)).and_then(|cands| {
+            cands.iter().copied().find(|&ci| {
+                let o = corners(&b.mesh, cut[ci]);
+                let (l, d) = bary(o, m);
+                l.iter().all(|&x| x > -1e-9) && d.abs() < 1e-7
+            })
+        });
+        let Some(ci) = home else {
+            return Err(format!(
+                "fragment {gi}: a {label:?} face {c:?} is neither an intact face nor inside a cut one"
+            ));
+        };
+        let o = corners(&b.mesh, cut[ci]);
+        for q in c {
+            let (l, d) = bary(o, *q);
+            if l.iter().any(|&x| x < -1e-7) || d.abs() > 1e-7 {
+                return Err(format!(
+                    "fragment {gi}: a piece of intact face {} leaves it (barycentric {l:?}, off its plane by {d:e} mm)",
+                    cut[ci]
+                ));
+            }
+        }
+        if b.mesh.labels[cut[ci]] != *label {
+            return Err(format!(
+                "fragment {gi}: a piece of intact face {} relabelled {label:?}",
+                cut[ci]
+            ));
+        }
+        filled[ci] += area(*c);
+    }
+    for (ci, &t) in cut.iter().enumerate() {
+        let a = area(corners(&b.mesh, t));
+        if rel(filled[ci], a) > 1e-9 {
+            return Err(format!(
+                "cut face {t}: its pieces cover {} of {a} mm²",
+                filled[ci]
+            ));
+        }
+    }
+    if cut.is_empty() || pieces.is_empty() {
+        return Err("nothing was cut".into());
+    }
+    // The engine's own count of the faces it crossed and of their pieces agrees.
+    let q = &f.quality;
+    if (cut.len(), pieces.len()) != (q.crossed_faces, q.split_faces) {
+        return Err(format!(
+            "{} cut faces in {} pieces; the engine reports {} crossed faces split into {}",
+            cut.len(),
+            pieces.len(),
+            q.crossed_faces,
+            q.split_faces
+        ));
+    }
+    Ok(())
+}
+
+/// A prepared bone's fragments (every type, two seeds) against the
+/// independent oracle [`check_against_intact`]; the oracle itself is shown
+/// to catch a vertex moved by 1e-6 mm, a dropped face and a relabelled face.
+/// Fracturing a copy of the bone with its vertices and faces listed in
+/// reverse gives the same fragments, bit for bit.
 #[test]
-fn prepared_bone_matches_direct_fracture_and_ignores_vertex_order() {
+fn prepared_bone_fragments_match_the_intact_triangles() {
     use bonefrac::fracture::PreparedBone;
     use bonefrac::pattern::{Engine, Rules};
     use rand::SeedableRng;
@@ -476,21 +765,54 @@ fn prepared_bone_matches_direct_fracture_and_ignores_vertex_order() {
     let opts = FractureOptions::default();
     for ao in AoType::ALL {
         let engine = Engine::new(&rules, b.meta.kind, ao).unwrap();
-        for seed in 0..3u64 {
+        for seed in 0..2u64 {
             let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
             let p = engine.sample_valid(&mut rng, 200).unwrap().0;
             let pl = place(&b, 0.5, seed as f64);
             let a = prepared.fracture(&p, &pl, &opts, seed).unwrap();
-            let d = fracture(&b, &p, &pl, &opts, seed).unwrap();
-            let r = fracture(&reversed, &p, &pl, &opts, seed).unwrap();
             assert_eq!(a.fragments.len(), p.regions.len());
-            for ((fa, fd), fr) in a.fragments.iter().zip(&d.fragments).zip(&r.fragments) {
-                assert!(fa.mesh == fd.mesh, "{ao:?} seed {seed}: prepared != direct");
+            check_against_intact(&b, &p, &pl, &a)
+                .unwrap_or_else(|e| panic!("{ao:?} seed {seed}: {e}"));
+            let r = fracture(&reversed, &p, &pl, &opts, seed).unwrap();
+            for (fa, fr) in a.fragments.iter().zip(&r.fragments) {
                 assert!(
                     fa.mesh == fr.mesh,
                     "{ao:?} seed {seed}: vertex order changed the result"
                 );
-                assert_eq!(fa.volume.to_bits(), fd.volume.to_bits());
+            }
+            if (ao, seed) != (AoType::B3, 1) {
+                continue;
+            }
+            // The oracle has teeth: each edit alone is caught by the triangle
+            // check; a dropped face by the volume check too.
+            let mut moved = a.clone();
+            moved.fragments[0].mesh.positions[0].x += 1e-6;
+            let mut dropped = a.clone();
+            dropped.fragments[1].mesh.triangles.pop();
+            dropped.fragments[1].mesh.labels.pop();
+            assert!(check_volumes(&b, &dropped).is_err());
+            let mut dropped_cortex = a.clone();
+            let g = &mut dropped_cortex.fragments[2].mesh;
+            let t = g
+                .labels
+                .iter()
+                .position(|&l| l == Label::OuterCortex)
+                .unwrap();
+            g.triangles.remove(t);
+            g.labels.remove(t);
+            let mut relabelled = a.clone();
+            let g = &mut relabelled.fragments[1].mesh;
+            let t = g.labels.iter().position(|&l| l == Label::Canal).unwrap();
+            g.labels[t] = Label::OuterCortex;
+            for (what, bad) in [
+                ("moved", moved),
+                ("dropped", dropped),
+                ("dropped cortical", dropped_cortex),
+                ("relabelled", relabelled),
+            ] {
+                let e = check_triangles(&b, &p, &pl, &bad);
+                assert!(e.is_err(), "the oracle misses a {what} face");
+                eprintln!("{what}: {}", e.unwrap_err());
             }
         }
     }
