@@ -80,6 +80,7 @@ pub mod bone;
 pub mod config;
 pub mod dataset;
 pub mod displace;
+pub mod errors;
 pub mod export;
 pub mod fixtures;
 pub mod fracture;

@@ -23,7 +23,7 @@ pub enum StatsError {
         message: String,
     },
     /// An output file could not be written.
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Write {
         /// The file.
         path: PathBuf,

@@ -31,7 +31,7 @@ pub enum BoneError {
         detail: String,
     },
     /// Building a procedural bone failed.
-    #[error("bone spec '{spec}': {source}")]
+    #[error("bone spec '{spec}'")]
     Procedural {
         /// The spec.
         spec: String,

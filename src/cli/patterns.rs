@@ -102,7 +102,7 @@ pub enum CliError {
     #[error(transparent)]
     Sample(#[from] SampleError),
     /// A file could not be read or written.
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Io {
         /// The file.
         path: PathBuf,
@@ -110,7 +110,7 @@ pub enum CliError {
         source: std::io::Error,
     },
     /// A pattern file is not valid pattern JSON.
-    #[error("{path}: not a pattern: {source}")]
+    #[error("{path}: not a pattern")]
     Json {
         /// The file.
         path: PathBuf,
@@ -118,7 +118,7 @@ pub enum CliError {
         source: serde_json::Error,
     },
     /// Something could not be serialised as JSON.
-    #[error("serialising {what} as JSON: {source}")]
+    #[error("serialising {what} as JSON")]
     Serialize {
         /// What.
         what: String,
@@ -126,7 +126,7 @@ pub enum CliError {
         source: serde_json::Error,
     },
     /// CSV writing.
-    #[error("{path}: {source}")]
+    #[error("{path}")]
     Csv {
         /// The file.
         path: PathBuf,

@@ -47,7 +47,7 @@ pub(crate) fn run_case(
             // zone and centre drawn from the tables.
             let (pattern, _) = engine
                 .sample_valid(&mut rng, PATTERN_ATTEMPTS)
-                .map_err(|e| FractureError::Rejected(e.to_string()))?;
+                .map_err(|e| FractureError::Rejected(crate::errors::chain(&e)))?;
             let share = match (&cfg.patterns.zones, pattern.centre) {
                 (Some(z), _) => zone_share(
                     z.weights(),

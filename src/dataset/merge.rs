@@ -38,7 +38,7 @@ pub fn merge(
         }
     }
     let cfg = Config::parse(&cfg_text, &first.join("config.toml"))
-        .map_err(|e| RunError::Merge(e.to_string()))?;
+        .map_err(|e| RunError::Merge(crate::errors::chain(&e)))?;
     let info: DatasetInfo =
         serde_json::from_str(&info_text).map_err(|e| werr(&first.join("dataset.json"), e))?;
     let run = RunColumns {
