@@ -164,6 +164,13 @@ fn sorted3([a, b, c]: [u32; 3]) -> [u32; 3] {
 }
 
 /// Run every check and measure; never fails, lists problems instead.
+///
+/// Steps: buffers → the edge table (each undirected edge with its faces) →
+/// the edge pass (open, non-manifold, inconsistently wound edges and
+/// duplicate faces on manifold edges) → components and the face pass
+/// (degenerate faces, signed volume per component) → duplicate faces by
+/// sorting when the edges are not manifold → orientation per component.
+/// Input: the mesh (mm) and the tolerances; output: the report, volume in mm³.
 pub fn check_mesh(mesh: &Mesh, opts: &CheckOptions) -> MeshReport {
     let mut problems = Vec::new();
     let mut report = MeshReport {
@@ -181,69 +188,179 @@ pub fn check_mesh(mesh: &Mesh, opts: &CheckOptions) -> MeshReport {
         report.problems.push(Problem::Empty);
         return report;
     }
-
-    // Edges grouped by their lower vertex (a counting sort), each packed in a
-    // u64 as hi << 32 | face << 1 | (1 if traversed lo→hi else 0); each
-    // vertex's list sorted, so by hi, then face.
-    let nv = mesh.positions.len();
     if mesh.triangles.len() > (u32::MAX >> 1) as usize {
         report.problems.push(Problem::BadBuffers {
             detail: format!("{} faces: more than 2³¹ − 1", mesh.triangles.len()),
         });
         return report;
     }
-    // A face with corners s0 < s1 < s2 has two edges whose lower vertex is
-    // s0 and one whose lower vertex is s1 (faces with a repeated corner go
-    // edge by edge): two counter updates per face, not three to one address.
-    let mut start = vec![0u32; nv + 1];
-    for t in &mesh.triangles {
-        let [s0, s1, s2] = sorted3(*t);
-        if s0 != s1 && s1 != s2 {
-            start[s0 as usize + 1] += 2;
-            start[s1 as usize + 1] += 1;
-        } else {
-            for k in 0..3 {
-                let (a, b) = (t[k], t[(k + 1) % 3]);
-                if a != b {
-                    start[a.min(b) as usize + 1] += 1;
+
+    let edges = edge_pass(mesh, EdgeTable::new(mesh));
+    let (open, nonman, wind) = (edges.open, edges.nonman, edges.wind);
+    if open.0 > 0 {
+        problems.push(Problem::OpenEdges {
+            count: open.0,
+            example: open.1,
+        });
+    }
+    if nonman.0 > 0 {
+        problems.push(Problem::NonManifoldEdges {
+            count: nonman.0,
+            example: nonman.1,
+        });
+    }
+    if wind.0 > 0 {
+        problems.push(Problem::InconsistentWinding {
+            count: wind.0,
+            example: wind.1,
+        });
+    }
+
+    let (comp, ncomp) = connected_components(mesh);
+    let FacePass {
+        mut vols,
+        degenerate,
+    } = face_pass(mesh, opts, &comp, ncomp);
+    if degenerate.0 > 0 {
+        problems.push(Problem::DegenerateFaces {
+            count: degenerate.0,
+            example: degenerate.1,
+        });
+    }
+
+    // Duplicate faces (same vertex set). On a manifold mesh every duplicate
+    // pair shares its edges, so the edge pass found them; otherwise sort.
+    let dup = if open.0 > 0 || nonman.0 > 0 {
+        duplicates_by_sort(mesh)
+    } else {
+        edges.dup
+    };
+    if dup.0 > 0 {
+        problems.push(Problem::DuplicateFaces {
+            count: dup.0,
+            example: dup.1,
+        });
+    }
+
+    // Orientation per component: negative components must be cavities.
+    for v in &mut vols {
+        *v /= 6.0;
+    }
+    report.components = ncomp;
+    report.volume = vols.iter().sum();
+    if open.0 == 0 && nonman.0 == 0 && wind.0 == 0 && vols.iter().any(|&v| v < 0.0) {
+        let inward = inward_components(mesh, &comp, &vols);
+        if inward.0 > 0 {
+            problems.push(Problem::InwardOrientation {
+                count: inward.0,
+                example_volume: inward.1,
+            });
+        }
+    }
+    report.problems = problems;
+    report
+}
+
+/// The undirected edges of a mesh grouped by their lower vertex (a counting
+/// sort), each packed in a u64 as hi << 32 | face << 1 | (1 if traversed
+/// lo→hi else 0) by [`edge_entry`].
+struct EdgeTable {
+    /// Vertex v's edges are `edges[start[v]..start[v + 1]]`.
+    start: Vec<u32>,
+    /// The packed edge uses, unsorted within a vertex's range.
+    edges: Vec<u64>,
+}
+
+/// One edge use packed for [`EdgeTable`]: the higher vertex of (a, b), the
+/// face `f` and whether the face runs lo → hi along it.
+#[inline]
+fn edge_entry(a: u32, b: u32, f: usize) -> u64 {
+    (a.max(b) as u64) << 32 | (f as u64) << 1 | (a < b) as u64
+}
+
+/// The higher vertex of a packed edge use.
+#[inline]
+fn entry_hi(e: u64) -> u32 {
+    (e >> 32) as u32
+}
+
+/// The face of a packed edge use.
+#[inline]
+fn entry_face(e: u64) -> u32 {
+    (e as u32) >> 1
+}
+
+impl EdgeTable {
+    /// Build the table of `mesh` (valid buffers, fewer than 2³¹ faces).
+    fn new(mesh: &Mesh) -> EdgeTable {
+        let nv = mesh.positions.len();
+        // A face with corners s0 < s1 < s2 has two edges whose lower vertex is
+        // s0 and one whose lower vertex is s1 (faces with a repeated corner go
+        // edge by edge): two counter updates per face, not three to one address.
+        let mut start = vec![0u32; nv + 1];
+        for t in &mesh.triangles {
+            let [s0, s1, s2] = sorted3(*t);
+            if s0 != s1 && s1 != s2 {
+                start[s0 as usize + 1] += 2;
+                start[s1 as usize + 1] += 1;
+            } else {
+                for k in 0..3 {
+                    let (a, b) = (t[k], t[(k + 1) % 3]);
+                    if a != b {
+                        start[a.min(b) as usize + 1] += 1;
+                    }
                 }
             }
         }
-    }
-    for v in 0..nv {
-        start[v + 1] += start[v];
-    }
-    let mut fill = start.clone();
-    let mut edges: Vec<u64> = vec![0; start[nv] as usize];
-    let entry =
-        |a: u32, b: u32, f: usize| (a.max(b) as u64) << 32 | (f as u64) << 1 | (a < b) as u64;
-    for (f, t) in mesh.triangles.iter().enumerate() {
-        let [s0, s1, s2] = sorted3(*t);
-        if s0 != s1 && s1 != s2 {
-            // The edges in their order around the face, s0's two first.
-            let k0 = t.iter().position(|&v| v == s0).unwrap_or(0);
-            let (a, b, c) = (t[k0], t[(k0 + 1) % 3], t[(k0 + 2) % 3]);
-            let p = fill[s0 as usize] as usize;
-            edges[p] = entry(a, b, f);
-            edges[p + 1] = entry(c, a, f);
-            fill[s0 as usize] += 2;
-            let q = fill[s1 as usize] as usize;
-            edges[q] = entry(b, c, f);
-            fill[s1 as usize] += 1;
-        } else {
-            for k in 0..3 {
-                let (a, b) = (t[k], t[(k + 1) % 3]);
-                if a != b {
-                    let lo = a.min(b) as usize;
-                    edges[fill[lo] as usize] = entry(a, b, f);
-                    fill[lo] += 1;
+        for v in 0..nv {
+            start[v + 1] += start[v];
+        }
+        let mut fill = start.clone();
+        let mut edges: Vec<u64> = vec![0; start[nv] as usize];
+        for (f, t) in mesh.triangles.iter().enumerate() {
+            let [s0, s1, s2] = sorted3(*t);
+            if s0 != s1 && s1 != s2 {
+                // The edges in their order around the face, s0's two first.
+                let k0 = t.iter().position(|&v| v == s0).unwrap_or(0);
+                let (a, b, c) = (t[k0], t[(k0 + 1) % 3], t[(k0 + 2) % 3]);
+                let p = fill[s0 as usize] as usize;
+                edges[p] = edge_entry(a, b, f);
+                edges[p + 1] = edge_entry(c, a, f);
+                fill[s0 as usize] += 2;
+                let q = fill[s1 as usize] as usize;
+                edges[q] = edge_entry(b, c, f);
+                fill[s1 as usize] += 1;
+            } else {
+                for k in 0..3 {
+                    let (a, b) = (t[k], t[(k + 1) % 3]);
+                    if a != b {
+                        let lo = a.min(b) as usize;
+                        edges[fill[lo] as usize] = edge_entry(a, b, f);
+                        fill[lo] += 1;
+                    }
                 }
             }
         }
+        EdgeTable { start, edges }
     }
-    let hi = |e: u64| (e >> 32) as u32;
-    let face = |e: u64| (e as u32) >> 1;
-    drop(fill);
+}
+
+/// What the edge pass found: for open, non-manifold and inconsistently
+/// wound edges the count and one example edge (vertex ids); for duplicate
+/// faces on manifold edges the count and the smallest later face of a pair.
+struct EdgeCounts {
+    open: (usize, [u32; 2]),
+    nonman: (usize, [u32; 2]),
+    wind: (usize, [u32; 2]),
+    dup: (usize, usize),
+}
+
+/// The edge pass: sort each vertex's edge uses (by hi, then face) and
+/// classify every edge by its number of uses; on two-use edges compare the
+/// winding and look for a duplicate face. Consumes the table.
+fn edge_pass(mesh: &Mesh, table: EdgeTable) -> EdgeCounts {
+    let EdgeTable { start, mut edges } = table;
+    let nv = mesh.positions.len();
     let (mut open, mut nonman, mut wind) = ((0, [0, 0]), (0, [0, 0]), (0, [0, 0]));
     // Duplicate faces found on manifold edges: both faces of the edge have the same corners.
     let mut dup = (0usize, usize::MAX);
@@ -258,10 +375,10 @@ pub fn check_mesh(mesh: &Mesh, opts: &CheckOptions) -> MeshReport {
         let mut i = 0;
         while i < list.len() {
             let mut j = i;
-            while j < list.len() && hi(list[j]) == hi(list[i]) {
+            while j < list.len() && entry_hi(list[j]) == entry_hi(list[i]) {
                 j += 1;
             }
-            let e = [lo as u32, hi(list[i])];
+            let e = [lo as u32, entry_hi(list[i])];
             match j - i {
                 1 => {
                     open.0 += 1;
@@ -272,7 +389,7 @@ pub fn check_mesh(mesh: &Mesh, opts: &CheckOptions) -> MeshReport {
                         wind.0 += 1;
                         wind.1 = e;
                     }
-                    let (f, g) = (face(list[i]), face(list[i + 1]));
+                    let (f, g) = (entry_face(list[i]), entry_face(list[i + 1]));
                     let third = |f: u32| {
                         let t = mesh.triangles[f as usize];
                         t[0].wrapping_add(t[1])
@@ -297,29 +414,27 @@ pub fn check_mesh(mesh: &Mesh, opts: &CheckOptions) -> MeshReport {
             i = j;
         }
     }
-    if open.0 > 0 {
-        problems.push(Problem::OpenEdges {
-            count: open.0,
-            example: open.1,
-        });
+    EdgeCounts {
+        open,
+        nonman,
+        wind,
+        dup,
     }
-    if nonman.0 > 0 {
-        problems.push(Problem::NonManifoldEdges {
-            count: nonman.0,
-            example: nonman.1,
-        });
-    }
-    if wind.0 > 0 {
-        problems.push(Problem::InconsistentWinding {
-            count: wind.0,
-            example: wind.1,
-        });
-    }
+}
 
-    // Components first, then one pass over the faces for the degenerate
-    // faces and each component's signed volume (its faces summed in face
-    // order: the sums `signed_volume_of` makes over each component's faces).
-    let (comp, ncomp) = connected_components(mesh);
+/// What the face pass found: six times the signed volume of each component
+/// (mm³ × 6, about the mesh's first vertex) and the degenerate faces (count,
+/// first face).
+struct FacePass {
+    vols: Vec<f64>,
+    degenerate: (usize, usize),
+}
+
+/// One pass over the faces for the degenerate faces and each component's
+/// signed volume (its faces summed in face order: the sums
+/// `signed_volume_of` makes over each component's faces). `comp` is each
+/// face's component of `ncomp` ([`connected_components`]).
+fn face_pass(mesh: &Mesh, opts: &CheckOptions, comp: &[u32], ncomp: usize) -> FacePass {
     let diag2 = mesh
         .bounding_box()
         .map(|(lo, hi)| (hi - lo).length_squared())
@@ -349,84 +464,63 @@ pub fn check_mesh(mesh: &Mesh, opts: &CheckOptions) -> MeshReport {
         }
         vols[c as usize] += volume6_term([a, b, d], origin);
     }
-    if degenerate.0 > 0 {
-        problems.push(Problem::DegenerateFaces {
-            count: degenerate.0,
-            example: degenerate.1,
-        });
-    }
+    FacePass { vols, degenerate }
+}
 
-    // Duplicate faces (same vertex set). On a manifold mesh every duplicate
-    // pair shares its edges, so the edge pass found them; otherwise sort.
-    if open.0 > 0 || nonman.0 > 0 {
-        let mut keys: Vec<([u32; 3], usize)> = mesh
-            .triangles
-            .iter()
-            .enumerate()
-            .map(|(f, t)| {
-                let mut k = *t;
-                k.sort_unstable();
-                (k, f)
+/// Duplicate faces (the same three vertices) found by sorting every face's
+/// corners: the count and the later face of the first pair.
+fn duplicates_by_sort(mesh: &Mesh) -> (usize, usize) {
+    let mut keys: Vec<([u32; 3], usize)> = mesh
+        .triangles
+        .iter()
+        .enumerate()
+        .map(|(f, t)| {
+            let mut k = *t;
+            k.sort_unstable();
+            (k, f)
+        })
+        .collect();
+    keys.sort_unstable();
+    let mut dup = (0, 0);
+    for w in keys.windows(2) {
+        if w[0].0 == w[1].0 {
+            if dup.0 == 0 {
+                dup.1 = w[1].1;
+            }
+            dup.0 += 1;
+        }
+    }
+    dup
+}
+
+/// Components oriented inwards: negative (`vols`, mm³, per component of
+/// `comp`) and not a cavity, i.e. inside an even number of the larger
+/// components. Returns the count and one such component's volume, mm³.
+fn inward_components(mesh: &Mesh, comp: &[u32], vols: &[f64]) -> (usize, f64) {
+    let ncomp = vols.len();
+    // Faces per component, for the containment tests of cavities only.
+    let mut faces_of: Vec<Vec<usize>> = vec![Vec::new(); ncomp];
+    for (f, &c) in comp.iter().enumerate() {
+        faces_of[c as usize].push(f);
+    }
+    let mut inward = (0, 0.0);
+    for c in 0..ncomp {
+        if vols[c] >= 0.0 {
+            continue;
+        }
+        let probe = mesh.positions[mesh.triangles[faces_of[c][0]][0] as usize];
+        // A cavity: inside an odd number of positive components that contain it.
+        let depth = (0..ncomp)
+            .filter(|&o| {
+                o != c && vols[o].abs() > vols[c].abs() && point_inside(mesh, &faces_of[o], probe)
             })
-            .collect();
-        keys.sort_unstable();
-        dup = (0, 0);
-        for w in keys.windows(2) {
-            if w[0].0 == w[1].0 {
-                if dup.0 == 0 {
-                    dup.1 = w[1].1;
-                }
-                dup.0 += 1;
-            }
+            .count();
+        if depth % 2 == 0 {
+            inward.0 += 1;
+            inward.1 = vols[c];
         }
     }
-    if dup.0 > 0 {
-        problems.push(Problem::DuplicateFaces {
-            count: dup.0,
-            example: dup.1,
-        });
-    }
-
-    // Orientation per component: negative components must be cavities.
-    for v in &mut vols {
-        *v /= 6.0;
-    }
-    report.components = ncomp;
-    report.volume = vols.iter().sum();
-    if open.0 == 0 && nonman.0 == 0 && wind.0 == 0 && vols.iter().any(|&v| v < 0.0) {
-        // Faces per component, for the containment tests of cavities only.
-        let mut faces_of: Vec<Vec<usize>> = vec![Vec::new(); ncomp];
-        for (f, &c) in comp.iter().enumerate() {
-            faces_of[c as usize].push(f);
-        }
-        let mut inward = (0, 0.0);
-        for c in 0..ncomp {
-            if vols[c] >= 0.0 {
-                continue;
-            }
-            let probe = mesh.positions[mesh.triangles[faces_of[c][0]][0] as usize];
-            // A cavity: inside an odd number of positive components that contain it.
-            let depth = (0..ncomp)
-                .filter(|&o| {
-                    o != c
-                        && vols[o].abs() > vols[c].abs()
-                        && point_inside(mesh, &faces_of[o], probe)
-                })
-                .count();
-            if depth % 2 == 0 {
-                inward.0 += 1;
-                inward.1 = vols[c];
-            }
-        }
-        if inward.0 > 0 {
-            problems.push(Problem::InwardOrientation {
-                count: inward.0,
-                example_volume: inward.1,
-            });
-        }
-    }
-    report.problems = problems;
-    report
+    inward
 }
 
 /// Check that the mesh is a valid solid; the error lists every problem.
