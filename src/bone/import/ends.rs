@@ -1,0 +1,247 @@
+//! The original ends of the bone: the mesh is cut by two planes normal to
+//! the centerline, the parts beyond them kept, and their boundary loops
+//! zipped to the swept shaft.
+
+use super::{ImportError, shaft_error};
+use crate::bone::Centerline;
+use crate::mesh::Mesh;
+use glam::DVec3;
+use std::collections::HashMap;
+use std::f64::consts::TAU;
+use std::path::Path;
+
+/// The centerline's frame at one arc length (mm): the point, the unit
+/// tangent (the cut plane's normal) and the two unit normals (φ = 0 and
+/// φ = 90°).
+pub(super) struct Frame {
+    /// Centerline point, mm.
+    pub c: DVec3,
+    /// Unit tangent, distal.
+    pub t: DVec3,
+    /// Unit normal at φ = 0.
+    pub a: DVec3,
+    /// Unit normal at φ = 90°.
+    pub b: DVec3,
+}
+
+impl Frame {
+    /// The frame of `cl` at arc length `v`, mm.
+    pub fn at(cl: &Centerline, v: f64) -> Frame {
+        let (c, t, a, b) = cl.frame_at(v);
+        Frame { c, t, a, b }
+    }
+}
+
+/// The result of cutting a mesh with a plane: the kept faces and the boundary loop.
+pub(super) struct Cut {
+    /// Kept triangles (indices into `positions`).
+    pub tris: Vec<[u32; 3]>,
+    /// Boundary loop vertex ids in increasing φ.
+    pub lp: Vec<u32>,
+}
+
+/// Keep the part of `mesh` where `keep_sign * (p − f.c)·f.t > 0`; new
+/// vertices (on the cut edges, mm) go to `positions`, ids offset by `base`.
+/// Fails with the reason when the plane meets the surface in anything but
+/// one loop star-shaped around the centerline.
+fn cut_part(
+    mesh: &Mesh,
+    positions: &mut Vec<DVec3>,
+    base: u32,
+    f: &Frame,
+    keep_sign: f64,
+) -> Result<Cut, String> {
+    let (c, n, a, b) = (f.c, f.t, f.a, f.b);
+    let d: Vec<f64> = mesh
+        .positions
+        .iter()
+        .map(|p| keep_sign * (*p - c).dot(n))
+        .collect();
+    let mut edge_vid: HashMap<(u32, u32), u32> = HashMap::new();
+    let mut tris = Vec::new();
+    let mut bedges: Vec<(u32, u32)> = Vec::new();
+    let mut point_on = |i: u32, j: u32, positions: &mut Vec<DVec3>| -> u32 {
+        let k = (i.min(j), i.max(j));
+        *edge_vid.entry(k).or_insert_with(|| {
+            let (pi, pj) = (mesh.positions[k.0 as usize], mesh.positions[k.1 as usize]);
+            let (di, dj) = (d[k.0 as usize], d[k.1 as usize]);
+            positions.push(pi + (pj - pi) * (di / (di - dj)));
+            positions.len() as u32 - 1
+        })
+    };
+    for t in &mesh.triangles {
+        let inside: Vec<bool> = t.iter().map(|&v| d[v as usize] > 0.0).collect();
+        let cnt = inside.iter().filter(|x| **x).count();
+        let g = |v: u32| v + base;
+        match cnt {
+            3 => tris.push(t.map(g)),
+            0 => {}
+            1 => {
+                let k = (0..3).find(|&k| inside[k]).unwrap();
+                let (p0, p1, p2) = (t[k], t[(k + 1) % 3], t[(k + 2) % 3]);
+                let x01 = point_on(p0, p1, positions);
+                let x20 = point_on(p2, p0, positions);
+                tris.push([g(p0), x01, x20]);
+                bedges.push((x01, x20));
+            }
+            _ => {
+                let k = (0..3).find(|&k| !inside[k]).unwrap();
+                let (q, p1, p2) = (t[k], t[(k + 1) % 3], t[(k + 2) % 3]);
+                let xq1 = point_on(q, p1, positions);
+                let x2q = point_on(p2, q, positions);
+                tris.push([xq1, g(p1), g(p2)]);
+                tris.push([xq1, g(p2), x2q]);
+                bedges.push((x2q, xq1));
+            }
+        }
+    }
+    // The boundary loop: one cycle, star-shaped around the centerline.
+    let next: HashMap<u32, u32> = bedges.iter().copied().collect();
+    if next.len() != bedges.len() || bedges.is_empty() {
+        return Err("the cut plane meets the surface in a non-simple curve".into());
+    }
+    let mut cyc = vec![bedges[0].0];
+    let mut cur = bedges[0].1;
+    while cur != bedges[0].0 {
+        cyc.push(cur);
+        cur = *next.get(&cur).ok_or("the cut curve is open")?;
+        if cyc.len() > bedges.len() {
+            return Err("the cut curve does not close".into());
+        }
+    }
+    if cyc.len() != bedges.len() {
+        return Err(format!(
+            "the cut plane meets the surface in {} or more curves",
+            2
+        ));
+    }
+    let ang = |v: u32| {
+        let p = positions[v as usize] - c;
+        p.dot(b).atan2(p.dot(a)).rem_euclid(TAU)
+    };
+    // The boundary edges run with decreasing φ on the proximal part (kept side below), increasing on the distal.
+    let mut lp = cyc.clone();
+    if keep_sign < 0.0 {
+        lp.reverse();
+    }
+    // Rotate to start at the smallest angle and check monotonicity.
+    let start = (0..lp.len())
+        .min_by(|&i, &j| ang(lp[i]).total_cmp(&ang(lp[j])))
+        .unwrap();
+    lp.rotate_left(start);
+    let backwards = lp.windows(2).filter(|w| ang(w[1]) <= ang(w[0])).count();
+    if backwards > 0 {
+        return Err(format!(
+            "the cross-section is not star-shaped around the centerline ({backwards} of {} boundary points turn back)",
+            lp.len()
+        ));
+    }
+    Ok(Cut { tris, lp })
+}
+
+/// Zip two loops (`a` proximal, `b` distal), both in increasing φ starting
+/// near φ = 0, with their angles `aa`, `ba` (radians): the strip's triangles
+/// go to `out`.
+pub(super) fn zip(a: &[u32], aa: &[f64], b: &[u32], ba: &[f64], out: &mut Vec<[u32; 3]>) {
+    let (na, nb) = (a.len(), b.len());
+    let (mut i, mut j) = (0usize, 0usize);
+    let angle =
+        |angles: &[f64], k: usize| angles[k % angles.len()] + TAU * (k / angles.len()) as f64;
+    // Start both at their first element; close the strip with the first ones again.
+    while i < na || j < nb {
+        let adv_a = if i >= na {
+            false
+        } else if j >= nb {
+            true
+        } else {
+            angle(aa, i + 1) < angle(ba, j + 1)
+        };
+        if adv_a {
+            out.push([a[i % na], a[(i + 1) % na], b[j % nb]]);
+            i += 1;
+        } else {
+            out.push([a[i % na], b[(j + 1) % nb], b[j % nb]]);
+            j += 1;
+        }
+    }
+}
+
+/// The plane offset nearest after `v` (mm, in steps of 0.0137 mm, at most 50)
+/// whose plane passes no vertex of `mesh` closer than 1e-3 mm.
+fn clear_plane(mesh: &Mesh, cl: &Centerline, v: f64) -> f64 {
+    let mut v = v;
+    for _ in 0..50 {
+        let (c, t, _, _) = cl.frame_at(v);
+        if mesh
+            .positions
+            .iter()
+            .all(|p| ((*p - c).dot(t)).abs() > 1e-3)
+        {
+            break;
+        }
+        v += 0.0137;
+    }
+    v
+}
+
+/// The two cut ends of the bone.
+pub(super) struct Ends {
+    /// The mesh's vertices followed by the vertices the cuts created, mm.
+    pub positions: Vec<DVec3>,
+    /// The proximal part (below `va`) and its boundary loop.
+    pub prox: Cut,
+    /// The distal part (beyond `vb`) and its boundary loop.
+    pub dist: Cut,
+    /// Arc length of the proximal cut plane, mm.
+    pub va: f64,
+    /// Arc length of the distal cut plane, mm.
+    pub vb: f64,
+}
+
+/// Cut planes: as far out as the `band` (mm of arc length) allows while the
+/// section stays star-shaped, moving inwards by 1 % of the arc length until
+/// a cut succeeds, at the latest 2.5 % of the arc length before the
+/// `diaphysis` (mm).
+pub(super) fn cut_ends(
+    mesh: &Mesh,
+    cl: &Centerline,
+    band: [f64; 2],
+    diaphysis: [f64; 2],
+    path: &Path,
+) -> Result<Ends, ImportError> {
+    let arc = cl.length();
+    let room = 0.025 * arc;
+    let mut positions: Vec<DVec3> = mesh.positions.clone();
+    let mut va = clear_plane(mesh, cl, band[0]);
+    let prox = loop {
+        match cut_part(mesh, &mut positions, 0, &Frame::at(cl, va), -1.0) {
+            Ok(cut) => break cut,
+            Err(d) if va + 0.01 * arc > diaphysis[0] - room => {
+                return Err(shaft_error(path, va, d));
+            }
+            Err(_) => {
+                positions.truncate(mesh.positions.len());
+                va = clear_plane(mesh, cl, va + 0.01 * arc);
+            }
+        }
+    };
+    let mut vb = clear_plane(mesh, cl, band[1]);
+    let dist = loop {
+        match cut_part(mesh, &mut positions, 0, &Frame::at(cl, vb), 1.0) {
+            Ok(cut) => break cut,
+            Err(d) if vb - 0.01 * arc < diaphysis[1] + room => {
+                return Err(shaft_error(path, vb, d));
+            }
+            Err(_) => {
+                vb = clear_plane(mesh, cl, vb - 0.01 * arc);
+            }
+        }
+    };
+    Ok(Ends {
+        positions,
+        prox,
+        dist,
+        va,
+        vb,
+    })
+}

@@ -1,0 +1,476 @@
+//! Import of real bone meshes (STL, OBJ, PLY; m, cm or mm) as hollow bones.
+//!
+//! Steps: read → weld → pick a component → check (or `repair`) → units →
+//! long axis (PCA) and centerline (smoothed centroids of cross-sections) →
+//! the shaft is remeshed as a swept tube (rays from the centerline to the
+//! original surface in each normal plane, smoothed so coarse facets become
+//! round) between two cut planes, and stitched to the original ends → the
+//! canal is synthesised inside the diaphysis from a thickness profile and
+//! checked against the outer shell.
+//!
+//! Each step is a function of its own, in the submodule named for it:
+//! `weld` (weld, pick a component), `repair` (check or repair), `axis`
+//! (long axis, centerline), `shaft` (the swept shaft, with `ends` for
+//! the cut ends) and `hollow` (canal, profile); `import_mesh` runs them
+//! in order.
+
+mod axis;
+mod ends;
+mod hollow;
+mod repair;
+mod shaft;
+mod weld;
+
+use super::canal::CanalError;
+use super::canal::CanalOptions;
+use super::{Bone, BoneKind, BoneMeta, Side};
+use crate::mesh::io::{MeshIoError, parse_mesh, read_mesh};
+use crate::mesh::{Mesh, Problem, connected_components};
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+
+/// Length unit of a mesh file.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Unit {
+    /// Metres.
+    M,
+    /// Centimetres.
+    Cm,
+    /// Millimetres.
+    Mm,
+}
+
+impl Unit {
+    /// Millimetres per unit.
+    pub fn to_mm(self) -> f64 {
+        match self {
+            Unit::M => 1000.0,
+            Unit::Cm => 10.0,
+            Unit::Mm => 1.0,
+        }
+    }
+
+    /// Parse `m`, `cm` or `mm`.
+    pub fn parse(s: &str) -> Option<Unit> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "m" => Some(Unit::M),
+            "cm" => Some(Unit::Cm),
+            "mm" => Some(Unit::Mm),
+            _ => None,
+        }
+    }
+}
+
+/// Options of the import. Lengths in mm.
+#[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
+pub struct ImportOptions {
+    /// Unit of the file; `None` infers it from the length. Default value: None.
+    pub unit: Option<Unit>,
+    /// Which bone; `None` detects it from the file name. Default value: None.
+    pub kind: Option<BoneKind>,
+    /// Body side; `None` detects it from the file name (`_l`, `_r`, `left`, `right`), else right. Default value: None.
+    pub side: Option<Side>,
+    /// Which component of a file with several (0 = the largest). `None`: a file with several is an error. Default value: None.
+    pub component: Option<usize>,
+    /// Fix what can be fixed (weld, drop degenerate and duplicate faces, reorient) instead of failing. Default value: false.
+    pub repair: bool,
+    /// Target edge length of the remeshed shaft, mm. Default value: 1.5.
+    pub edge_length_mm: f64,
+    /// Vertices closer than this fraction of the bounding-box diagonal are welded. Unitless. Default value: 1e-7.
+    pub weld_fraction: f64,
+    /// Canal options (minimum wall). Default value: `CanalOptions::default()`.
+    pub canal: CanalOptions,
+}
+
+impl Default for ImportOptions {
+    fn default() -> Self {
+        ImportOptions {
+            unit: None,
+            kind: None,
+            side: None,
+            component: None,
+            repair: false,
+            edge_length_mm: 1.5,
+            weld_fraction: 1e-7,
+            canal: CanalOptions::default(),
+        }
+    }
+}
+
+/// What the import did and found.
+#[derive(Clone, Debug, Serialize)]
+pub struct ImportReport {
+    /// The file.
+    pub path: PathBuf,
+    /// Faces and vertices as read.
+    pub faces_read: usize,
+    /// Vertices as read.
+    pub vertices_read: usize,
+    /// Connected components in the file.
+    pub components: usize,
+    /// The component used (0 = the largest).
+    pub component: usize,
+    /// The unit and whether it was declared or inferred.
+    pub unit: Unit,
+    /// `declared` or `inferred from the length …`.
+    pub unit_source: String,
+    /// Where the bone kind came from.
+    pub kind_source: String,
+    /// Where the side came from.
+    pub side_source: String,
+    /// Repairs done (empty without `repair`).
+    pub repairs: Vec<String>,
+    /// Length along the long axis, mm.
+    pub length_mm: f64,
+    /// Faces of the remeshed bone (both shells).
+    pub faces: usize,
+    /// Faces of the outer shell.
+    pub outer_faces: usize,
+    /// Thinnest wall between the canal and the outer shell, mm.
+    pub thinnest_wall_mm: f64,
+    /// Samples per ring of the remeshed shaft.
+    pub segments: usize,
+}
+
+/// Why a mesh file could not be imported. Every variant names the file.
+#[derive(Debug, thiserror::Error)]
+pub enum ImportError {
+    /// Unreadable, unknown format, bad syntax, NaN or infinite coordinates, no faces.
+    #[error(transparent)]
+    Read(#[from] MeshIoError),
+    /// Several components and none chosen.
+    #[error(
+        "{path}: {count} separate components (faces: {sizes:?}); choose one with --component N (0 = largest) or import them all with --split"
+    )]
+    SeveralComponents {
+        /// The file.
+        path: PathBuf,
+        /// How many.
+        count: usize,
+        /// Faces per component, largest first.
+        sizes: Vec<usize>,
+    },
+    /// The chosen component does not exist.
+    #[error("{path}: component {index} asked for, but the file has {count}")]
+    NoSuchComponent {
+        /// The file.
+        path: PathBuf,
+        /// Asked for.
+        index: usize,
+        /// Available.
+        count: usize,
+    },
+    /// The mesh is not a valid solid (and `repair` was off or could not fix it).
+    #[error("{path}: not a valid closed solid: {}{}", .problems.iter().map(|p| p.to_string()).collect::<Vec<_>>().join("; "), if *.repaired { " (after --repair)" } else { " (try --repair)" })]
+    Invalid {
+        /// The file.
+        path: PathBuf,
+        /// Every problem found.
+        problems: Vec<Problem>,
+        /// Whether a repair was attempted.
+        repaired: bool,
+    },
+    /// The size makes no sense in any unit, or in the declared one.
+    #[error(
+        "{path}: absurd size: the long axis is {length} {unit} long ({mm:.1} mm); a long bone is 50–1000 mm"
+    )]
+    AbsurdSize {
+        /// The file.
+        path: PathBuf,
+        /// Length in file units.
+        length: f64,
+        /// The unit name.
+        unit: String,
+        /// Length in mm.
+        mm: f64,
+    },
+    /// The bone kind could not be detected.
+    #[error(
+        "{path}: cannot tell which bone this is from the file name; declare it (kind = femur, tibia, fibula, humerus, radius or ulna)"
+    )]
+    UnknownKind {
+        /// The file.
+        path: PathBuf,
+    },
+    /// The shaft is not a tube around the centerline.
+    #[error("{path}: the shaft is not a tube around the centerline at v = {v:.1} mm: {detail}")]
+    Shaft {
+        /// The file.
+        path: PathBuf,
+        /// Arc length, mm.
+        v: f64,
+        /// What is wrong.
+        detail: String,
+    },
+    /// The canal could not be synthesised.
+    #[error("{path}: canal: {source}")]
+    Canal {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: CanalError,
+    },
+}
+
+/// Words of a file stem, lower case, split at non-alphanumerics.
+fn name_tokens(path: &Path) -> Vec<String> {
+    path.file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase()
+        .split(|c: char| !c.is_ascii_alphanumeric())
+        .filter(|s| !s.is_empty())
+        .map(String::from)
+        .collect()
+}
+
+/// The bone kind from the file name's words; with several named, the
+/// component's position among them when their count matches the components.
+fn detect_kind(
+    path: &Path,
+    tokens: &[String],
+    component: usize,
+    ncomp: usize,
+) -> Result<(BoneKind, String), ImportError> {
+    let named: Vec<BoneKind> = tokens.iter().filter_map(|t| BoneKind::parse(t)).collect();
+    match named.len() {
+        0 => Err(ImportError::UnknownKind {
+            path: path.to_path_buf(),
+        }),
+        1 => Ok((named[0], "file name".into())),
+        _ if ncomp == named.len() && component < named.len() => Ok((
+            named[component],
+            format!(
+                "file name, component {component} of {:?} by size",
+                named.iter().map(|k| k.name()).collect::<Vec<_>>()
+            ),
+        )),
+        _ => Ok((named[0], "file name (first bone named)".into())),
+    }
+}
+
+/// Import one component of a mesh file as a hollow bone.
+pub fn import_bone(path: &Path, opts: &ImportOptions) -> Result<(Bone, ImportReport), ImportError> {
+    let raw = read_mesh(path)?;
+    import_mesh(&raw, path, opts)
+}
+
+/// Import one component of a mesh file held in memory (format from `path`'s
+/// extension; `path` names it in messages and metadata).
+pub fn import_bone_bytes(
+    bytes: &[u8],
+    path: &Path,
+    opts: &ImportOptions,
+) -> Result<(Bone, ImportReport), ImportError> {
+    let raw = parse_mesh(bytes, path)?;
+    import_mesh(&raw, path, opts)
+}
+
+/// Import every component of a mesh file (largest first) as hollow bones.
+pub fn import_all(
+    path: &Path,
+    opts: &ImportOptions,
+) -> Result<Vec<(Bone, ImportReport)>, ImportError> {
+    let raw = read_mesh(path)?;
+    let (welded, _, _) = weld::weld(&raw, weld::weld_tolerance(&raw, opts.weld_fraction));
+    let (_, n) = connected_components(&welded);
+    (0..n)
+        .map(|i| {
+            let mut o = opts.clone();
+            o.component = Some(i);
+            import_mesh(&raw, path, &o)
+        })
+        .collect()
+}
+
+/// Import from a mesh already in memory; `path` names it in messages and metadata.
+///
+/// The steps: weld and pick the component (`weld::weld_step`,
+/// `weld::pick_component`), check or repair (`repair::check_or_repair`),
+/// long axis and units (`axis::long_axis`, `choose_unit`; the mesh is
+/// then centred and in mm), kind and side from the options or the file name,
+/// centerline (`axis::fit_centerline`), the remeshed shaft
+/// (`shaft::remesh_shaft`), the canal (`hollow::hollow_out`) and the
+/// profile (`hollow::profile`).
+pub fn import_mesh(
+    raw: &Mesh,
+    path: &Path,
+    opts: &ImportOptions,
+) -> Result<(Bone, ImportReport), ImportError> {
+    let mut repairs = Vec::new();
+    let welded = weld::weld_step(raw, path, opts, &mut repairs)?;
+    let weld::Picked {
+        mut mesh,
+        index,
+        ncomp,
+    } = weld::pick_component(welded, path, opts.component)?;
+    repair::check_or_repair(&mut mesh, path, opts.repair, &mut repairs)?;
+
+    let long = axis::long_axis(&mesh);
+    let units = choose_unit(path, opts.unit, long.s1 - long.s0)?;
+    let scale = units.unit.to_mm();
+    for p in &mut mesh.positions {
+        *p = (*p - long.mean) * scale;
+    }
+    let (s0, s1) = (long.s0 * scale, long.s1 * scale);
+
+    // Kind and side.
+    let tokens = name_tokens(path);
+    let (kind, kind_source) = match opts.kind {
+        Some(k) => (k, "declared".to_string()),
+        None => detect_kind(path, &tokens, index, ncomp)?,
+    };
+    let (side, side_source) = detect_side(opts.side, &tokens);
+
+    let cl = axis::fit_centerline(&mesh, long.axis, [s0, s1], units.length, path)?;
+    let shaft = shaft::remesh_shaft(&mesh, &cl, kind, opts.edge_length_mm, path)?;
+    let hollow = hollow::hollow_out(shaft, &cl, kind, &opts.canal, path)?;
+    let profile = hollow::profile(&hollow);
+    let n_seg = hollow.rings.n_seg;
+    let report = ImportReport {
+        path: path.to_path_buf(),
+        faces_read: raw.face_count(),
+        vertices_read: raw.vertex_count(),
+        components: ncomp,
+        component: index,
+        unit: units.unit,
+        unit_source: units.source,
+        kind_source,
+        side_source,
+        repairs,
+        length_mm: units.length,
+        faces: hollow.mesh.face_count(),
+        outer_faces: hollow.outer_faces,
+        thinnest_wall_mm: hollow.wall,
+        segments: n_seg,
+    };
+    let bone = Bone {
+        mesh: hollow.mesh,
+        centerline: cl,
+        profile,
+        diaphysis: hollow.diaphysis,
+        meta: BoneMeta {
+            id: bone_id(path, index, ncomp),
+            kind,
+            side,
+            sex: None,
+            source: path.display().to_string(),
+            licence: licence_for(path),
+            params: vec![
+                ("length".into(), units.length),
+                ("midshaft_radius".into(), hollow.r_mid),
+                ("midshaft_thickness".into(), hollow.t_mid),
+                ("thinnest_wall".into(), hollow.wall),
+                ("unit_scale".into(), scale),
+                ("segments".into(), n_seg as f64),
+            ],
+        },
+    };
+    Ok((bone, report))
+}
+
+/// The `ImportError::Shaft` of the file at `path`: what is wrong at arc length `v`, mm.
+fn shaft_error(path: &Path, v: f64, detail: String) -> ImportError {
+    ImportError::Shaft {
+        path: path.to_path_buf(),
+        v,
+        detail,
+    }
+}
+
+/// The unit of a file and where it came from.
+struct Units {
+    unit: Unit,
+    /// `declared` or `inferred from the length …`.
+    source: String,
+    /// The length along the long axis, mm.
+    length: f64,
+}
+
+/// The unit: `declared`, or inferred from the length along the long axis
+/// `len_file` (file units: 50–1000 is mm, 5–50 cm, 0.05–1 m); an error when
+/// the length in mm is not 50–1000 mm.
+fn choose_unit(path: &Path, declared: Option<Unit>, len_file: f64) -> Result<Units, ImportError> {
+    let (unit, source) = match declared {
+        Some(u) => (u, "declared".to_string()),
+        None => {
+            let u = if (50.0..=1000.0).contains(&len_file) {
+                Unit::Mm
+            } else if (5.0..50.0).contains(&len_file) {
+                Unit::Cm
+            } else if (0.05..=1.0).contains(&len_file) {
+                Unit::M
+            } else {
+                return Err(ImportError::AbsurdSize {
+                    path: path.to_path_buf(),
+                    length: len_file,
+                    unit: "file units".into(),
+                    mm: len_file,
+                });
+            };
+            (
+                u,
+                format!("inferred from the length ({len_file:.4} file units)"),
+            )
+        }
+    };
+    let length = len_file * unit.to_mm();
+    if !(50.0..=1000.0).contains(&length) {
+        return Err(ImportError::AbsurdSize {
+            path: path.to_path_buf(),
+            length: len_file,
+            unit: format!("{unit:?}").to_lowercase(),
+            mm: length,
+        });
+    }
+    Ok(Units {
+        unit,
+        source,
+        length,
+    })
+}
+
+/// The body side: `declared`, else from the file name's words (`l`, `left`,
+/// `r`, `right`), else right; with where it came from.
+fn detect_side(declared: Option<Side>, tokens: &[String]) -> (Side, String) {
+    match declared {
+        Some(s) => (s, "declared".to_string()),
+        None => {
+            if tokens.iter().any(|t| t == "l" || t == "left") {
+                (Side::Left, "file name".to_string())
+            } else if tokens.iter().any(|t| t == "r" || t == "right") {
+                (Side::Right, "file name".to_string())
+            } else {
+                (Side::Right, "assumed (not in the file name)".to_string())
+            }
+        }
+    }
+}
+
+/// The bone id: the file stem, with `_c{index}` when the file has several components.
+fn bone_id(path: &Path, index: usize, ncomp: usize) -> String {
+    let stem = path
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("bone")
+        .to_string();
+    if ncomp > 1 {
+        format!("{stem}_c{index}")
+    } else {
+        stem
+    }
+}
+
+/// The licence of a shared mesh, from its file name (see `bones/README.md`); `unknown` otherwise.
+fn licence_for(path: &Path) -> String {
+    let name = path.file_name().and_then(|s| s.to_str()).unwrap_or("");
+    if name.starts_with("opensim_") {
+        "CC BY 3.0 (OpenSim model geometry; Delp et al. 2007, Rajagopal et al. 2016, Holzbaur et al. 2005)".into()
+    } else if name.starts_with("llp26_") {
+        "MPL-2.0 (LLP26 shape model, Auckland Bioengineering Institute)".into()
+    } else {
+        "unknown (see the file's source)".into()
+    }
+}
