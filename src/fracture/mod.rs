@@ -6,20 +6,24 @@
 //! for the outer and the canal shell → `close::build_band` per pattern edge
 //! (shared by the two fragments it separates, reversed for one) → fragments.
 
+mod assemble;
 mod close;
 mod cut;
 mod index;
 mod split;
+mod zone;
 
 pub use close::{PerturbMethod, Perturbation};
 
 use crate::bone::Bone;
-use crate::mesh::{self, Label, Mesh};
-use crate::pattern::{Layer, Pattern, Role, wrap01};
+use crate::mesh::{self, Mesh};
+use crate::pattern::{Layer, Pattern, Role};
+use cut::LayerCut;
 use index::AxisIndex;
 use rand::SeedableRng;
 use rustc_hash::FxHashMap as HashMap;
 use serde::{Deserialize, Serialize};
+use zone::{ZoneMesh, ZoneRange, chart_zone, zone_mesh};
 
 /// Where and how a pattern sits on a bone.
 #[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq)]
@@ -226,6 +230,13 @@ pub fn fracture(
     fracture_indexed(bone, &AxisIndex::new(bone)?, pattern, placement, opts, seed)
 }
 
+/// Fracture `bone` (sorted in `idx`) along `pattern` at `placement`; the
+/// steps of [`fracture`]: the zone ([`ZoneRange::new`]), its chart
+/// ([`chart_zone`]) and faces ([`zone_mesh`]), both shells cut
+/// ([`cut_shells`]), the fracture surfaces ([`surface_spacing`],
+/// [`node_segments`], [`build_bands`]), the fragments
+/// ([`assemble::assemble`]), the cut quality ([`cut_quality`]) and, with
+/// `opts.check`, [`check_fractured`].
 fn fracture_indexed(
     bone: &Bone,
     idx: &AxisIndex,
@@ -234,117 +245,101 @@ fn fracture_indexed(
     opts: &FractureOptions,
     seed: u64,
 ) -> Result<Fractured, FractureError> {
-    pattern
-        .check_structure()
-        .map_err(|e| FractureError::Rejected(e.to_string()))?;
-    let r = placement.radius;
-    if !(r.is_finite() && r > 0.0) {
-        return Err(FractureError::Rejected(format!(
-            "generalized radius {r} mm is not positive"
-        )));
-    }
-    let (ylo, yhi) = pattern.y_range();
-    // Margin: the configured share of R, but at least three long mesh edges.
-    let margin_mm = zone_margin_mm(opts, r, idx.long_edge);
-    let v_lo = placement.v_center + ylo * r - margin_mm;
-    let v_hi = placement.v_center + yhi * r + margin_mm;
-    let [d0, d1] = bone.diaphysis;
-    if v_lo < d0 || v_hi > d1 {
-        return Err(FractureError::Rejected(format!(
-            "the pattern spans v = {v_lo:.1}..{v_hi:.1} mm, outside the diaphysis {d0:.1}..{d1:.1} mm"
-        )));
-    }
-    for k in 0..=8 {
-        let v = v_lo + (v_hi - v_lo) * k as f64 / 8.0;
-        if bone.profile_at(v).thickness <= 0.0 {
-            return Err(FractureError::Rejected(format!(
-                "no medullary canal at v = {v:.1} mm"
-            )));
-        }
-    }
+    let range = ZoneRange::new(bone, idx, pattern, placement, opts)?;
+    let chart = chart_zone(bone, idx, placement, &range);
+    let zone = zone_mesh(idx, &range);
+    let mut positions = zone.mesh.positions.clone();
+    let shells = cut_shells(&zone, &chart, pattern, opts, &mut positions)?;
 
-    // The zone's vertices and the faces between the untouched prefix and suffix.
-    let zlo = idx.key.partition_point(|&k| k < v_lo);
-    let zhi = idx.key.partition_point(|&k| k <= v_hi);
-    let fp = idx.face_min.partition_point(|&k| k < v_lo);
-    let fq = idx.face_min.partition_point(|&k| k <= v_hi);
-    if idx.reach[fp] > v_hi {
-        return Err(FractureError::Rejected(
-            "the fracture zone is thinner than a mesh edge: mesh too coarse".into(),
-        ));
-    }
-    let cl = &bone.centerline;
-    if !idx.unlocated.is_empty() {
-        let (c_lo, t_lo, _, _) = cl.frame_at(v_lo);
-        let (c_hi, t_hi, _, _) = cl.frame_at(v_hi);
-        for &u in &idx.unlocated {
-            let p = idx.mesh.positions[u as usize];
-            if (p - c_lo).dot(t_lo) >= 0.0 && (p - c_hi).dot(t_hi) <= 0.0 {
-                return Err(FractureError::Rejected(format!(
-                    "a vertex at {p:.1?} in the fracture zone cannot be placed on the centerline"
-                )));
-            }
-        }
-    }
-    let mirror = if bone.meta.side == crate::bone::Side::Left {
-        -1.0
-    } else {
-        1.0
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+    let field = close::Field::new(&opts.perturbation, &mut rng);
+    let surface = Surface {
+        h: surface_spacing(opts, &shells.outer, &positions),
+        field: &field,
+        min_quality: opts.min_surface_quality,
     };
-    // Chart of the zone's vertices; zone-local id = sorted id − zlo.
-    let nz = zhi - zlo;
-    let mut chart = cut::Chart {
-        x: Vec::with_capacity(nz),
-        y: Vec::with_capacity(nz),
+    let node_seg = node_segments(pattern, &shells, &mut positions, surface.h);
+    let bands = build_bands(
+        pattern,
+        &shells,
+        &node_seg,
+        &surface,
+        &mut positions,
+        &mut rng,
+    )?;
+
+    let fragments = assemble::assemble(
+        idx,
+        pattern,
+        &range,
+        &zone.distal_straddlers,
+        &shells,
+        &bands.bands,
+        &positions,
+    );
+    let result = Fractured {
+        fragments,
+        intact_volume: idx.intact_volume,
+        quality: cut_quality(&shells, &bands),
+        perturbation_amplitude_mm: field.amplitude(),
     };
-    for g in zlo..zhi {
-        chart.x.push(wrap01(
-            (mirror * idx.phi[g] - placement.phi0) / std::f64::consts::TAU,
-        ));
-        chart.y.push((idx.key[g] - placement.v_center) / r);
+    if opts.check {
+        check_fractured(&result, opts.volume_tolerance)?;
     }
-    // Zone faces per shell (zone-local ids); faces reaching past v_hi go to the distal fragment.
-    let mut zone = Mesh {
-        positions: idx.mesh.positions[zlo..zhi].to_vec(),
-        ..Mesh::default()
-    };
-    let mut zone_faces: [Vec<usize>; 2] = [Vec::new(), Vec::new()];
-    let mut distal_straddlers: Vec<usize> = Vec::new();
-    for f in fp..fq {
-        if idx.face_max[f] > v_hi {
-            distal_straddlers.push(f);
-            continue;
-        }
-        let label = idx.mesh.labels[f];
-        zone_faces[(label == Label::Canal) as usize].push(zone.triangles.len());
-        zone.triangles
-            .push(idx.mesh.triangles[f].map(|g| g - zlo as u32));
-        zone.labels.push(label);
-        zone.fragments.push(0);
-    }
-    let mut positions = zone.positions.clone();
+    Ok(result)
+}
+
+/// Both shells, cut.
+struct Shells {
+    /// The outer shell's cut.
+    outer: LayerCut,
+    /// The canal shell's cut.
+    inner: LayerCut,
+    /// Shells where snapping made the cut invalid and subdivision was used.
+    fallbacks: u32,
+}
+
+/// Cut the outer and the canal shell of the `zone` along the pattern's two
+/// layers with the configured strategy; a shell whose snapped cut fails is
+/// cut again by subdivision. New vertices (mm) go to `positions`.
+fn cut_shells(
+    zone: &ZoneMesh,
+    chart: &cut::Chart,
+    pattern: &Pattern,
+    opts: &FractureOptions,
+    positions: &mut Vec<glam::DVec3>,
+) -> Result<Shells, FractureError> {
     let mut cuts = Vec::with_capacity(2);
     let mut fallbacks = 0u32;
     for (li, layer) in [Layer::Outer, Layer::Inner].into_iter().enumerate() {
         let threshold = opts.strategy.threshold(opts.approximation_threshold);
         let n0 = positions.len();
-        let zf = &zone_faces[li];
-        let cut = match cut::cut_layer(&zone, zf, &chart, pattern, layer, &mut positions, threshold)
-        {
+        let zf = &zone.faces[li];
+        let mesh = &zone.mesh;
+        let cut = match cut::cut_layer(mesh, zf, chart, pattern, layer, positions, threshold) {
             Err(_) if threshold > 0.0 => {
                 // Snapping made the cut invalid here: fall back to exact subdivision.
                 positions.truncate(n0);
                 fallbacks += 1;
-                cut::cut_layer(&zone, zf, &chart, pattern, layer, &mut positions, 0.0)?
+                cut::cut_layer(mesh, zf, chart, pattern, layer, positions, 0.0)?
             }
             other => other?,
         };
         cuts.push(cut);
     }
-    let (outer, inner) = (&cuts[0], &cuts[1]);
+    let inner = cuts.pop().unwrap();
+    let outer = cuts.pop().unwrap();
+    Ok(Shells {
+        outer,
+        inner,
+        fallbacks,
+    })
+}
 
-    // Surface spacing: the median cut segment length unless given.
-    let h = if opts.surface_spacing_mm > 0.0 {
+/// Surface spacing, mm: `opts.surface_spacing_mm` unless 0, else the median
+/// length of the outer cut segments clamped to [0.4, 3] mm.
+fn surface_spacing(opts: &FractureOptions, outer: &LayerCut, positions: &[glam::DVec3]) -> f64 {
+    if opts.surface_spacing_mm > 0.0 {
         opts.surface_spacing_mm
     } else {
         let mut lens: Vec<f64> = outer
@@ -360,11 +355,19 @@ fn fracture_indexed(
             .copied()
             .unwrap_or(1.0)
             .clamp(0.4, 3.0)
-    };
+    }
+}
 
-    // Node segments, shared by every band meeting at the node.
-    let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
-    let field = close::Field::new(&opts.perturbation, &mut rng);
+/// Node segments, shared by every band meeting at the node: per pattern
+/// node, the through-thickness segment from its outer to its inner cut
+/// vertex with points about `h` mm apart (new points go to `positions`).
+fn node_segments(
+    pattern: &Pattern,
+    shells: &Shells,
+    positions: &mut Vec<glam::DVec3>,
+    h: f64,
+) -> HashMap<u32, Vec<u32>> {
+    let (outer, inner) = (&shells.outer, &shells.inner);
     let mut node_seg: HashMap<u32, Vec<u32>> = HashMap::default();
     for (ei, e) in pattern.edges.iter().enumerate() {
         for (node, k) in [(e.start, 0usize), (e.end, usize::MAX)] {
@@ -378,13 +381,50 @@ fn fracture_indexed(
                             *inner.lines[ei].last().unwrap(),
                         )
                     };
-                    let seg = close::node_segment(&mut positions, o, i, h);
+                    let seg = close::node_segment(positions, o, i, h);
                     node_seg.insert(n, seg);
                 }
             }
         }
     }
-    // Bands, each built once and given to both of its fragments.
+    node_seg
+}
+
+/// How the fracture surfaces are built.
+struct Surface<'a> {
+    /// Spacing of their points, mm ([`surface_spacing`]).
+    h: f64,
+    /// The roughness field.
+    field: &'a close::Field,
+    /// Smallest allowed triangle quality; 0 = any.
+    min_quality: f64,
+}
+
+/// The fracture surfaces, one band per pattern edge.
+struct Bands {
+    /// (region whose faces run along the outer cut forwards, the other
+    /// region, the band's triangles).
+    bands: Vec<(u32, u32, Vec<[u32; 3]>)>,
+    /// Triangles over all bands.
+    surface_faces: usize,
+    /// Worst triangle quality over all bands (1 when there are none).
+    min_surface: f64,
+}
+
+/// Bands, each built once and given to both of its fragments: per pattern
+/// edge the band between its outer and inner cut lines, closed by the node
+/// segments `node_seg` (a closed loop gets one segment at its start), roughened by
+/// the surface's field (drawing from `rng`); new points go to `positions`.
+/// A band worse than `surface.min_quality` rejects the case.
+fn build_bands(
+    pattern: &Pattern,
+    shells: &Shells,
+    node_seg: &HashMap<u32, Vec<u32>>,
+    surface: &Surface,
+    positions: &mut Vec<glam::DVec3>,
+    rng: &mut rand_pcg::Pcg64,
+) -> Result<Bands, FractureError> {
+    let (outer, inner, h) = (&shells.outer, &shells.inner, surface.h);
     let mut bands: Vec<(u32, u32, Vec<[u32; 3]>)> = Vec::new(); // (region of forward winding, other, tris)
     let mut surface_faces = 0usize;
     let mut min_surface = 1.0f64;
@@ -393,16 +433,16 @@ fn fracture_indexed(
         let (start, end) = match (e.start, e.end) {
             (Some(s), Some(t)) => (node_seg[&s].clone(), node_seg[&t].clone()),
             _ => {
-                let seg = close::node_segment(&mut positions, o[0], i[0], h);
+                let seg = close::node_segment(positions, o[0], i[0], h);
                 (seg.clone(), seg)
             }
         };
         let (tris, worst) =
-            close::build_band(&mut positions, o, i, &start, &end, h, &field, &mut rng)?;
-        if worst < opts.min_surface_quality {
+            close::build_band(positions, o, i, &start, &end, h, surface.field, rng)?;
+        if worst < surface.min_quality {
             return Err(FractureError::Rejected(format!(
                 "edge {ei}: a fracture-surface triangle has quality {worst:.4}, below the bound {}",
-                opts.min_surface_quality
+                surface.min_quality
             )));
         }
         surface_faces += tris.len();
@@ -419,46 +459,17 @@ fn fracture_indexed(
         };
         bands.push((fwd, other, tris));
     }
+    Ok(Bands {
+        bands,
+        surface_faces,
+        min_surface,
+    })
+}
 
-    // Assemble fragments: the untouched prefix and suffix in bulk, the zone face by face.
-    let np = positions.len();
-    let mut builders: Vec<FragmentBuilder> = Vec::with_capacity(pattern.regions.len());
-    builders.push(FragmentBuilder::proximal(idx, fp, zlo, np, &positions));
-    builders.push(FragmentBuilder::distal(
-        idx,
-        fq,
-        zlo,
-        zhi,
-        &distal_straddlers,
-        np,
-        &positions,
-    ));
-    for ri in 2..pattern.regions.len() {
-        builders.push(FragmentBuilder::new(ri as u16, np, 1024, idx.origin));
-    }
-    for (cut, label) in [(outer, Label::OuterCortex), (inner, Label::Canal)] {
-        for &(t, reg) in &cut.faces {
-            builders[reg as usize].add(t, label, &positions);
-        }
-    }
-    for (fwd, other, tris) in &bands {
-        for t in tris {
-            builders[*fwd as usize].add([t[0], t[2], t[1]], Label::Fracture, &positions);
-            builders[*other as usize].add(*t, Label::Fracture, &positions);
-        }
-    }
-    let mut fragments = Vec::with_capacity(pattern.regions.len());
-    for (b, region) in builders.into_iter().zip(&pattern.regions) {
-        let (region_id, volume, areas, mesh) = b.finish();
-        fragments.push(Fragment {
-            region: region_id,
-            role: region.role,
-            mesh,
-            volume,
-            areas,
-        });
-    }
-
+/// The cut quality over both shells: the crossed faces before and after
+/// cutting (count, mean, worst) and the fracture surfaces' faces and worst.
+fn cut_quality(shells: &Shells, bands: &Bands) -> Quality {
+    let (outer, inner) = (&shells.outer, &shells.inner);
     let q = |v: &[f64]| {
         if v.is_empty() {
             (0.0, 0.0)
@@ -483,173 +494,23 @@ fn fracture_indexed(
         .collect();
     let (mb, nb) = q(&before);
     let (ma, na) = q(&after);
-    let result = Fractured {
-        fragments,
-        intact_volume: idx.intact_volume,
-        quality: Quality {
-            crossed_faces: before.len(),
-            mean_before: mb,
-            min_before: nb,
-            split_faces: after.len(),
-            mean_after: ma,
-            min_after: na,
-            surface_faces,
-            min_surface,
-            subdivision_fallbacks: fallbacks,
-        },
-        perturbation_amplitude_mm: field.amplitude(),
-    };
-    if opts.check {
-        check_fractured(&result, opts.volume_tolerance)?;
+    Quality {
+        crossed_faces: before.len(),
+        mean_before: mb,
+        min_before: nb,
+        split_faces: after.len(),
+        mean_after: ma,
+        min_after: na,
+        surface_faces: bands.surface_faces,
+        min_surface: bands.min_surface,
+        subdivision_fallbacks: shells.fallbacks,
     }
-    Ok(result)
 }
 
 /// Height charted beyond the pattern on each side, mm: `zone_margin_r` of
 /// `radius`, but at least three long mesh edges (`long_edge_mm`).
 pub fn zone_margin_mm(opts: &FractureOptions, radius: f64, long_edge_mm: f64) -> f64 {
     (opts.zone_margin_r.max(0.0) * radius).max(3.0 * long_edge_mm)
-}
-
-/// One fragment's mesh as it is assembled from zone-local vertex ids, with
-/// its volume (about the index's origin) and areas accumulated on the way.
-struct FragmentBuilder {
-    id: u16,
-    mesh: Mesh,
-    /// Zone-local vertex id → fragment-local id (`u32::MAX` when not yet used).
-    remap: Vec<u32>,
-    origin: glam::DVec3,
-    volume6: f64,
-    areas: [f64; 4],
-}
-
-impl FragmentBuilder {
-    fn new(id: u16, n_local: usize, faces_hint: usize, origin: glam::DVec3) -> FragmentBuilder {
-        FragmentBuilder {
-            id,
-            mesh: Mesh {
-                positions: Vec::with_capacity(faces_hint / 2 + 16),
-                triangles: Vec::with_capacity(faces_hint),
-                labels: Vec::with_capacity(faces_hint),
-                fragments: Vec::with_capacity(faces_hint),
-            },
-            remap: vec![u32::MAX; n_local],
-            origin,
-            volume6: 0.0,
-            areas: [0.0; 4],
-        }
-    }
-
-    /// The proximal fragment's untouched part: sorted faces `..fp`, whose
-    /// vertices are the sorted vertices `..zlo` and some zone vertices.
-    fn proximal(
-        idx: &AxisIndex,
-        fp: usize,
-        zlo: usize,
-        n_local: usize,
-        local: &[glam::DVec3],
-    ) -> FragmentBuilder {
-        let mut b = FragmentBuilder::new(0, n_local, 0, idx.origin);
-        let extra = 1024 + n_local / 4;
-        b.mesh.positions.reserve_exact(zlo + extra);
-        b.mesh
-            .positions
-            .extend_from_slice(&idx.mesh.positions[..zlo]);
-        b.mesh.triangles.reserve_exact(fp + 2 * extra);
-        let z = zlo as u32;
-        for t in &idx.mesh.triangles[..fp] {
-            let lt = t.map(|g| if g < z { g } else { b.vertex(g - z, local) });
-            b.mesh.triangles.push(lt);
-        }
-        b.bulk_labels(&idx.mesh.labels[..fp], extra);
-        b.volume6 = idx.volume6[fp];
-        b.areas[Label::OuterCortex.code() as usize] = idx.area[0][fp];
-        b.areas[Label::Canal.code() as usize] = idx.area[1][fp];
-        b
-    }
-
-    /// The distal fragment's untouched part: sorted faces `fq..`, whose
-    /// vertices are the sorted vertices `zhi..`, and the faces `straddlers`
-    /// between the prefix and the suffix that reach past the zone.
-    fn distal(
-        idx: &AxisIndex,
-        fq: usize,
-        zlo: usize,
-        zhi: usize,
-        straddlers: &[usize],
-        n_local: usize,
-        local: &[glam::DVec3],
-    ) -> FragmentBuilder {
-        let mut b = FragmentBuilder::new(1, n_local, 0, idx.origin);
-        let nf = idx.mesh.triangles.len();
-        let extra = 1024 + n_local / 4 + straddlers.len();
-        b.mesh
-            .positions
-            .reserve_exact(idx.mesh.positions.len() - zhi + extra);
-        b.mesh
-            .positions
-            .extend_from_slice(&idx.mesh.positions[zhi..]);
-        b.mesh.triangles.reserve_exact(nf - fq + 2 * extra);
-        let h = zhi as u32;
-        b.mesh
-            .triangles
-            .extend(idx.mesh.triangles[fq..].iter().map(|t| t.map(|g| g - h)));
-        b.bulk_labels(&idx.mesh.labels[fq..], extra);
-        b.volume6 = idx.volume6[nf] - idx.volume6[fq];
-        b.areas[Label::OuterCortex.code() as usize] = idx.area[0][nf] - idx.area[0][fq];
-        b.areas[Label::Canal.code() as usize] = idx.area[1][nf] - idx.area[1][fq];
-        let z = zlo as u32;
-        for &f in straddlers {
-            let t = idx.mesh.triangles[f];
-            let lt = t.map(|g| {
-                if g >= h {
-                    g - h
-                } else {
-                    b.vertex(g - z, local)
-                }
-            });
-            let p = t.map(|g| idx.mesh.positions[g as usize]);
-            b.face(lt, idx.mesh.labels[f], p);
-        }
-        b
-    }
-
-    fn bulk_labels(&mut self, labels: &[Label], extra: usize) {
-        self.mesh.labels.reserve_exact(labels.len() + 2 * extra);
-        self.mesh.labels.extend_from_slice(labels);
-        self.mesh.fragments.reserve_exact(labels.len() + 2 * extra);
-        self.mesh.fragments.resize(labels.len(), self.id);
-    }
-
-    /// The fragment-local id of zone-local vertex `z`, added on first use.
-    #[inline]
-    fn vertex(&mut self, z: u32, local: &[glam::DVec3]) -> u32 {
-        let slot = &mut self.remap[z as usize];
-        if *slot == u32::MAX {
-            *slot = self.mesh.positions.len() as u32;
-            self.mesh.positions.push(local[z as usize]);
-        }
-        *slot
-    }
-
-    /// Add the face `t` of zone-local ids.
-    fn add(&mut self, t: [u32; 3], label: Label, local: &[glam::DVec3]) {
-        let lt = t.map(|z| self.vertex(z, local));
-        self.face(lt, label, t.map(|z| local[z as usize]));
-    }
-
-    /// Push the face `lt` (fragment-local ids) with corner positions `p`.
-    fn face(&mut self, lt: [u32; 3], label: Label, p: [glam::DVec3; 3]) {
-        self.volume6 += crate::mesh::volume6_term(p, self.origin);
-        self.areas[label.code() as usize] += 0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length();
-        self.mesh.triangles.push(lt);
-        self.mesh.labels.push(label);
-        self.mesh.fragments.push(self.id);
-    }
-
-    fn finish(self) -> (u32, f64, [f64; 4], Mesh) {
-        (self.id as u32, self.volume6 / 6.0, self.areas, self.mesh)
-    }
 }
 
 /// A long edge of the mesh, mm: the largest per-shell 95th percentile of the
