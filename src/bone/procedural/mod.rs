@@ -11,6 +11,13 @@
 //! surface, so every section is star-shaped and the mesh is closed and
 //! manifold by construction. The canal is swept from the same solid
 //! ([`super::canal`]). Left bones are the mirror images of right ones.
+//!
+//! The steps, each a function: the model (`shapes::build_model`, the
+//! primitives in `model`), the centerline (`bowed_centerline`), the shell's
+//! ends (`shell_ends`), the meridian for the ring spacing (`meridian`),
+//! the segment count (`segment_count`), the outer shell (`outer_shell`),
+//! the canal (`add_canal`) and the profile (`profile`);
+//! `procedural_bone` runs them.
 
 mod model;
 mod shapes;
@@ -21,7 +28,7 @@ use super::canal::{
 };
 use super::sweep::{Ring, round_segments, sweep};
 use super::{Bone, BoneKind, BoneMeta, Centerline, ProfileSample, Sex, Side};
-use crate::mesh::Label;
+use crate::mesh::{Label, Mesh};
 use glam::DVec3;
 use model::Model;
 use serde::{Deserialize, Serialize};
@@ -167,7 +174,9 @@ pub fn spec_dimensions(
     Ok((d, thickness))
 }
 
-/// The arc length of the bowed centerline from the chord, and the curve.
+/// The bowed centerline of `model` (mirrored by `mirror` = ±1): a sine bow
+/// of the model's amplitudes over the chord, 129 points, proximal end up
+/// (+z), anterior +y.
 fn bowed_centerline(model: &Model, mirror: f64) -> Centerline {
     // World: proximal end up (+z), anterior +y, the right bone's lateral +x.
     let l = model.length;
@@ -188,7 +197,48 @@ fn bowed_centerline(model: &Model, mirror: f64) -> Centerline {
 /// Fewest samples per ring: coarser shafts chart poorly in the fracture engine.
 const MIN_SEGMENTS: usize = 24;
 
+/// The failed check `detail` of a bone of `kind`.
+fn check_error(kind: BoneKind, detail: String) -> ProceduralError {
+    ProceduralError::Check {
+        kind: kind.name(),
+        detail,
+    }
+}
+
+/// A model on its centerline: what the steps after the centerline share.
+struct Placed<'a> {
+    /// The implicit model (mirror set).
+    model: &'a Model,
+    /// Its bowed centerline.
+    cl: &'a Centerline,
+    /// Arc length of the centerline, mm.
+    arc: f64,
+    /// Arc length per model u (the bow makes the arc longer than the chord).
+    scale: f64,
+}
+
+impl Placed<'_> {
+    /// The model's u (chord-like, mm) at arc length `v` (mm): u and v differ
+    /// by the bow, mapped linearly.
+    #[inline]
+    fn u_of(&self, v: f64) -> f64 {
+        v / self.scale
+    }
+
+    /// The outer surface's radius about the centerline at arc length `v` and
+    /// angle `phi` (radians), mm ([`Model::ray`] from the centerline).
+    #[inline]
+    fn outer_r(&self, v: f64, phi: f64) -> Option<f64> {
+        self.model.ray(self.u_of(v), [0.0, 0.0], phi)
+    }
+}
+
 /// Build a procedural bone.
+///
+/// The dimensions ([`spec_dimensions`]) make the model; it is mirrored for a
+/// left bone and placed on its centerline; then the outer shell (ends,
+/// meridian, segment count, rings), the canal inside it, the profile, and a
+/// check of the thinnest wall. Lengths in mm.
 pub fn procedural_bone(spec: &ProceduralSpec) -> Result<Bone, ProceduralError> {
     let (dims, thickness_override) = spec_dimensions(spec)?;
     let mut model = build_model(spec.kind, &dims);
@@ -201,12 +251,69 @@ pub fn procedural_bone(spec: &ProceduralSpec) -> Result<Bone, ProceduralError> {
     let cl = bowed_centerline(&model, mirror);
     // Arc length differs from the chord by the bow; map u (model, chord-like) to v (arc) linearly.
     let arc = cl.length();
-    let scale = arc / model.length;
-    let u_of = |v: f64| v / scale;
-    let kind = spec.kind.name();
-    let chk = |detail: String| ProceduralError::Check { kind, detail };
+    let placed = Placed {
+        model: &model,
+        cl: &cl,
+        arc,
+        scale: arc / model.length,
+    };
 
-    // Ends of the outer shell along the ring-centre path.
+    let ends = shell_ends(&model)?;
+    // Mean-radius profile for ring spacing.
+    let r_mid = 0.25 * (dims.ap + dims.ml);
+    let meridian = meridian(&model, ends, placed.scale);
+    // Segment count from the resolution.
+    let canal_len =
+        model.diaphysis_share * arc + 0.04 * arc + 2.0 * (r_mid - model.thickness).max(1.0);
+    let r_canal = (r_mid - model.thickness).max(1.0);
+    let n_seg = segment_count(spec.resolution, r_mid, meridian.s_total, canal_len, r_canal)?;
+    let mut mesh = outer_shell(&placed, &meridian, ends, r_mid, n_seg);
+    let canal = add_canal(&placed, &mut mesh, n_seg, r_canal)?;
+    let profile = profile(&placed, &canal);
+    let (wall, at) = thinnest_wall(&mesh, WALL_SEARCH_MM);
+    if wall < canal.min_wall_mm {
+        let v = cl.locate(at, 0.0, arc).map(|a| a.v).unwrap_or(f64::NAN);
+        let body = canal.body;
+        return Err(check_error(
+            spec.kind,
+            format!(
+                "the canal comes within {wall:.2} mm of the outer shell at v = {v:.1} mm (body {:.1}..{:.1})",
+                body[0], body[1]
+            ),
+        ));
+    }
+    let t_mid = model.thickness;
+    Ok(Bone {
+        mesh,
+        centerline: cl,
+        profile,
+        diaphysis: canal.diaphysis,
+        meta: BoneMeta {
+            id: bone_id(spec),
+            kind: spec.kind,
+            side: spec.side,
+            sex: Some(spec.sex),
+            source: "procedural".into(),
+            licence: "CC0-1.0 (generated)".into(),
+            params: vec![
+                ("length".into(), dims.length),
+                ("midshaft_ml_diameter".into(), dims.ml),
+                ("midshaft_ap_diameter".into(), dims.ap),
+                ("breadth".into(), dims.breadth),
+                ("head_diameter".into(), dims.head),
+                ("midshaft_thickness".into(), t_mid),
+                ("thinnest_wall".into(), wall),
+                ("seed".into(), spec.seed as f64),
+                ("segments".into(), n_seg as f64),
+            ],
+        },
+    })
+}
+
+/// Ends of the outer shell along the ring-centre path: the model u (mm) of
+/// the proximal and the distal end, each found by bisection between a point
+/// outside the solid (20 % of the length beyond the end) and mid-length.
+fn shell_ends(model: &Model) -> Result<[f64; 2], ProceduralError> {
     let inside = |u: f64| {
         let c = model.center(u);
         model.sdf([u, c[0], c[1]]) < 0.0
@@ -223,14 +330,30 @@ pub fn procedural_bone(spec: &ProceduralSpec) -> Result<Bone, ProceduralError> {
         }
         Some(b)
     };
+    let chk = |detail: &str| check_error(model.kind, detail.into());
     let l = model.length;
-    let u_top =
-        find_end(-0.2 * l, 0.5 * l).ok_or_else(|| chk("the proximal end was not found".into()))?;
-    let u_bot =
-        find_end(1.2 * l, 0.5 * l).ok_or_else(|| chk("the distal end was not found".into()))?;
+    let u_top = find_end(-0.2 * l, 0.5 * l).ok_or_else(|| chk("the proximal end was not found"))?;
+    let u_bot = find_end(1.2 * l, 0.5 * l).ok_or_else(|| chk("the distal end was not found"))?;
+    Ok([u_top, u_bot])
+}
 
-    // Mean-radius profile for ring spacing.
-    let r_mid = 0.25 * (dims.ap + dims.ml);
+/// The outer shell's meridian, sampled for the ring spacing.
+struct Meridian {
+    /// 257 samples from end to end: (u, mean radius, ring centre), mm.
+    prof: Vec<(f64, f64, [f64; 2])>,
+    /// Meridian length from the proximal end at each sample, mm.
+    s_acc: Vec<f64>,
+    /// Total meridian length, mm.
+    s_total: f64,
+}
+
+/// Mean-radius profile for ring spacing: between the shell's `ends` (model
+/// u, mm) the mean of 16 rays at 255 inner samples (0 at the ends), and the
+/// meridian length over them (u stretched by `scale`, the radius and the
+/// ring centre's moves added).
+fn meridian(model: &Model, ends: [f64; 2], scale: f64) -> Meridian {
+    let [u_top, u_bot] = ends;
+    let mirror = model.mirror;
     let coarse = 256;
     let probe = |u: f64, n: usize| -> Option<(f64, [f64; 2])> {
         let c = model.center(u);
@@ -258,12 +381,26 @@ pub fn procedural_bone(spec: &ProceduralSpec) -> Result<Bone, ProceduralError> {
         s_acc.push(s_acc.last().unwrap() + (du * du + dr * dr).sqrt() + dc);
     }
     let s_total = *s_acc.last().unwrap();
+    Meridian {
+        prof,
+        s_acc,
+        s_total,
+    }
+}
 
-    // Segment count from the resolution.
-    let canal_len =
-        model.diaphysis_share * arc + 0.04 * arc + 2.0 * (r_mid - model.thickness).max(1.0);
-    let r_canal = (r_mid - model.thickness).max(1.0);
-    let n_seg = match spec.resolution {
+/// Samples per ring from the `resolution`: for a triangle budget, the count
+/// that spreads it over the outer meridian `s_total` and the canal
+/// (`canal_len` long, radius `r_canal`) with near-square quads at the
+/// midshaft radius `r_mid`; for an edge length, the midshaft circumference
+/// over it. At least [`MIN_SEGMENTS`]; out-of-range requests are errors. mm.
+fn segment_count(
+    resolution: Resolution,
+    r_mid: f64,
+    s_total: f64,
+    canal_len: f64,
+    r_canal: f64,
+) -> Result<usize, ProceduralError> {
+    Ok(match resolution {
         Resolution::Triangles(t) => {
             if !(1_000..=50_000_000).contains(&t) {
                 return Err(ProceduralError::BadParameter(format!(
@@ -283,11 +420,30 @@ pub fn procedural_bone(spec: &ProceduralSpec) -> Result<Bone, ProceduralError> {
             }
             round_segments(TAU * r_mid / h).max(MIN_SEGMENTS)
         }
-    };
+    })
+}
+
+/// Outer rings, uniformly in meridian length (edge about the midshaft
+/// circumference over `n_seg`), each of `n_seg` rays from its ring centre
+/// (a ring with a ray that misses is skipped), swept between the poles at
+/// the shell's `ends`: the outer shell, faces labelled `OuterCortex`.
+fn outer_shell(
+    placed: &Placed,
+    meridian: &Meridian,
+    ends: [f64; 2],
+    r_mid: f64,
+    n_seg: usize,
+) -> Mesh {
+    let (model, cl, scale) = (placed.model, placed.cl, placed.scale);
+    let mirror = model.mirror;
+    let Meridian {
+        prof,
+        s_acc,
+        s_total,
+    } = meridian;
+    let s_total = *s_total;
     let h = TAU * r_mid / n_seg as f64;
     let n_rings = ((s_total / h).round() as usize).max(8);
-
-    // Outer rings, uniformly in meridian length.
     let mut rings = Vec::with_capacity(n_rings);
     let mut seg = 0;
     for k in 1..n_rings {
@@ -320,9 +476,35 @@ pub fn procedural_bone(spec: &ProceduralSpec) -> Result<Bone, ProceduralError> {
         let (p, _, a, b) = cl.frame_at(u * scale);
         p + a * c[0] + b * (mirror * c[1])
     };
-    let mut mesh = sweep(&cl, &rings, pole(u_top), pole(u_bot), Label::OuterCortex);
+    sweep(cl, &rings, pole(ends[0]), pole(ends[1]), Label::OuterCortex)
+}
 
-    // Diaphysis and canal.
+/// The canal of a procedural bone and where it lies.
+struct CanalPart {
+    /// The diaphysis, mm of arc length, centred.
+    diaphysis: [f64; 2],
+    /// The canal's body (without its caps), mm of arc length.
+    body: [f64; 2],
+    /// (v, mean canal radius) per canal ring, mm, sorted by v.
+    radius: Vec<(f64, f64)>,
+    /// The minimum wall it was built for, mm.
+    min_wall_mm: f64,
+}
+
+/// Diaphysis and canal: the canal over the diaphysis (the model's share of
+/// the arc length, centred) plus 2 % of the arc length at each end, with
+/// caps of about twice the canal radius `r_canal` (mm), its wall the
+/// model's thickness tapered towards the ends and thicker towards
+/// `thick_dir`; pushed to keep the wall from the outer shell `mesh` and
+/// appended to it.
+fn add_canal(
+    placed: &Placed,
+    mesh: &mut Mesh,
+    n_seg: usize,
+    r_canal: f64,
+) -> Result<CanalPart, ProceduralError> {
+    let (model, cl, arc) = (placed.model, placed.cl, placed.arc);
+    let mirror = model.mirror;
     let dia_len = model.diaphysis_share * arc;
     let v_mid = 0.5 * arc;
     let diaphysis = [v_mid - 0.5 * dia_len, v_mid + 0.5 * dia_len];
@@ -337,22 +519,33 @@ pub fn procedural_bone(spec: &ProceduralSpec) -> Result<Bone, ProceduralError> {
         let theta = if mirror < 0.0 { -phi } else { phi };
         t_mid * (1.0 - 0.3 * s * s) * (1.0 + 0.2 * (theta - thick_dir).cos())
     };
-    let outer_r = |v: f64, phi: f64| model.ray(u_of(v), [0.0, 0.0], phi);
+    let outer_r = |v: f64, phi: f64| placed.outer_r(v, phi);
     let copts = CanalOptions::default();
-    let mut canal = build_canal(&cl, n_seg, body, cap, &outer_r, &thickness, &copts)
-        .map_err(|e| chk(e.to_string()))?;
+    let mut canal = build_canal(cl, n_seg, body, cap, &outer_r, &thickness, &copts)
+        .map_err(|e| check_error(model.kind, e.to_string()))?;
     {
-        let idx = OuterIndex::new(&mesh, WALL_SEARCH_MM);
-        enforce_wall(&cl, &mut canal.mesh, &idx, 1.25 * copts.min_wall_mm);
+        let idx = OuterIndex::new(mesh, WALL_SEARCH_MM);
+        enforce_wall(cl, &mut canal.mesh, &idx, 1.25 * copts.min_wall_mm);
     }
     mesh.append(&canal.mesh);
+    Ok(CanalPart {
+        diaphysis,
+        body,
+        radius: canal.radius,
+        min_wall_mm: copts.min_wall_mm,
+    })
+}
 
-    // Profile: R(v) from rays about the centerline, t(v) = R − mean canal radius.
+/// Profile: at 257 arc lengths from end to end, R(v) the mean of 32 rays
+/// about the centerline (0 where one misses) and, inside the canal's body,
+/// t(v) = R − the canal radius (mm).
+fn profile(placed: &Placed, canal: &CanalPart) -> Vec<ProfileSample> {
+    let (arc, body) = (placed.arc, canal.body);
     let mut profile = Vec::with_capacity(257);
     for i in 0..=256 {
         let v = arc * i as f64 / 256.0;
         let rays: Vec<f64> = (0..32)
-            .filter_map(|j| outer_r(v, j as f64 / 32.0 * TAU))
+            .filter_map(|j| placed.outer_r(v, j as f64 / 32.0 * TAU))
             .collect();
         let radius = if rays.len() == 32 {
             rays.iter().sum::<f64>() / 32.0
@@ -374,14 +567,12 @@ pub fn procedural_bone(spec: &ProceduralSpec) -> Result<Bone, ProceduralError> {
             thickness,
         });
     }
-    let (wall, at) = thinnest_wall(&mesh, WALL_SEARCH_MM);
-    if wall < copts.min_wall_mm {
-        let v = cl.locate(at, 0.0, arc).map(|a| a.v).unwrap_or(f64::NAN);
-        return Err(chk(format!(
-            "the canal comes within {wall:.2} mm of the outer shell at v = {v:.1} mm (body {:.1}..{:.1})",
-            body[0], body[1]
-        )));
-    }
+    profile
+}
+
+/// The bone id: `{kind}_{sex}_{side}_mean` or `…_s{seed}`.
+fn bone_id(spec: &ProceduralSpec) -> String {
+    let kind = spec.kind.name();
     let sex = match spec.sex {
         Sex::Male => "m",
         Sex::Female => "f",
@@ -390,34 +581,9 @@ pub fn procedural_bone(spec: &ProceduralSpec) -> Result<Bone, ProceduralError> {
         Side::Left => "l",
         Side::Right => "r",
     };
-    let id = if spec.mean {
+    if spec.mean {
         format!("{kind}_{sex}_{side}_mean")
     } else {
         format!("{kind}_{sex}_{side}_s{}", spec.seed)
-    };
-    Ok(Bone {
-        mesh,
-        centerline: cl,
-        profile,
-        diaphysis,
-        meta: BoneMeta {
-            id,
-            kind: spec.kind,
-            side: spec.side,
-            sex: Some(spec.sex),
-            source: "procedural".into(),
-            licence: "CC0-1.0 (generated)".into(),
-            params: vec![
-                ("length".into(), dims.length),
-                ("midshaft_ml_diameter".into(), dims.ml),
-                ("midshaft_ap_diameter".into(), dims.ap),
-                ("breadth".into(), dims.breadth),
-                ("head_diameter".into(), dims.head),
-                ("midshaft_thickness".into(), t_mid),
-                ("thinnest_wall".into(), wall),
-                ("seed".into(), spec.seed as f64),
-                ("segments".into(), n_seg as f64),
-            ],
-        },
-    })
+    }
 }
