@@ -205,7 +205,7 @@ pub enum ImportError {
         detail: String,
     },
     /// The canal could not be synthesised.
-    #[error("{path}: canal: {source}")]
+    #[error("{path}: canal")]
     Canal {
         /// The file.
         path: PathBuf,
