@@ -4,7 +4,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// The temporary name a file is written under before it is renamed into place.
-pub fn temp_path(path: &Path) -> PathBuf {
+pub(crate) fn temp_path(path: &Path) -> PathBuf {
     let name = path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
@@ -22,7 +22,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
 /// [`write_atomic`], flushing the file to the disk before the rename only
 /// with `fsync`. Without it the file is still never seen half-written (a
 /// kill cannot tear a rename), but a power loss may lose it.
-pub fn write_atomic_sync(path: &Path, bytes: &[u8], fsync: bool) -> std::io::Result<()> {
+pub(crate) fn write_atomic_sync(path: &Path, bytes: &[u8], fsync: bool) -> std::io::Result<()> {
     let tmp = temp_path(path);
     let res = (|| {
         let mut f = std::fs::File::create(&tmp)?;
@@ -41,7 +41,7 @@ pub fn write_atomic_sync(path: &Path, bytes: &[u8], fsync: bool) -> std::io::Res
 /// Write `bytes` to `path` atomically ([`write_atomic_sync`]) unless the file
 /// already holds exactly these bytes (so a resumed run leaves current files,
 /// and their times, alone). Returns whether the file was written.
-pub fn write_if_changed(path: &Path, bytes: &[u8], fsync: bool) -> std::io::Result<bool> {
+pub(crate) fn write_if_changed(path: &Path, bytes: &[u8], fsync: bool) -> std::io::Result<bool> {
     if let Ok(meta) = std::fs::metadata(path)
         && meta.len() == bytes.len() as u64
         && std::fs::read(path).map(|old| old == bytes).unwrap_or(false)
@@ -54,7 +54,7 @@ pub fn write_if_changed(path: &Path, bytes: &[u8], fsync: bool) -> std::io::Resu
 
 /// Flush a folder's entries (new names, renames) to disk. A no-op where
 /// folders cannot be opened (not Unix).
-pub fn sync_dir(dir: &Path) -> std::io::Result<()> {
+pub(crate) fn sync_dir(dir: &Path) -> std::io::Result<()> {
     #[cfg(unix)]
     {
         std::fs::File::open(dir)?.sync_all()?;

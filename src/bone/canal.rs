@@ -206,7 +206,7 @@ fn point_triangle_distance(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> f64 {
 }
 
 /// How far the wall check looks, mm: walls thicker than this are reported as this.
-pub const WALL_SEARCH_MM: f64 = 3.0;
+pub(crate) const WALL_SEARCH_MM: f64 = 3.0;
 
 /// A grid over the `OuterCortex` faces of a mesh for distance queries.
 pub(crate) struct OuterIndex<'a> {

@@ -17,7 +17,7 @@ use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// The embedded library listing (`configs/bones.toml`).
-pub const EMBEDDED_LIBRARY: &str = include_str!("../../configs/bones.toml");
+pub(crate) const EMBEDDED_LIBRARY: &str = include_str!("../../configs/bones.toml");
 
 /// Why a BONE could not be resolved.
 #[derive(Debug, thiserror::Error)]

@@ -62,7 +62,7 @@ impl JournalEntry {
 }
 
 /// The file entry of `bytes` written at `path`.
-pub fn file_entry(path: String, bytes: &[u8]) -> FileEntry {
+pub(crate) fn file_entry(path: String, bytes: &[u8]) -> FileEntry {
     FileEntry {
         path,
         size: bytes.len() as u64,
@@ -71,7 +71,7 @@ pub fn file_entry(path: String, bytes: &[u8]) -> FileEntry {
 }
 
 /// XXH3-128 of `bytes`, 32 lowercase hex digits.
-pub fn content_hash(bytes: &[u8]) -> String {
+pub(crate) fn content_hash(bytes: &[u8]) -> String {
     format!("{:032x}", xxhash_rust::xxh3::xxh3_128(bytes))
 }
 
@@ -93,7 +93,7 @@ pub fn read_journal(path: &Path) -> std::io::Result<BTreeMap<u32, JournalEntry>>
 }
 
 /// Rewrite `journal.jsonl` atomically with `entries`, one line each, in case order.
-pub fn write_journal(
+pub(crate) fn write_journal(
     path: &Path,
     entries: &BTreeMap<u32, JournalEntry>,
     fsync: bool,
@@ -108,7 +108,7 @@ pub fn write_journal(
 
 /// An open journal that completed cases are appended to, from any thread.
 #[derive(Debug)]
-pub struct JournalWriter {
+pub(crate) struct JournalWriter {
     file: Mutex<std::fs::File>,
     fsync: bool,
 }

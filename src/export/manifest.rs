@@ -149,7 +149,7 @@ fn write_df(df: &mut DataFrame, path: &Path, fsync: bool) -> PolarsResult<()> {
 }
 
 /// The `cases.parquet` table for `records` (in the given order) with their `splits`.
-pub fn cases_frame(
+pub(crate) fn cases_frame(
     records: &[CaseRecord],
     splits: &[String],
     run: &RunColumns,
@@ -229,7 +229,10 @@ pub fn cases_frame(
 }
 
 /// The `fragments.parquet` table for `records` with their `splits`.
-pub fn fragments_frame(records: &[CaseRecord], splits: &[String]) -> PolarsResult<DataFrame> {
+pub(crate) fn fragments_frame(
+    records: &[CaseRecord],
+    splits: &[String],
+) -> PolarsResult<DataFrame> {
     let rows: Vec<(&CaseRecord, &FragmentRecord, &str)> = records
         .iter()
         .zip(splits)

@@ -8,7 +8,7 @@ mod points;
 
 pub use glb::glb_bytes;
 pub use manifest::{
-    CaseRecord, CaseTimings, FragmentRecord, RunColumns, cases_frame, fragments_frame,
-    read_parquet_rows, write_cases_parquet, write_fragments_parquet, write_timings_parquet,
+    CaseRecord, CaseTimings, FragmentRecord, RunColumns, read_parquet_rows, write_cases_parquet,
+    write_fragments_parquet, write_timings_parquet,
 };
 pub use points::{PointCloud, point_cloud_ply, sample_points};

@@ -64,10 +64,6 @@ impl Label {
     }
 }
 
-/// Index of a fragment within one case (0-based), stored as `u16` per face.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-pub struct FragmentId(pub u16);
-
 /// An indexed triangle mesh with per-face labels.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Mesh {

@@ -13,11 +13,11 @@ use super::validate::Measures;
 use super::{AoType, Pattern, Zone};
 
 /// Angle between A2 and A3, degrees (AO/OTA 2018).
-pub const OBLIQUE_DEG: f64 = 30.0;
+pub(crate) const OBLIQUE_DEG: f64 = 30.0;
 /// Share of the pattern's axial extent that steep segments must rise for a spiral.
-pub const SPIRAL_SHARE: f64 = 0.5;
+pub(crate) const SPIRAL_SHARE: f64 = 0.5;
 /// Share of the circumference a simple line must cover (AO/OTA 2018: ≥ 90 %).
-pub const SIMPLE_CONTACT: f64 = 0.9;
+pub(crate) const SIMPLE_CONTACT: f64 = 0.9;
 
 /// What a pattern's geometry is.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]

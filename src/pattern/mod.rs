@@ -22,7 +22,7 @@ pub mod validate;
 pub use classify::{Classification, classify};
 pub use report::{PatternReport, pattern_report};
 pub use rules::{Rules, RulesError};
-pub use sample::{Engine, SampleError, sample_pattern, sample_valid};
+pub use sample::{Engine, SampleError, sample_valid};
 pub use svg::pattern_svg;
 pub use topology::check_topology;
 pub use validate::{Measures, Violation, measure, validate};
@@ -288,7 +288,7 @@ pub(crate) fn x_span(p: P2, q: P2) -> Option<(f64, f64)> {
 }
 
 /// Wrap x into [0, 1).
-pub fn wrap01(x: f64) -> f64 {
+pub(crate) fn wrap01(x: f64) -> f64 {
     let w = x - x.floor();
     if w >= 1.0 { 0.0 } else { w }
 }

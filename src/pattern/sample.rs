@@ -271,16 +271,6 @@ impl Engine {
     }
 }
 
-/// Draw one pattern of `ao` for `bone` (not validated).
-pub fn sample_pattern<R: Rng + ?Sized>(
-    ao: AoType,
-    bone: BoneKind,
-    rules: &Rules,
-    rng: &mut R,
-) -> Result<Pattern, SampleError> {
-    Ok(Engine::new(rules, bone, ao)?.sample(rng))
-}
-
 /// Draw patterns of `ao` for `bone` until one passes every rule and
 /// classifies back to `ao`, at most `max_attempts` times.
 pub fn sample_valid<R: Rng + ?Sized>(

@@ -6,7 +6,7 @@ use super::{Layer, Pattern};
 use std::f64::consts::TAU;
 
 /// Probes around the shaft used to count the lines met going along it.
-pub const PROBES: usize = 64;
+pub(crate) const PROBES: usize = 64;
 
 /// One broken rule.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
@@ -347,7 +347,7 @@ fn values(m: &Measures, measure: usize, f: &mut dyn FnMut(Option<usize>, f64)) {
 }
 
 /// Every value of one measure (by name), with its item (line or region index).
-pub fn measure_values(m: &Measures, name: &str) -> Vec<(Option<usize>, f64)> {
+pub(crate) fn measure_values(m: &Measures, name: &str) -> Vec<(Option<usize>, f64)> {
     let mut out = Vec::new();
     if let Some(i) = MEASURES.iter().position(|x| x.0 == name) {
         values(m, i, &mut |item, v| out.push((item, v)));
