@@ -406,6 +406,17 @@ impl Config {
             field: field.into(),
             message,
         };
+        self.check_dataset(&bad)?;
+        self.check_patterns(&bad)?;
+        self.check_fracture(&bad)?;
+        self.check_formats(&bad)?;
+        self.check_bones(&bad)?;
+        self.check_splits(&bad)?;
+        self.check_output(&bad)
+    }
+
+    /// Check the dataset name, size and attempts.
+    fn check_dataset(&self, bad: &Bad) -> Result<(), ConfigError> {
         let name = &self.dataset.name;
         if name.is_empty()
             || !name
@@ -423,6 +434,11 @@ impl Config {
         if self.dataset.max_attempts == 0 {
             return Err(bad("dataset.max_attempts", "must be at least 1".into()));
         }
+        Ok(())
+    }
+
+    /// Check the type mix and the zone weights.
+    fn check_patterns(&self, bad: &Bad) -> Result<(), ConfigError> {
         for entry in &self.patterns.types {
             let t = entry.code();
             let w = entry.weight();
@@ -451,6 +467,11 @@ impl Config {
                 ));
             }
         }
+        Ok(())
+    }
+
+    /// Check the roughness and the surface spacing.
+    fn check_fracture(&self, bad: &Bad) -> Result<(), ConfigError> {
         let p = &self.fracture.perturbation;
         if !(p
             .amplitude_mm
@@ -476,12 +497,22 @@ impl Config {
                 "must be 0 (automatic) or positive".into(),
             ));
         }
+        Ok(())
+    }
+
+    /// Check the output formats.
+    fn check_formats(&self, bad: &Bad) -> Result<(), ConfigError> {
         if self.output.formats.is_empty() {
             return Err(bad(
                 "output.formats",
                 "list at least one of \"ply\", \"obj\", \"stl\", \"glb\"".into(),
             ));
         }
+        Ok(())
+    }
+
+    /// Check the bone specs and their weights.
+    fn check_bones(&self, bad: &Bad) -> Result<(), ConfigError> {
         if self.bones.is_empty() {
             return Err(bad(
                 "bones",
@@ -519,6 +550,11 @@ impl Config {
                 }
             }
         }
+        Ok(())
+    }
+
+    /// Check the split fractions.
+    fn check_splits(&self, bad: &Bad) -> Result<(), ConfigError> {
         let s = &self.dataset.splits;
         for (f, v) in [("train", s.train), ("val", s.val), ("test", s.test)] {
             if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
@@ -537,6 +573,11 @@ impl Config {
                 ),
             ));
         }
+        Ok(())
+    }
+
+    /// Check the displacement ranges and the point count.
+    fn check_output(&self, bad: &Bad) -> Result<(), ConfigError> {
         let d = &self.output.displacement;
         for (f, r, max) in [
             ("shortening_mm", d.shortening_mm, 100.0),
@@ -574,6 +615,9 @@ impl Config {
             .unwrap_or_else(|| PathBuf::from("outputs").join(&self.dataset.name))
     }
 }
+
+/// Builds the error of a config field: (dotted field, message).
+type Bad<'a> = dyn Fn(&str, String) -> ConfigError + 'a;
 
 /// Keys of earlier versions and what replaced them: (table, key, header or
 /// assignment to find its line, message).
