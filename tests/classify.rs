@@ -508,10 +508,6 @@ fn fixture_c3_fragmentary_segmental() {
 /// AO/OTA definition (≥ 30°, no helix). The femur rules keep A2 samples
 /// within 70° and 6.5 R, so only the classifier is asked.
 #[test]
-#[ignore = "classifier finding: a planar cut steeper than ~72° is called A1. The spiral test \
-            sums |dy| of steep (> 71.6°) segments; an ellipse's two steep flanks (one rising, \
-            one falling) add up to more than half its extent. A signed sum (a helix's axial \
-            segment falls by what the helix rises) would tell them apart"]
 fn fixture_a2_long_oblique_75_deg() {
     let mut d = Draw::new(A2, &[]);
     let f = plane(0.0, 75.0, 0.2);
@@ -527,9 +523,6 @@ fn fixture_a2_long_oblique_75_deg() {
 /// transverse X-ray with a spike). There is no helix; its plane angle is
 /// small: A3 by the definition.
 #[test]
-#[ignore = "classifier finding: a transverse line with a 0.6 R step up and back down is called \
-            A1: both steep flanks count as 'axial rise' (1.2 R > 1 R and > half the 0.6 R \
-            extent) although nothing winds round the shaft"]
 fn fixture_a3_stepped_transverse() {
     let p = stepped_transverse(0.6);
     assert!(check_topology(&p).is_empty());

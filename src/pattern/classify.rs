@@ -1,9 +1,13 @@
 //! The classifier: names the AO/OTA type and zone from a pattern's geometry
 //! alone (never from its recorded type or roles).
 //!
-//! * no non-main fragment: type A; a main line with a steep axial segment
-//!   rising at least half the pattern's extent is a spiral (A1); otherwise the
-//!   first-harmonic angle of the line decides A2 (≥ 30°) or A3 (< 30°);
+//! * no non-main fragment: type A; a main line whose steep (axial) segments
+//!   rise on balance — counted with their sign, so the rising and falling
+//!   flanks of a steep ellipse or a step cancel — by more than 1 R and at
+//!   least half the pattern's extent is a spiral (A1): a helix whose axial
+//!   closing segment gives back its pitch ([`Measures::spiral_rise_r`]);
+//!   otherwise the first-harmonic angle of the line decides A2 (≥ 30°) or
+//!   A3 (< 30°);
 //! * non-main fragments and the main fragments still share a line: type B,
 //!   B2 with one wedge, B3 with more;
 //! * the main fragments share no line: type C, C2 with one intermediate
@@ -14,7 +18,8 @@ use super::{AoType, Pattern, Zone};
 
 /// Angle between A2 and A3, degrees (AO/OTA 2018).
 pub const OBLIQUE_DEG: f64 = 30.0;
-/// Share of the pattern's axial extent that steep segments must rise for a spiral.
+/// Share of the pattern's axial extent that the steep segments' net (signed)
+/// rise must reach for a spiral.
 pub const SPIRAL_SHARE: f64 = 0.5;
 /// Share of the circumference a simple line must cover (AO/OTA 2018: ≥ 90 %).
 pub const SIMPLE_CONTACT: f64 = 0.9;
@@ -67,7 +72,7 @@ pub fn classify(p: &Pattern, m: &Measures) -> Classification {
             return done(
                 Some(AoType::A1),
                 format!(
-                    "simple; an axial segment rises {:.2} R of the {:.2} R extent: spiral",
+                    "simple; the axial segment rises (net) {:.2} R of the {:.2} R extent: spiral",
                     m.spiral_rise_r, m.axial_extent_r
                 ),
             );

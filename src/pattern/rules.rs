@@ -440,7 +440,7 @@ pub const MEASURES: &[(&str, &str, &str)] = &[
     (
         "spiral_rise_r",
         "R",
-        "axial rise of the main line's steep (axial) segments",
+        "net axial rise of the main line's steep (axial) segments (up and down cancel)",
     ),
     (
         "min_gap_r",

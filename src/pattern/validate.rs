@@ -61,7 +61,11 @@ pub struct Measures {
     /// Angle of the main line's best-fit plane to the transverse plane, degrees
     /// (NaN when the main fragments share no line).
     pub line_angle_deg: f64,
-    /// Axial rise of the main line's steep (axial, > 71.6°) segments, R.
+    /// Net axial rise of the main line's steep (axial, > 71.6°) segments, R:
+    /// |Σ signed dy| along the line walked +x with the distal fragment on its
+    /// left. A spiral's axial segment falls (or rises) by the helix's pitch;
+    /// the steep flanks of a steep ellipse or of a step go up and down and
+    /// cancel (see [`measure`]).
     pub spiral_rise_r: f64,
     /// Smallest axial gap between two lines that share no node, R (+∞ when
     /// no two such lines meet the same probe).
@@ -146,6 +150,8 @@ pub(crate) fn measure_with(p: &Pattern, radius_mm: f64, xs: &mut Vec<Crossing>) 
     let mut moment = vec![0.0f64; nreg];
     let (mut s_sin, mut s_cos, mut s_dx) = (0.0, 0.0, 0.0);
     let (mut mlo, mut mhi) = (f64::INFINITY, f64::NEG_INFINITY);
+    // Signed rise of the main line's steep segments (see `spiral_rise_r`).
+    let mut steep_rise = 0.0f64;
     for e in &p.edges {
         let line = &e.outer;
         let mut len = 0.0;
@@ -164,7 +170,7 @@ pub(crate) fn measure_with(p: &Pattern, radius_mm: f64, xs: &mut Vec<Crossing>) 
             if main {
                 let dy = b[1] - a[1];
                 if dy.abs() > 3.0 * TAU * dx.abs() {
-                    m.spiral_rise_r += dy.abs();
+                    steep_rise += dy * sense;
                 }
                 let xm = 0.5 * (a[0] + b[0]);
                 // Rotate the previous (sin, cos) when the step repeats (uniform grids).
@@ -217,6 +223,21 @@ pub(crate) fn measure_with(p: &Pattern, radius_mm: f64, xs: &mut Vec<Crossing>) 
         m.bevel_r = m.bevel_r.max((d / k as f64).abs());
     }
     m.contact_share = m.contact_share.min(1.0);
+    // The spiral measure. A spiral (AO/OTA A1) is a helix closed by a roughly
+    // axial segment. The main line is closed (it goes once round the shaft
+    // and comes back to its height), so the steep segments' signed rise is
+    // minus the rise of everything else: for a helix, the axial segment
+    // gives back exactly the pitch the helix gained round the turn, all in
+    // one direction. Any line whose steep parts go up and come back down —
+    // the two flanks of a planar cut steeper than 71.6° (a sinusoid of
+    // amplitude tanθ > 3), a step or tongue on a transverse line, a zigzag —
+    // nets to about zero, however steep or tall those parts are. Summing
+    // |dy| instead would count both flanks and call such lines spirals.
+    // Noise cannot fake a net rise: its slopes stay far under the threshold.
+    // The limit of the signed sum: a helix itself steeper than 71.6° (a
+    // pitch over 3·2π R per turn, beyond any diaphysis) has steep segments
+    // going both ways and is not recognised.
+    m.spiral_rise_r = steep_rise.abs();
     m.line_angle_deg = if s_dx.abs() > 0.5 {
         // First harmonic of the main line: amplitude = tanθ.
         let b = 2.0 * s_sin / s_dx.abs();
