@@ -180,8 +180,14 @@ impl Draw {
 /// A helicoid's heights do not depend on the radius: the canal carries the
 /// same line.
 fn a1_spiral() -> Pattern {
-    let (x0, w) = (0.15, 0.04);
-    let rise = TAU * (1.0 - w) * tan(45.0);
+    helicoid(45.0, 0.04, 0.15, true)
+}
+
+/// A helicoid's line: a helix at `deg` from `x0` over 1 − `w` turns (rising
+/// with +x when `right_handed`, else falling), closed by an axial segment
+/// over `w` turns, with an irregular edge; the same line on the canal.
+fn helicoid(deg: f64, w: f64, x0: f64, right_handed: bool) -> Pattern {
+    let rise = TAU * (1.0 - w) * tan(deg) * if right_handed { 1.0 } else { -1.0 };
     let saw = move |x: f64| {
         let u = (x - x0).rem_euclid(1.0);
         if u <= 1.0 - w {
@@ -531,14 +537,21 @@ fn fixture_a3_stepped_transverse() {
 }
 
 fn stepped_transverse(step: f64) -> Pattern {
+    tongue(step, 0.4, 0.1)
+}
+
+/// A transverse line (y = 0) with a tongue `step` R high (down when
+/// negative) from turn `xa` over `width` turns, its flanks 0.004 turn wide
+/// (about 88° on the shaft), inside the turn (`xa + width < 0.996`); the canal's heights scaled by [`K`].
+fn tongue(step: f64, xa: f64, width: f64) -> Pattern {
     let mut d = Draw::new(A3, &[]);
+    let xb = xa + width;
     let y = move |x: f64| {
-        // Steps over 0.004 turn (about 88° on the shaft) at x = 0.4 and 0.5.
         let s = |x0: f64| ((x - x0) / 0.004).clamp(0.0, 1.0);
-        step * (s(0.4) - s(0.5))
+        step * (s(xa) - s(xb))
     };
     let mut xs: Vec<f64> = (0..N).map(|i| i as f64 / N as f64).collect();
-    xs.extend([0.4, 0.404, 0.5, 0.504]);
+    xs.extend([xa, xa + 0.004, xb, xb + 0.004]);
     xs.sort_by(f64::total_cmp);
     xs.dedup();
     let mut line: Vec<P2> = xs.iter().map(|&x| pt(x, y(x))).collect();
@@ -546,6 +559,99 @@ fn stepped_transverse(step: f64) -> Pattern {
     let inner = line.iter().map(|p| [p[0], K * p[1]]).collect();
     d.edge(None, line, inner, (1, 0));
     d.0
+}
+
+/// Planar cuts (an irregular edge, several orientations) at 5°, 10°, …, 85°:
+/// transverse (A3) below 30°, oblique (A2) from 30° on, never a spiral,
+/// however steep the ellipse's flanks. The measured plane angle is the drawn
+/// one to within 0.1° (the polyline's first harmonic is a little flatter
+/// than the sinusoid's), so at exactly 30° the class follows the measure;
+/// 29.5° and 30.5° are asked outright.
+#[test]
+fn planar_cuts_by_angle_are_a3_or_a2_never_a1() {
+    let mut angles: Vec<f64> = (1..=17).map(|i| 5.0 * i as f64).collect();
+    angles.extend([29.5, 30.5, 71.0, 72.0, 73.0]);
+    for deg in angles {
+        for (i, phase) in [0.0, 0.13, 0.37, 0.71].into_iter().enumerate() {
+            let mut d = Draw::new(A2, &[]);
+            let f = plane(0.1 * i as f64, deg, phase);
+            let jagged = i % 2 == 1;
+            d.ring_along(
+                0.05 * i as f64,
+                move |rho, x| f(rho, x) + if jagged { rho * jag(x) } else { 0.0 },
+                1,
+                0,
+            );
+            let p = d.0;
+            assert!(check_topology(&p).is_empty(), "{deg}°");
+            let m = measure(&p, R_FEMUR);
+            assert!(
+                (m.line_angle_deg - deg).abs() < 0.1,
+                "{deg}° phase {phase}: measured {}",
+                m.line_angle_deg
+            );
+            assert!(
+                m.spiral_rise_r < 1.0,
+                "{deg}° phase {phase}: net steep rise {}",
+                m.spiral_rise_r
+            );
+            let (t, reason) = class(&p);
+            let want = if deg == 30.0 {
+                if m.line_angle_deg >= 30.0 { A2 } else { A3 }
+            } else if deg < 30.0 {
+                A3
+            } else {
+                A2
+            };
+            assert_eq!(t, Some(want), "{deg}° phase {phase}: {reason}");
+        }
+    }
+}
+
+/// Helicoids at 20°, 25°, …, 70°, both hands, axial segments over the
+/// sampler's 0.03–0.06 turn: spirals (A1), the net steep rise being the
+/// helix's pitch round its 1 − w turn.
+#[test]
+fn helicoids_by_angle_are_a1() {
+    for deg in (4..=14).map(|i| 5.0 * i as f64) {
+        for (w, x0, right) in [(0.03, 0.0, true), (0.04, 0.15, false), (0.06, 0.6, true)] {
+            let p = helicoid(deg, w, x0, right);
+            assert!(check_topology(&p).is_empty(), "{deg}°");
+            let m = measure(&p, R_FEMUR);
+            let pitch = TAU * (1.0 - w) * tan(deg);
+            assert!(
+                (m.spiral_rise_r - pitch).abs() < 0.1 * pitch,
+                "{deg}° w {w}: net steep rise {} for a pitch of {pitch}",
+                m.spiral_rise_r
+            );
+            let (t, reason) = class(&p);
+            assert_eq!(t, Some(A1), "{deg}° w {w} right {right}: {reason}");
+        }
+    }
+}
+
+/// Tongues and notches on a transverse line, 0.2–1.5 R high and 0.05–0.3
+/// turn wide: their steep flanks go up and back down, nothing winds round
+/// the shaft: transverse (A3), never a spiral. (A tongue's first harmonic is
+/// (2h/π)·sin πw, kept under tan 30°: a taller, wider one tips the best-fit
+/// plane past 30° and is A2, still not a spiral.)
+#[test]
+fn stepped_transverse_lines_are_a3_never_a1() {
+    let mut cases = vec![];
+    for step in [0.2, 0.6, 1.0, 1.5, -0.6, -1.5] {
+        for (xa, width) in [(0.4, 0.1), (0.1, 0.05), (0.55, 0.15)] {
+            cases.push((step, xa, width));
+        }
+    }
+    cases.extend([(0.6, 0.05, 0.3), (-0.6, 0.65, 0.3)]);
+    for (step, xa, width) in cases {
+        let p = tongue(step, xa, width);
+        assert!(check_topology(&p).is_empty(), "{step} R at {xa}");
+        let m = measure(&p, R_FEMUR);
+        assert!(m.spiral_rise_r < 1e-9, "{step} R: {}", m.spiral_rise_r);
+        let (t, reason) = class(&p);
+        assert_eq!(t, Some(A3), "{step} R at {xa} over {width}: {reason}");
+    }
 }
 
 // ---------------------------------------------------------------- JSON fixtures
