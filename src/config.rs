@@ -94,7 +94,7 @@ impl Default for SplitConfig {
 #[serde(deny_unknown_fields)]
 pub struct BoneEntry {
     /// What bone: a procedural kind (`femur`, `tibia`, …). Resolved by
-    /// `dataset::resolve_bone`.
+    /// [`crate::bone::resolve_embedded`].
     pub spec: String,
     /// Relative weight of this bone among `bones`. Unitless. Default value: 1.
     #[serde(default = "default_weight")]

@@ -294,6 +294,12 @@ pub fn resolve(spec: &str, library: &Library) -> Result<Bone, BoneError> {
     resolve_depth(spec, library, 0)
 }
 
+/// Build the bone a BONE string stands for, with the embedded library: what
+/// `[[bones]] spec` and `--bone` mean everywhere.
+pub fn resolve_embedded(spec: &str) -> Result<Bone, BoneError> {
+    resolve(spec, &Library::embedded())
+}
+
 fn resolve_depth(spec: &str, library: &Library, depth: usize) -> Result<Bone, BoneError> {
     match parse_spec(spec)? {
         BoneSpec::Procedural(p) => procedural_bone(&p).map_err(|source| BoneError::Procedural {

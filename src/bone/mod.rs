@@ -20,7 +20,7 @@ pub use embedded::{embedded_mesh, embedded_mesh_names};
 pub use import::{
     ImportError, ImportOptions, ImportReport, Unit, import_all, import_bone, import_bone_bytes,
 };
-pub use library::{BoneError, BoneSpec, Library, LibraryBase, parse_spec, resolve};
+pub use library::{BoneError, BoneSpec, Library, LibraryBase, parse_spec, resolve, resolve_embedded};
 pub use procedural::{ProceduralError, ProceduralSpec, Resolution, procedural_bone};
 pub use summary::{BoneSummary, Checks, Midshaft, Triangles, midshaft_diameters, summarize};
 

@@ -43,7 +43,7 @@ pub fn run_fracture(args: FractureArgs) -> Result<ExitCode> {
     if !(0.0..=1.0).contains(&at) {
         bail!("--at {at}: expected a share of the diaphysis in [0, 1]");
     }
-    let bone = bonefrac::dataset::resolve_bone(&bone).context("--bone")?;
+    let bone = bonefrac::bone::resolve_embedded(&bone).context("--bone")?;
     let pattern = bonefrac::manual::read_pattern(&pattern)?;
     match bonefrac::manual::fracture_at(
         &bone,

@@ -39,7 +39,7 @@ mod store;
 pub use crate::seeds::case_seed;
 pub use finalize::finalize;
 pub use merge::merge;
-pub use plan::{canonical_config, resolve_bone};
+pub use plan::canonical_config;
 pub use run::generate;
 pub use shard::Shard;
 pub use splits::assign_splits;

@@ -14,17 +14,6 @@ use super::*;
 use crate::seeds::CHOICE_STREAM;
 use crate::seeds::{case_seed, weighted_index};
 
-/// Build the bone a `[[bones]]` spec names, through the embedded bone
-/// library ([`crate::bone::resolve`]): a procedural bone (`femur`,
-/// `tibia:female:left:seed=3`), a mesh file (`bones/opensim_femur_r.stl`) or
-/// a name in `configs/bones.toml`.
-pub fn resolve_bone(spec: &str) -> Result<Bone, RunError> {
-    crate::bone::resolve(spec, &crate::bone::Library::embedded()).map_err(|source| RunError::Bone {
-        spec: spec.to_string(),
-        source,
-    })
-}
-
 /// A bone a run draws cases on.
 pub(crate) struct PlanBone {
     pub(crate) spec: String,
@@ -106,7 +95,11 @@ impl Plan {
         let built: Vec<(std::sync::Arc<PreparedBone>, String)> = distinct
             .par_iter()
             .map(|spec| -> Result<_, RunError> {
-                let bone = resolve_bone(spec)?;
+                let bone =
+                    crate::bone::resolve_embedded(spec).map_err(|source| RunError::Bone {
+                        spec: spec.clone(),
+                        source,
+                    })?;
                 let (prepared, hash) = PreparedBone::new_with(bone, |b| bone_hash(spec, b));
                 let prepared = prepared.map_err(|source| RunError::Prepare {
                     spec: spec.clone(),
