@@ -4,6 +4,7 @@
 use anyhow::{Context, Result, bail};
 use bonefrac::config::{Config, EMBEDDED_DEFAULT};
 use bonefrac::dataset::{CaseEvent, GenerateOptions, Progress, RunSummary, Shard, generate, merge};
+use serde::Serialize;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -81,7 +82,7 @@ impl CliProgress {
         }
     }
 
-    fn finish(&self, summary: &RunSummary) {
+    fn finish(&self, summary: &RunSummary) -> Result<()> {
         match &self.bar {
             Some(b) => {
                 b.finish_and_clear();
@@ -99,21 +100,68 @@ impl CliProgress {
                     summary.total_ms / 1e3
                 );
             }
-            None => eprintln!(
-                "{}",
-                serde_json::json!({"event": "summary", "summary": summary})
-            ),
+            None => {
+                // The summary's keys in name order, as the lines have always had them.
+                let summary = serde_json::to_value(summary).context("encoding the run summary")?;
+                let line = SummaryLine {
+                    event: "summary",
+                    summary,
+                };
+                eprintln!(
+                    "{}",
+                    serde_json::to_string(&line).context("encoding the summary line")?
+                );
+            }
         }
+        Ok(())
     }
+}
+
+/// A JSON progress line on stderr; a line that cannot be encoded is reported as an error line.
+fn print_line(line: &impl Serialize, what: &str) {
+    match serde_json::to_string(line) {
+        Ok(text) => eprintln!("{text}"),
+        Err(e) => eprintln!("error: encoding the {what} progress line: {e}"),
+    }
+}
+
+/// `{"event":"start","planned":N}`. The fields of the line structs are in
+/// name order: the keys' order of these lines since they were first written.
+#[derive(Serialize)]
+struct StartLine {
+    event: &'static str,
+    planned: u32,
+}
+
+/// `{"case":ID,"event":"case","ok":…,"reason":…,"rejections":…,"skipped":…}`, `reason` only when there is one.
+#[derive(Serialize)]
+struct CaseLine<'a> {
+    case: u32,
+    event: &'static str,
+    ok: bool,
+    #[serde(skip_serializing_if = "str::is_empty")]
+    reason: &'a str,
+    rejections: u32,
+    skipped: bool,
+}
+
+/// `{"event":"summary","summary":{…}}`.
+#[derive(Serialize)]
+struct SummaryLine {
+    event: &'static str,
+    summary: serde_json::Value,
 }
 
 impl Progress for CliProgress {
     fn start(&self, planned: u32) {
         match &self.bar {
             Some(b) => b.set_length(planned as u64),
-            None => eprintln!(
-                "{}",
-                serde_json::json!({"event": "start", "planned": planned})
+            None => print_line(
+                &StartLine {
+                    event: "start",
+                    planned,
+                },
+                "start",
             ),
         }
     }
@@ -131,13 +179,17 @@ impl Progress for CliProgress {
                     bar.println(format!("case {} failed: {}", e.case_id, e.reason));
                 }
             }
-            None => {
-                let mut v = serde_json::json!({"event": "case", "case": e.case_id, "ok": e.ok, "rejections": e.rejections, "skipped": e.skipped});
-                if !e.reason.is_empty() {
-                    v["reason"] = e.reason.clone().into();
-                }
-                eprintln!("{v}")
-            }
+            None => print_line(
+                &CaseLine {
+                    case: e.case_id,
+                    event: "case",
+                    ok: e.ok,
+                    reason: &e.reason,
+                    rejections: e.rejections,
+                    skipped: e.skipped,
+                },
+                "case",
+            ),
         }
     }
 }
@@ -195,7 +247,7 @@ pub fn run_generate(args: GenerateArgs) -> Result<ExitCode> {
     };
     let summary = generate(&cfg, &out, &opts, &progress)
         .with_context(|| format!("generating dataset '{}'", cfg.dataset.name))?;
-    progress.finish(&summary);
+    progress.finish(&summary)?;
     Ok(ExitCode::from(summary.exit_code()))
 }
 
@@ -206,7 +258,7 @@ pub fn run_merge(args: MergeArgs) -> Result<ExitCode> {
     let progress = CliProgress::new();
     let summary = merge(&shards, &out, &progress)
         .with_context(|| format!("merging into {}", out.display()))?;
-    progress.finish(&summary);
+    progress.finish(&summary)?;
     Ok(ExitCode::from(summary.exit_code()))
 }
 

@@ -50,13 +50,16 @@ pub(crate) fn write_assembly(
                 obj.or(f.files.first()).map(|src| (src, k))
             })
             .map(|(src, k)| {
+                let path = out.join(src);
                 let ext = Path::new(src)
                     .extension()
                     .map(|e| e.to_string_lossy().into_owned())
-                    .unwrap_or_default();
-                (format!("piece_{k}.{ext}"), out.join(src))
+                    .ok_or_else(|| {
+                        werr(&path, "a fragment mesh without an extension in case.json")
+                    })?;
+                Ok((format!("piece_{k}.{ext}"), path))
             })
-            .collect();
+            .collect::<Result<_, RunError>>()?;
         let dir = ad.join(&name);
         let current = std::fs::read_dir(&dir)
             .map(|rd| rd.count() == pieces.len())

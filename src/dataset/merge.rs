@@ -109,14 +109,12 @@ pub fn merge(
                 let mut files = Vec::new();
                 for f in &e.files {
                     let p = src.join(&f.path);
+                    let name = Path::new(&f.path)
+                        .file_name()
+                        .map(|n| n.to_string_lossy().into_owned())
+                        .ok_or_else(|| werr(&p, "a journal file entry without a file name"))?;
                     let bytes = std::fs::read(&p).map_err(|err| werr(&p, err))?;
-                    files.push((
-                        Path::new(&f.path)
-                            .file_name()
-                            .map(|n| n.to_string_lossy().into_owned())
-                            .unwrap_or_default(),
-                        bytes,
-                    ));
+                    files.push((name, bytes));
                 }
                 let entries: Vec<FileEntry> = files
                     .iter()
