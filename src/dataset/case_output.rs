@@ -9,22 +9,27 @@ use crate::mesh::io::{Format, mesh_bytes, ply_bytes};
 use crate::pattern::pattern_svg;
 use rand::SeedableRng;
 use std::collections::{BTreeMap, BTreeSet};
+use std::path::Path;
 
-use super::{case::*, plan::*};
+use super::{RunError, case::*, plan::*, werr};
 use crate::seeds::case_seed;
 use crate::seeds::{DISPLACE_STREAM, POINTS_STREAM};
 
-/// The files of a case (name within the case folder, bytes), `case.json` among them, and its record.
+/// The files of a case (name within the case folder, bytes), `case.json`
+/// among them, and its record. An encoding failure is an error naming the
+/// file (under the dataset folder `root`), never an empty file.
 pub(crate) fn case_files(
+    root: &Path,
     cfg: &Config,
     plan: &Plan,
     inputs: &CaseInputs,
     o: &CaseOutcome,
-) -> (CaseRecord, Vec<(String, Vec<u8>)>) {
+) -> Result<(CaseRecord, Vec<(String, Vec<u8>)>), RunError> {
     let version = env!("CARGO_PKG_VERSION");
     let pb = &plan.bones[inputs.bone];
     let bone = pb.bone();
     let rel = format!("cases/case_{:06}", inputs.case_id);
+    let path_of = |file: &str| root.join(&rel).join(file);
     let mut files: Vec<(String, Vec<u8>)> = Vec::new();
     let mut rec = CaseRecord {
         case_id: inputs.case_id,
@@ -65,10 +70,9 @@ pub(crate) fn case_files(
         rec.perturbation_mm = Some(fr.perturbation_amplitude_mm);
         rec.pattern_params = pattern.params.clone();
         rec.pattern_path = format!("{rel}/pattern.json");
-        files.push((
-            "pattern.json".into(),
-            serde_json::to_vec_pretty(pattern).unwrap_or_default(),
-        ));
+        let json =
+            serde_json::to_vec_pretty(pattern).map_err(|e| werr(&path_of("pattern.json"), e))?;
+        files.push(("pattern.json".into(), json));
         files.push((
             "pattern.svg".into(),
             pattern_svg(pattern, placement.radius).into_bytes(),
@@ -90,8 +94,12 @@ pub(crate) fn case_files(
         } else {
             Vec::new()
         };
-        let encode = |mesh: &Mesh, fmt: OutputFormat, what: String| -> Vec<u8> {
-            match fmt.mesh_format() {
+        let encode = |mesh: &Mesh,
+                      fmt: OutputFormat,
+                      what: String,
+                      file: &str|
+         -> Result<Vec<u8>, RunError> {
+            Ok(match fmt.mesh_format() {
                 Some(Format::Ply) => ply_bytes(
                     mesh,
                     &[
@@ -100,8 +108,9 @@ pub(crate) fn case_files(
                     ],
                 ),
                 Some(other) => mesh_bytes(mesh, other),
-                None => glb_bytes(mesh, &format!("case_{:06} {what}", inputs.case_id)),
-            }
+                None => glb_bytes(mesh, &format!("case_{:06} {what}", inputs.case_id))
+                    .map_err(|e| werr(&path_of(file), e))?,
+            })
         };
         for (k, frag) in fr.fragments.iter().enumerate() {
             let stem = format!("{:02}_{}", frag.region, frag.role.name());
@@ -109,7 +118,7 @@ pub(crate) fn case_files(
             let mut names = Vec::new();
             for &fmt in &cfg.output.formats {
                 let file = format!("fragment_{stem}.{}", fmt.extension());
-                let bytes = encode(&frag.mesh, fmt, what.clone());
+                let bytes = encode(&frag.mesh, fmt, what.clone(), &file)?;
                 names.push(format!("{rel}/{file}"));
                 files.push((file, bytes));
             }
@@ -124,7 +133,7 @@ pub(crate) fn case_files(
                 };
                 for &fmt in formats {
                     let file = format!("fragment_{stem}.displaced.{}", fmt.extension());
-                    let bytes = encode(&moved, fmt, format!("{what} displaced"));
+                    let bytes = encode(&moved, fmt, format!("{what} displaced"), &file)?;
                     displaced_files.push(format!("{rel}/{file}"));
                     files.push((file, bytes));
                 }
@@ -180,11 +189,9 @@ pub(crate) fn case_files(
             });
         }
     }
-    files.push((
-        "case.json".into(),
-        serde_json::to_vec_pretty(&rec).unwrap_or_default(),
-    ));
-    (rec, files)
+    let json = serde_json::to_vec_pretty(&rec).map_err(|e| werr(&path_of("case.json"), e))?;
+    files.push(("case.json".into(), json));
+    Ok((rec, files))
 }
 
 pub(crate) fn case_name(case_id: u32) -> String {

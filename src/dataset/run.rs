@@ -171,7 +171,7 @@ pub(crate) fn run_cases(
             let outcome = run_case(cfg, &plan.bones[inputs.bone], engine, &inputs);
             let generate_ms = t.elapsed().as_secs_f64() * 1e3;
             let t = Instant::now();
-            let (rec, files) = case_files(cfg, &plan, &inputs, &outcome);
+            let (rec, files) = case_files(out, cfg, plan, &inputs, &outcome)?;
             let written = write_case_dir(out, i, &files, cfg.output.fsync)?;
             let entry = JournalEntry {
                 case_id: i,
@@ -201,14 +201,8 @@ pub(crate) fn write_run_report(
     fsync: bool,
 ) -> Result<(), RunError> {
     let rp = out.join("run.json");
-    write_atomic_sync(
-        &rp,
-        serde_json::to_string_pretty(summary)
-            .unwrap_or_default()
-            .as_bytes(),
-        fsync,
-    )
-    .map_err(|e| werr(&rp, e))
+    let json = serde_json::to_string_pretty(summary).map_err(|e| werr(&rp, e))?;
+    write_atomic_sync(&rp, json.as_bytes(), fsync).map_err(|e| werr(&rp, e))
 }
 
 pub(crate) fn check(

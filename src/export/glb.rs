@@ -28,9 +28,20 @@ fn colour(label: Label) -> [f64; 4] {
     }
 }
 
+/// A GLB could not be encoded.
+#[derive(Debug, thiserror::Error)]
+#[error("GLB '{name}': encoding the glTF JSON chunk")]
+pub struct GlbError {
+    /// The mesh's name.
+    pub name: String,
+    /// Why.
+    #[source]
+    pub source: serde_json::Error,
+}
+
 /// Encode `mesh` as GLB, the mesh and node named `name`: one primitive per
 /// face label present (in label-code order), positions as `f32`.
-pub fn glb_bytes(mesh: &Mesh, name: &str) -> Vec<u8> {
+pub fn glb_bytes(mesh: &Mesh, name: &str) -> Result<Vec<u8>, GlbError> {
     let mut bin: Vec<u8> =
         Vec::with_capacity(mesh.positions.len() * 12 + mesh.triangles.len() * 12);
     let mut lo = [f32::INFINITY; 3];
@@ -105,7 +116,10 @@ pub fn glb_bytes(mesh: &Mesh, name: &str) -> Vec<u8> {
         }
     }
     doc["nodes"] = json!([node]);
-    let mut text = serde_json::to_vec(&doc).unwrap_or_default();
+    let mut text = serde_json::to_vec(&doc).map_err(|source| GlbError {
+        name: name.to_string(),
+        source,
+    })?;
     while text.len() % 4 != 0 {
         text.push(b' ');
     }
@@ -125,5 +139,5 @@ pub fn glb_bytes(mesh: &Mesh, name: &str) -> Vec<u8> {
         out.extend_from_slice(&CHUNK_BIN.to_le_bytes());
         out.extend_from_slice(&bin);
     }
-    out
+    Ok(out)
 }

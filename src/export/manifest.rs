@@ -116,6 +116,23 @@ pub struct RunColumns {
     pub intact: bool,
 }
 
+/// A manifest could not be built or written.
+#[derive(Debug, thiserror::Error)]
+pub enum ManifestError {
+    /// Building the table or writing the Parquet file.
+    #[error(transparent)]
+    Polars(#[from] PolarsError),
+    /// A case's `pattern_params` could not be encoded as JSON.
+    #[error("case {case_id}: encoding pattern_params as JSON")]
+    PatternParams {
+        /// The case.
+        case_id: u32,
+        /// Why.
+        #[source]
+        source: serde_json::Error,
+    },
+}
+
 /// Wall-clock times of one case (`timings.parquet`).
 #[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
 pub struct CaseTimings {
@@ -153,7 +170,18 @@ pub fn cases_frame(
     records: &[CaseRecord],
     splits: &[String],
     run: &RunColumns,
-) -> PolarsResult<DataFrame> {
+) -> Result<DataFrame, ManifestError> {
+    let pattern_params = records
+        .iter()
+        .map(|r| {
+            serde_json::to_string(&r.pattern_params).map_err(|source| {
+                ManifestError::PatternParams {
+                    case_id: r.case_id,
+                    source,
+                }
+            })
+        })
+        .collect::<Result<Vec<String>, _>>()?;
     let s = |f: &dyn Fn(&CaseRecord) -> String| records.iter().map(f).collect::<Vec<String>>();
     let f = |g: &dyn Fn(&CaseRecord) -> f64| records.iter().map(g).collect::<Vec<f64>>();
     let u = |g: &dyn Fn(&CaseRecord) -> u32| records.iter().map(g).collect::<Vec<u32>>();
@@ -188,7 +216,7 @@ pub fn cases_frame(
         "rotation_deg" => f(&|r| nan(r.placement.map(|p| p.phi0.to_degrees()))),
         "radius_mm" => f(&|r| nan(r.placement.map(|p| p.radius))),
         "perturbation_mm" => f(&|r| nan(r.perturbation_mm)),
-        "pattern_params" => s(&|r| serde_json::to_string(&r.pattern_params).unwrap_or_default()),
+        "pattern_params" => pattern_params,
         "fragments" => u(&|r| r.fragments.len() as u32),
         "attempts" => u(&|r| r.attempts),
         "rejections" => u(&|r| r.rejections.len() as u32),
@@ -305,8 +333,12 @@ pub fn write_cases_parquet(
     run: &RunColumns,
     path: &Path,
     fsync: bool,
-) -> PolarsResult<()> {
-    write_df(&mut cases_frame(records, splits, run)?, path, fsync)
+) -> Result<(), ManifestError> {
+    Ok(write_df(
+        &mut cases_frame(records, splits, run)?,
+        path,
+        fsync,
+    )?)
 }
 
 /// Write `fragments.parquet` atomically (as [`write_cases_parquet`]).

@@ -6,9 +6,10 @@ mod glb;
 mod manifest;
 mod points;
 
-pub use glb::glb_bytes;
+pub use glb::{GlbError, glb_bytes};
 pub use manifest::{
-    CaseRecord, CaseTimings, FragmentRecord, RunColumns, cases_frame, fragments_frame,
-    read_parquet_rows, write_cases_parquet, write_fragments_parquet, write_timings_parquet,
+    CaseRecord, CaseTimings, FragmentRecord, ManifestError, RunColumns, cases_frame,
+    fragments_frame, read_parquet_rows, write_cases_parquet, write_fragments_parquet,
+    write_timings_parquet,
 };
 pub use points::{PointCloud, point_cloud_ply, sample_points};
