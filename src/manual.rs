@@ -1,21 +1,28 @@
 //! The manual route of the paper: fracture one bone with one given pattern
 //! (`bonefrac fracture --bone … --pattern FILE.json --out DIR`).
+//!
+//! It is also how one case of a dataset is fractured again from its
+//! manifest row: the case's bone spec, `pattern.json`, centre share, rotation
+//! φ0 in radians and roughness seed, with its dataset's `[fracture]` options
+//! and `output.formats`, give its fragment files byte for byte
+//! ([`read_case`] reads them from a case folder).
 
 use crate::bone::{Bone, BoneMeta};
+use crate::config::OutputFormat;
+use crate::export::{CaseRecord, fragment_bytes, fragment_file_name};
 use crate::fracture::{FractureError, FractureOptions, Fractured, Placement, Quality, fracture};
 use crate::fsutil::write_atomic;
-use crate::mesh::io::ply_bytes;
 use crate::pattern::{Pattern, pattern_svg};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 
-/// The cause of a [`ManualError::Encode`] (a JSON encoding error).
+/// The cause of a [`ManualError::Encode`] (a JSON or GLB encoding error).
 pub type Cause = Box<dyn std::error::Error + Send + Sync>;
 
 /// What can go wrong on the manual route.
 #[derive(Debug, thiserror::Error)]
 pub enum ManualError {
-    /// The pattern file could not be read.
+    /// A file could not be read.
     #[error("{path}")]
     Io {
         /// The file.
@@ -23,7 +30,7 @@ pub enum ManualError {
         /// Why.
         source: std::io::Error,
     },
-    /// The pattern file is not a valid pattern.
+    /// A file (the pattern, a `case.json`) is not valid JSON of its kind.
     #[error("{path}:{line}:{column}: {message}")]
     Parse {
         /// The file.
@@ -41,6 +48,14 @@ pub enum ManualError {
         /// The file.
         path: PathBuf,
         /// What is wrong.
+        message: String,
+    },
+    /// A case folder does not record what fracturing it again needs.
+    #[error("{path}: {message}")]
+    Case {
+        /// The case's `case.json`.
+        path: PathBuf,
+        /// What is missing.
         message: String,
     },
     /// The pattern cannot be cut on this bone.
@@ -64,18 +79,26 @@ pub enum ManualError {
     },
 }
 
-/// Read a pattern JSON file (as written by `generate` or by hand).
-pub fn read_pattern(path: &Path) -> Result<Pattern, ManualError> {
-    let text = std::fs::read_to_string(path).map_err(|source| ManualError::Io {
+fn read_text(path: &Path) -> Result<String, ManualError> {
+    std::fs::read_to_string(path).map_err(|source| ManualError::Io {
         path: path.to_path_buf(),
         source,
-    })?;
-    let p: Pattern = serde_json::from_str(&text).map_err(|e| ManualError::Parse {
+    })
+}
+
+fn parse_error(path: &Path, e: serde_json::Error) -> ManualError {
+    ManualError::Parse {
         path: path.to_path_buf(),
         line: e.line(),
         column: e.column(),
         message: e.to_string(),
-    })?;
+    }
+}
+
+/// Read a pattern JSON file (as written by `generate` or by hand).
+pub fn read_pattern(path: &Path) -> Result<Pattern, ManualError> {
+    let text = read_text(path)?;
+    let p: Pattern = serde_json::from_str(&text).map_err(|e| parse_error(path, e))?;
     p.check_structure().map_err(|e| ManualError::Structure {
         path: path.to_path_buf(),
         message: e.to_string(),
@@ -83,24 +106,104 @@ pub fn read_pattern(path: &Path) -> Result<Pattern, ManualError> {
     Ok(p)
 }
 
-/// Fracture `bone` with `pattern` centred at `share` of the diaphysis (0 =
-/// proximal end, 1 = distal end), rotated by `rotation_deg` from anterior.
+/// A case of a dataset as its folder records it: what fracturing it again needs.
+#[derive(Clone, Debug)]
+pub struct RecordedCase {
+    /// Its `case.json`.
+    pub record: CaseRecord,
+    /// Its `pattern.json`.
+    pub pattern: Pattern,
+    /// The centre as a share of the diaphysis (`centre_share`).
+    pub share: f64,
+    /// Where the pattern sat (`placement`): φ0 in radians, exact.
+    pub placement: Placement,
+    /// The roughness seed (`roughness_seed`).
+    pub roughness_seed: u64,
+    /// The dataset's resolved config, `config.toml` two folders up.
+    pub config: PathBuf,
+}
+
+/// Read a dataset's case folder (`DATASET/cases/case_NNNNNN`): its
+/// `case.json` and `pattern.json`. Fails when the case failed or its record
+/// predates `roughness_seed`.
+pub fn read_case(dir: &Path) -> Result<RecordedCase, ManualError> {
+    let path = dir.join("case.json");
+    let record: CaseRecord =
+        serde_json::from_str(&read_text(&path)?).map_err(|e| parse_error(&path, e))?;
+    let missing = |message: &str| ManualError::Case {
+        path: path.clone(),
+        message: message.to_string(),
+    };
+    if record.status != "ok" {
+        return Err(missing(
+            "the case failed (every attempt rejected): it has no fragments",
+        ));
+    }
+    let placement = record.placement.ok_or_else(|| missing("no placement"))?;
+    let share = record
+        .centre_share
+        .ok_or_else(|| missing("no centre_share"))?;
+    let roughness_seed = record.roughness_seed.ok_or_else(|| {
+        missing("no roughness_seed (written by an older bonefrac): generate the dataset again")
+    })?;
+    let pattern = read_pattern(&dir.join("pattern.json"))?;
+    let config = dir.join("..").join("..").join("config.toml");
+    Ok(RecordedCase {
+        record,
+        pattern,
+        share,
+        placement,
+        roughness_seed,
+        config,
+    })
+}
+
+/// Where `pattern` sits on `bone` centred at `share` of the diaphysis (0 =
+/// proximal end, 1 = distal end), rotated by `phi0` radians from anterior:
+/// the placement a dataset case with that `centre_share` and `rotation_rad`
+/// had, bit for bit.
+pub fn placement_at(bone: &Bone, share: f64, phi0: f64) -> Placement {
+    let [d0, d1] = bone.diaphysis;
+    // The dataset's formula (crate::dataset, run_case).
+    let v = d0 + share * (d1 - d0);
+    Placement {
+        v_center: v,
+        phi0,
+        radius: bone.profile_at(v).radius,
+    }
+}
+
+/// Fracture `bone` with `pattern` at [`placement_at`]`(bone, share, phi0)`
+/// (φ0 in radians), the roughness field seeded `seed`.
 pub fn fracture_at(
     bone: &Bone,
     pattern: &Pattern,
     share: f64,
-    rotation_deg: f64,
+    phi0: f64,
     opts: &FractureOptions,
     seed: u64,
 ) -> Result<(Placement, Fractured), FractureError> {
-    let [d0, d1] = bone.diaphysis;
-    let v = d0 + share * (d1 - d0);
-    let placement = Placement {
-        v_center: v,
-        phi0: rotation_deg.to_radians(),
-        radius: bone.profile_at(v).radius,
-    };
+    let placement = placement_at(bone, share, phi0);
     Ok((placement, fracture(bone, pattern, &placement, opts, seed)?))
+}
+
+/// What [`write_result`] writes the fragments as.
+#[derive(Clone, Debug)]
+pub struct OutputOptions {
+    /// Fragment formats (a dataset's `output.formats`). Default value: PLY.
+    pub formats: Vec<OutputFormat>,
+    /// Label the files as case N of a dataset (the PLY comment, the GLB
+    /// name), as its case folder does. Default value: none.
+    pub case_id: Option<u32>,
+}
+
+impl Default for OutputOptions {
+    fn default() -> Self {
+        OutputOptions {
+            formats: vec![OutputFormat::Ply],
+            case_id: None,
+        }
+    }
 }
 
 /// `fracture.json`.
@@ -108,7 +211,10 @@ pub fn fracture_at(
 struct Summary<'a> {
     bone: &'a BoneMeta,
     ao_type: &'a str,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    case_id: Option<u32>,
     placement: &'a Placement,
+    roughness_seed: u64,
     intact_volume_mm3: f64,
     quality: &'a Quality,
     perturbation_mm: f64,
@@ -125,17 +231,21 @@ struct FragmentSummary {
     area_outer_mm2: f64,
     area_canal_mm2: f64,
     area_fracture_mm2: f64,
-    file: String,
+    files: Vec<String>,
 }
 
-/// Write the fragments (binary PLY), the pattern drawing and a summary
-/// `fracture.json` into `dir`; returns the files written.
+/// Write the fragments (`fragment_KK_<role>.<ext>` in each of
+/// `out.formats`, encoded as a dataset's case folder encodes them), the
+/// pattern drawing and a summary `fracture.json` into `dir`; returns the
+/// files written.
 pub fn write_result(
     dir: &Path,
     bone: &Bone,
     pattern: &Pattern,
     placement: &Placement,
+    seed: u64,
     f: &Fractured,
+    out: &OutputOptions,
 ) -> Result<Vec<PathBuf>, ManualError> {
     let write = |p: &Path, bytes: &[u8]| {
         write_atomic(p, bytes).map_err(|source| ManualError::Write {
@@ -143,27 +253,28 @@ pub fn write_result(
             source,
         })
     };
+    let encode = |p: &Path, e: Cause| ManualError::Encode {
+        path: p.to_path_buf(),
+        source: e,
+    };
     std::fs::create_dir_all(dir).map_err(|source| ManualError::Write {
         path: dir.to_path_buf(),
         source,
     })?;
     let mut files = Vec::new();
-    let version = env!("CARGO_PKG_VERSION");
     let mut frags = Vec::new();
     for g in &f.fragments {
-        let name = format!("fragment_{:02}_{}.ply", g.region, g.role.name());
-        let p = dir.join(&name);
-        write(
-            &p,
-            &ply_bytes(
-                &g.mesh,
-                &[format!(
-                    "bonefrac {version} fragment {} {}",
-                    g.region,
-                    g.role.name()
-                )],
-            ),
-        )?;
+        let what = format!("fragment {} {}", g.region, g.role.name());
+        let mut names = Vec::new();
+        for &fmt in &out.formats {
+            let name = fragment_file_name(g.region, &g.role.name(), fmt);
+            let p = dir.join(&name);
+            let bytes = fragment_bytes(&g.mesh, fmt, out.case_id, &what)
+                .map_err(|e| encode(&p, e.into()))?;
+            write(&p, &bytes)?;
+            names.push(name);
+            files.push(p);
+        }
         frags.push(FragmentSummary {
             fragment_id: g.region,
             role: g.role.name(),
@@ -171,9 +282,8 @@ pub fn write_result(
             area_outer_mm2: g.areas[1],
             area_canal_mm2: g.areas[2],
             area_fracture_mm2: g.areas[3],
-            file: name,
+            files: names,
         });
-        files.push(p);
     }
     let svg = dir.join("pattern.svg");
     write(&svg, pattern_svg(pattern, placement.radius).as_bytes())?;
@@ -181,18 +291,17 @@ pub fn write_result(
     let summary = Summary {
         bone: &bone.meta,
         ao_type: pattern.ao_type.code(),
+        case_id: out.case_id,
         placement,
+        roughness_seed: seed,
         intact_volume_mm3: f.intact_volume,
         quality: &f.quality,
         perturbation_mm: f.perturbation_amplitude_mm,
         fragments: frags,
-        tool_version: version,
+        tool_version: env!("CARGO_PKG_VERSION"),
     };
     let sj = dir.join("fracture.json");
-    let json = serde_json::to_vec_pretty(&summary).map_err(|e| ManualError::Encode {
-        path: sj.clone(),
-        source: e.into(),
-    })?;
+    let json = serde_json::to_vec_pretty(&summary).map_err(|e| encode(&sj, e.into()))?;
     write(&sj, &json)?;
     files.push(sj);
     Ok(files)

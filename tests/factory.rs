@@ -689,6 +689,7 @@ fn record(case_id: u32, ao_type: &str, bone_id: &str, ok: bool) -> CaseRecord {
         centre_share: None,
         quality: None,
         perturbation_mm: None,
+        roughness_seed: None,
         pattern_params: Vec::new(),
         intact_volume_mm3: 1.0,
         pattern_path: String::new(),

@@ -1,10 +1,20 @@
-//! `bonefrac fracture`: one bone, one pattern file (the manual route).
+//! `bonefrac fracture`: one bone, one pattern file (the manual route), or
+//! one case of a dataset fractured again from its manifest row or folder.
 
 use anyhow::{Context, Result, bail};
+use bonefrac::config::Config;
+use bonefrac::fracture::FractureOptions;
+use bonefrac::manual::OutputOptions;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 /// Fracture one bone with one pattern file (the manual route).
+///
+/// One case of a dataset, from its row of cases.parquet, gives the same
+/// fragment files as its case folder:
+/// `--config DATASET/config.toml --case-id ID --bone BONE_SPEC --pattern
+/// DATASET/PATTERN_PATH --at CENTRE_SHARE --rotation-rad ROTATION_RAD --seed
+/// ROUGHNESS_SEED`, or in short `--case DATASET/cases/case_NNNNNN`.
 #[derive(clap::Args)]
 pub struct FractureArgs {
     /// The bone: a procedural spec (`femur`, `tibia:female:left:seed=3`,
@@ -13,20 +23,38 @@ pub struct FractureArgs {
     #[arg(long, default_value = "femur")]
     pub bone: String,
     /// Pattern JSON (as `generate` writes it, or drawn by hand).
-    #[arg(long)]
-    pub pattern: PathBuf,
+    #[arg(long, required_unless_present = "case")]
+    pub pattern: Option<PathBuf>,
     /// Output folder.
     #[arg(long)]
     pub out: PathBuf,
-    /// Fracture centre as a share of the diaphysis, 0 = proximal end, 1 = distal end.
+    /// Fracture centre as a share of the diaphysis, 0 = proximal end, 1 =
+    /// distal end (a case's `centre_share`, printed in full).
     #[arg(long, default_value_t = 0.5)]
     pub at: f64,
     /// Rotation of the pattern about the axis, degrees from anterior.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, conflicts_with = "rotation_rad")]
     pub rotation_deg: f64,
-    /// Seed of the roughness field.
+    /// Rotation of the pattern about the axis, radians from anterior (a
+    /// case's `rotation_rad`: exact, where degrees may lose the last bits).
+    #[arg(long)]
+    pub rotation_rad: Option<f64>,
+    /// Seed of the roughness field (a case's `roughness_seed`).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// A run config (a dataset's `config.toml`): its `[fracture]` options
+    /// and `output.formats` apply. Default: the default options, PLY.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Label the files as case N of a dataset (PLY comment, GLB name), as
+    /// its case folder does (a case's `case_id`).
+    #[arg(long, value_name = "N")]
+    pub case_id: Option<u32>,
+    /// A dataset's case folder (`DATASET/cases/case_NNNNNN`): its case.json
+    /// and pattern.json give the bone, pattern, centre, rotation, seed and
+    /// case id, and `--config` defaults to `DATASET/config.toml`.
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["bone", "pattern", "at", "rotation_deg", "rotation_rad", "seed", "case_id"])]
+    pub case: Option<PathBuf>,
 }
 
 /// `bonefrac fracture`.
@@ -37,26 +65,69 @@ pub fn run_fracture(args: FractureArgs) -> Result<ExitCode> {
         out,
         at,
         rotation_deg,
+        rotation_rad,
         seed,
+        config,
+        case_id,
+        case,
     } = args;
 
-    if !(0.0..=1.0).contains(&at) {
-        bail!("--at {at}: expected a share of the diaphysis in [0, 1]");
+    let recorded = case
+        .as_deref()
+        .map(bonefrac::manual::read_case)
+        .transpose()?;
+    // With --case, the placement the dataset recorded, checked against ours.
+    let want = recorded.as_ref().map(|c| c.placement);
+    let (spec, pattern, share, phi0, seed, case_id, config) = match recorded {
+        Some(c) => (
+            c.record.bone_spec.clone(),
+            c.pattern,
+            c.share,
+            c.placement.phi0,
+            c.roughness_seed,
+            Some(c.record.case_id),
+            Some(config.unwrap_or(c.config)),
+        ),
+        None => {
+            // clap requires --pattern without --case.
+            let Some(p) = pattern else {
+                bail!("--pattern FILE.json or --case DIR is required");
+            };
+            let phi0 = rotation_rad.unwrap_or(rotation_deg.to_radians());
+            let pattern = bonefrac::manual::read_pattern(&p)?;
+            (bone, pattern, at, phi0, seed, case_id, config)
+        }
+    };
+    if !(0.0..=1.0).contains(&share) {
+        bail!("--at {share}: expected a share of the diaphysis in [0, 1]");
     }
-    let bone = bonefrac::dataset::resolve_bone(&bone).context("--bone")?;
-    let pattern = bonefrac::manual::read_pattern(&pattern)?;
-    match bonefrac::manual::fracture_at(
-        &bone,
-        &pattern,
-        at,
-        rotation_deg,
-        &Default::default(),
-        seed,
-    ) {
+    let (opts, formats) = match &config {
+        Some(p) => {
+            let cfg = Config::load(p)?;
+            (cfg.fracture, cfg.output.formats)
+        }
+        None => (FractureOptions::default(), OutputOptions::default().formats),
+    };
+    let bone = bonefrac::dataset::resolve_bone(&spec).context("--bone")?;
+    match bonefrac::manual::fracture_at(&bone, &pattern, share, phi0, &opts, seed) {
         Ok((placement, fractured)) => {
-            let files =
-                bonefrac::manual::write_result(&out, &bone, &pattern, &placement, &fractured)
-                    .with_context(|| format!("writing {}", out.display()))?;
+            if let (Some(dir), Some(want)) = (&case, want)
+                && placement != want
+            {
+                bail!(
+                    "{}: bone '{spec}' does not give the recorded placement ({want:?}, here {placement:?}): the bone or the bonefrac version differs",
+                    dir.display()
+                );
+            }
+            let files = bonefrac::manual::write_result(
+                &out,
+                &bone,
+                &pattern,
+                &placement,
+                seed,
+                &fractured,
+                &OutputOptions { formats, case_id },
+            )?;
             eprintln!(
                 "{}: {} fragments, {} files",
                 out.display(),

@@ -13,7 +13,19 @@ use crate::seeds::attempt_rng;
 pub(crate) struct CaseOutcome {
     pub(crate) attempts: u32,
     pub(crate) rejections: Vec<String>,
-    pub(crate) result: Option<(Pattern, Placement, f64, Fractured)>,
+    pub(crate) result: Option<CaseResult>,
+}
+
+/// The attempt that fractured: everything `bonefrac fracture` needs to
+/// fracture it again (the bone spec and the config's `[fracture]` aside).
+pub(crate) struct CaseResult {
+    pub(crate) pattern: Pattern,
+    pub(crate) placement: Placement,
+    /// The centre as a share of the diaphysis: `placement.v_center = d0 + share · (d1 − d0)`.
+    pub(crate) share: f64,
+    /// The fracture engine's seed (the roughness field).
+    pub(crate) roughness_seed: u64,
+    pub(crate) fractured: Fractured,
 }
 
 /// Patterns drawn per attempt before the attempt counts as rejected by the rules.
@@ -72,9 +84,16 @@ pub(crate) fn run_case(
                 phi0: rng.random_range(0.0..std::f64::consts::TAU),
                 radius: bone.profile_at(v).radius,
             };
+            let roughness_seed: u64 = rng.random();
             pb.prepared
-                .fracture(&pattern, &placement, &cfg.fracture, rng.random())
-                .map(|f| (pattern, placement, share, f))
+                .fracture(&pattern, &placement, &cfg.fracture, roughness_seed)
+                .map(|fractured| CaseResult {
+                    pattern,
+                    placement,
+                    share,
+                    roughness_seed,
+                    fractured,
+                })
         }));
         match tried {
             Ok(Ok(result)) => {

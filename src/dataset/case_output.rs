@@ -2,10 +2,11 @@
 
 use crate::config::{Config, OutputFormat};
 use crate::displace::{apply_pose, draw_poses};
-use crate::export::{CaseRecord, FragmentRecord, glb_bytes, point_cloud_ply, sample_points};
+use crate::export::{
+    CaseRecord, FragmentRecord, fragment_bytes, fragment_file_name, point_cloud_ply, sample_points,
+};
 use crate::mesh::Label;
 use crate::mesh::Mesh;
-use crate::mesh::io::{Format, mesh_bytes, ply_bytes};
 use crate::pattern::pattern_svg;
 use rand::SeedableRng;
 use std::collections::{BTreeMap, BTreeSet};
@@ -51,6 +52,7 @@ pub(crate) fn case_files(
         centre_share: None,
         quality: None,
         perturbation_mm: None,
+        roughness_seed: None,
         pattern_params: Vec::new(),
         intact_volume_mm3: pb.prepared.intact_volume(),
         pattern_path: String::new(),
@@ -59,7 +61,14 @@ pub(crate) fn case_files(
         input_hash: inputs.input_hash.clone(),
         tool_version: version.into(),
     };
-    if let Some((pattern, placement, share, fr)) = &o.result {
+    if let Some(CaseResult {
+        pattern,
+        placement,
+        share,
+        roughness_seed,
+        fractured: fr,
+    }) = &o.result
+    {
         rec.ao_code = format!("{}{}", bone.meta.kind.ao_segment(), pattern.ao_type.code());
         rec.zone = crate::pattern::Zone::of_position(*share)
             .map_or("", |z| z.name())
@@ -68,6 +77,7 @@ pub(crate) fn case_files(
         rec.centre_share = Some(*share);
         rec.quality = Some(fr.quality);
         rec.perturbation_mm = Some(fr.perturbation_amplitude_mm);
+        rec.roughness_seed = Some(*roughness_seed);
         rec.pattern_params = pattern.params.clone();
         rec.pattern_path = format!("{rel}/pattern.json");
         let json =
@@ -94,31 +104,18 @@ pub(crate) fn case_files(
         } else {
             Vec::new()
         };
-        let encode = |mesh: &Mesh,
-                      fmt: OutputFormat,
-                      what: String,
-                      file: &str|
-         -> Result<Vec<u8>, RunError> {
-            Ok(match fmt.mesh_format() {
-                Some(Format::Ply) => ply_bytes(
-                    mesh,
-                    &[
-                        format!("bonefrac {version} case {} {what}", inputs.case_id),
-                        "face label: 1 outer cortex, 2 canal, 3 fracture surface".into(),
-                    ],
-                ),
-                Some(other) => mesh_bytes(mesh, other),
-                None => glb_bytes(mesh, &format!("case_{:06} {what}", inputs.case_id))
-                    .map_err(|e| werr(&path_of(file), e))?,
-            })
+        // The encoding `bonefrac fracture --case-id N` shares (crate::export::fragment_bytes).
+        let encode = |mesh: &Mesh, fmt: OutputFormat, what: &str, file: &str| {
+            fragment_bytes(mesh, fmt, Some(inputs.case_id), what)
+                .map_err(|e| werr(&path_of(file), e))
         };
         for (k, frag) in fr.fragments.iter().enumerate() {
             let stem = format!("{:02}_{}", frag.region, frag.role.name());
             let what = format!("fragment {} {}", frag.region, frag.role.name());
             let mut names = Vec::new();
             for &fmt in &cfg.output.formats {
-                let file = format!("fragment_{stem}.{}", fmt.extension());
-                let bytes = encode(&frag.mesh, fmt, what.clone(), &file)?;
+                let file = fragment_file_name(frag.region, &frag.role.name(), fmt);
+                let bytes = encode(&frag.mesh, fmt, &what, &file)?;
                 names.push(format!("{rel}/{file}"));
                 files.push((file, bytes));
             }
@@ -133,7 +130,7 @@ pub(crate) fn case_files(
                 };
                 for &fmt in formats {
                     let file = format!("fragment_{stem}.displaced.{}", fmt.extension());
-                    let bytes = encode(&moved, fmt, format!("{what} displaced"), &file)?;
+                    let bytes = encode(&moved, fmt, &format!("{what} displaced"), &file)?;
                     displaced_files.push(format!("{rel}/{file}"));
                     files.push((file, bytes));
                 }

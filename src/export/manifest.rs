@@ -47,6 +47,12 @@ pub struct CaseRecord {
     pub quality: Option<Quality>,
     /// Roughness amplitude drawn, mm.
     pub perturbation_mm: Option<f64>,
+    /// Seed of the fracture-surface roughness field (the fracture engine's
+    /// `seed`, `bonefrac fracture --seed`), when the case succeeded: with the
+    /// pattern, the bone, `centre_share`, `placement.phi0` and the config's
+    /// `[fracture]` options it gives the case's fragments again, bit for bit.
+    #[serde(default)]
+    pub roughness_seed: Option<u64>,
     /// Pattern sampling parameters (name, value; units in the name).
     pub pattern_params: Vec<(String, f64)>,
     /// Intact bone volume, mm³.
@@ -214,8 +220,10 @@ pub fn cases_frame(
         "centre_v_mm" => f(&|r| nan(r.placement.map(|p| p.v_center))),
         "centre_share" => f(&|r| nan(r.centre_share)),
         "rotation_deg" => f(&|r| nan(r.placement.map(|p| p.phi0.to_degrees()))),
+        "rotation_rad" => f(&|r| nan(r.placement.map(|p| p.phi0))),
         "radius_mm" => f(&|r| nan(r.placement.map(|p| p.radius))),
         "perturbation_mm" => f(&|r| nan(r.perturbation_mm)),
+        "roughness_seed" => records.iter().map(|r| r.roughness_seed).collect::<Vec<Option<u64>>>(),
         "pattern_params" => pattern_params,
         "fragments" => u(&|r| r.fragments.len() as u32),
         "attempts" => u(&|r| r.attempts),

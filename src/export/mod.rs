@@ -2,10 +2,12 @@
 //! Parquet manifests (`cases.parquet`, `fragments.parquet`, `timings.parquet`)
 //! written with polars.
 
+mod fragment;
 mod glb;
 mod manifest;
 mod points;
 
+pub use fragment::{fragment_bytes, fragment_file_name};
 pub use glb::{GlbError, glb_bytes};
 pub use manifest::{
     CaseRecord, CaseTimings, FragmentRecord, ManifestError, RunColumns, cases_frame,
