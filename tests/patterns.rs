@@ -768,7 +768,7 @@ fn patterns_sample_reproduces_the_dataset_cases() {
     std::fs::write(
         &cfg,
         format!(
-            "[dataset]\nname = \"b2\"\ncases = {cases}\nseed = {seed}\n\n[bone]\nkind = \"femur\"\ntarget_triangles = 16000\n\n[patterns]\ntypes = [\"B2\"]\n\n[output]\nformats = [\"ply\"]\n"
+            "[dataset]\nname = \"b2\"\ncases = {cases}\nseed = {seed}\n\n[[bones]]\nspec = \"femur:tris=16000\"\n\n[patterns]\ntypes = [\"B2\"]\n\n[output]\nformats = [\"ply\"]\n"
         ),
     )
     .unwrap();
