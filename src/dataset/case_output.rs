@@ -2,29 +2,35 @@
 
 use crate::config::{Config, OutputFormat};
 use crate::displace::{apply_pose, draw_poses};
-use crate::export::{CaseRecord, FragmentRecord, glb_bytes, point_cloud_ply, sample_points};
+use crate::export::{
+    CaseRecord, FragmentRecord, fragment_bytes, fragment_file_name, point_cloud_ply, sample_points,
+};
 use crate::mesh::Label;
 use crate::mesh::Mesh;
-use crate::mesh::io::{Format, mesh_bytes, ply_bytes};
 use crate::pattern::pattern_svg;
 use rand::SeedableRng;
 use std::collections::{BTreeMap, BTreeSet};
+use std::path::Path;
 
-use super::{case::*, plan::*};
+use super::{RunError, case::*, plan::*, werr};
 use crate::seeds::case_seed;
 use crate::seeds::{DISPLACE_STREAM, POINTS_STREAM};
 
-/// The files of a case (name within the case folder, bytes), `case.json` among them, and its record.
+/// The files of a case (name within the case folder, bytes), `case.json`
+/// among them, and its record. An encoding failure is an error naming the
+/// file (under the dataset folder `root`), never an empty file.
 pub(crate) fn case_files(
+    root: &Path,
     cfg: &Config,
     plan: &Plan,
     inputs: &CaseInputs,
     o: &CaseOutcome,
-) -> (CaseRecord, Vec<(String, Vec<u8>)>) {
+) -> Result<(CaseRecord, Vec<(String, Vec<u8>)>), RunError> {
     let version = env!("CARGO_PKG_VERSION");
     let pb = &plan.bones[inputs.bone];
     let bone = pb.bone();
     let rel = format!("cases/case_{:06}", inputs.case_id);
+    let path_of = |file: &str| root.join(&rel).join(file);
     let mut files: Vec<(String, Vec<u8>)> = Vec::new();
     let mut rec = CaseRecord {
         case_id: inputs.case_id,
@@ -46,6 +52,7 @@ pub(crate) fn case_files(
         centre_share: None,
         quality: None,
         perturbation_mm: None,
+        roughness_seed: None,
         pattern_params: Vec::new(),
         intact_volume_mm3: pb.prepared.intact_volume(),
         pattern_path: String::new(),
@@ -54,7 +61,14 @@ pub(crate) fn case_files(
         input_hash: inputs.input_hash.clone(),
         tool_version: version.into(),
     };
-    if let Some((pattern, placement, share, fr)) = &o.result {
+    if let Some(CaseResult {
+        pattern,
+        placement,
+        share,
+        roughness_seed,
+        fractured: fr,
+    }) = &o.result
+    {
         rec.ao_code = format!("{}{}", bone.meta.kind.ao_segment(), pattern.ao_type.code());
         rec.zone = crate::pattern::Zone::of_position(*share)
             .map_or("", |z| z.name())
@@ -63,12 +77,12 @@ pub(crate) fn case_files(
         rec.centre_share = Some(*share);
         rec.quality = Some(fr.quality);
         rec.perturbation_mm = Some(fr.perturbation_amplitude_mm);
+        rec.roughness_seed = Some(*roughness_seed);
         rec.pattern_params = pattern.params.clone();
         rec.pattern_path = format!("{rel}/pattern.json");
-        files.push((
-            "pattern.json".into(),
-            serde_json::to_vec_pretty(pattern).unwrap_or_default(),
-        ));
+        let json =
+            serde_json::to_vec_pretty(pattern).map_err(|e| werr(&path_of("pattern.json"), e))?;
+        files.push(("pattern.json".into(), json));
         files.push((
             "pattern.svg".into(),
             pattern_svg(pattern, placement.radius).into_bytes(),
@@ -90,26 +104,18 @@ pub(crate) fn case_files(
         } else {
             Vec::new()
         };
-        let encode = |mesh: &Mesh, fmt: OutputFormat, what: String| -> Vec<u8> {
-            match fmt.mesh_format() {
-                Some(Format::Ply) => ply_bytes(
-                    mesh,
-                    &[
-                        format!("bonefrac {version} case {} {what}", inputs.case_id),
-                        "face label: 1 outer cortex, 2 canal, 3 fracture surface".into(),
-                    ],
-                ),
-                Some(other) => mesh_bytes(mesh, other),
-                None => glb_bytes(mesh, &format!("case_{:06} {what}", inputs.case_id)),
-            }
+        // The encoding `bonefrac fracture --case-id N` shares (crate::export::fragment_bytes).
+        let encode = |mesh: &Mesh, fmt: OutputFormat, what: &str, file: &str| {
+            fragment_bytes(mesh, fmt, Some(inputs.case_id), what)
+                .map_err(|e| werr(&path_of(file), e))
         };
         for (k, frag) in fr.fragments.iter().enumerate() {
             let stem = format!("{:02}_{}", frag.region, frag.role.name());
             let what = format!("fragment {} {}", frag.region, frag.role.name());
             let mut names = Vec::new();
             for &fmt in &cfg.output.formats {
-                let file = format!("fragment_{stem}.{}", fmt.extension());
-                let bytes = encode(&frag.mesh, fmt, what.clone());
+                let file = fragment_file_name(frag.region, &frag.role.name(), fmt);
+                let bytes = encode(&frag.mesh, fmt, &what, &file)?;
                 names.push(format!("{rel}/{file}"));
                 files.push((file, bytes));
             }
@@ -124,7 +130,7 @@ pub(crate) fn case_files(
                 };
                 for &fmt in formats {
                     let file = format!("fragment_{stem}.displaced.{}", fmt.extension());
-                    let bytes = encode(&moved, fmt, format!("{what} displaced"));
+                    let bytes = encode(&moved, fmt, &format!("{what} displaced"), &file)?;
                     displaced_files.push(format!("{rel}/{file}"));
                     files.push((file, bytes));
                 }
@@ -180,11 +186,9 @@ pub(crate) fn case_files(
             });
         }
     }
-    files.push((
-        "case.json".into(),
-        serde_json::to_vec_pretty(&rec).unwrap_or_default(),
-    ));
-    (rec, files)
+    let json = serde_json::to_vec_pretty(&rec).map_err(|e| werr(&path_of("case.json"), e))?;
+    files.push(("case.json".into(), json));
+    Ok((rec, files))
 }
 
 pub(crate) fn case_name(case_id: u32) -> String {

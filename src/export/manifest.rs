@@ -47,6 +47,12 @@ pub struct CaseRecord {
     pub quality: Option<Quality>,
     /// Roughness amplitude drawn, mm.
     pub perturbation_mm: Option<f64>,
+    /// Seed of the fracture-surface roughness field (the fracture engine's
+    /// `seed`, `bonefrac fracture --seed`), when the case succeeded: with the
+    /// pattern, the bone, `centre_share`, `placement.phi0` and the config's
+    /// `[fracture]` options it gives the case's fragments again, bit for bit.
+    #[serde(default)]
+    pub roughness_seed: Option<u64>,
     /// Pattern sampling parameters (name, value; units in the name).
     pub pattern_params: Vec<(String, f64)>,
     /// Intact bone volume, mm³.
@@ -116,6 +122,23 @@ pub struct RunColumns {
     pub intact: bool,
 }
 
+/// A manifest could not be built or written.
+#[derive(Debug, thiserror::Error)]
+pub enum ManifestError {
+    /// Building the table or writing the Parquet file.
+    #[error(transparent)]
+    Polars(#[from] PolarsError),
+    /// A case's `pattern_params` could not be encoded as JSON.
+    #[error("case {case_id}: encoding pattern_params as JSON")]
+    PatternParams {
+        /// The case.
+        case_id: u32,
+        /// Why.
+        #[source]
+        source: serde_json::Error,
+    },
+}
+
 /// Wall-clock times of one case (`timings.parquet`).
 #[derive(Clone, Debug, Default, Serialize, Deserialize, PartialEq)]
 pub struct CaseTimings {
@@ -153,7 +176,18 @@ pub(crate) fn cases_frame(
     records: &[CaseRecord],
     splits: &[String],
     run: &RunColumns,
-) -> PolarsResult<DataFrame> {
+) -> Result<DataFrame, ManifestError> {
+    let pattern_params = records
+        .iter()
+        .map(|r| {
+            serde_json::to_string(&r.pattern_params).map_err(|source| {
+                ManifestError::PatternParams {
+                    case_id: r.case_id,
+                    source,
+                }
+            })
+        })
+        .collect::<Result<Vec<String>, _>>()?;
     let s = |f: &dyn Fn(&CaseRecord) -> String| records.iter().map(f).collect::<Vec<String>>();
     let f = |g: &dyn Fn(&CaseRecord) -> f64| records.iter().map(g).collect::<Vec<f64>>();
     let u = |g: &dyn Fn(&CaseRecord) -> u32| records.iter().map(g).collect::<Vec<u32>>();
@@ -186,9 +220,11 @@ pub(crate) fn cases_frame(
         "centre_v_mm" => f(&|r| nan(r.placement.map(|p| p.v_center))),
         "centre_share" => f(&|r| nan(r.centre_share)),
         "rotation_deg" => f(&|r| nan(r.placement.map(|p| p.phi0.to_degrees()))),
+        "rotation_rad" => f(&|r| nan(r.placement.map(|p| p.phi0))),
         "radius_mm" => f(&|r| nan(r.placement.map(|p| p.radius))),
         "perturbation_mm" => f(&|r| nan(r.perturbation_mm)),
-        "pattern_params" => s(&|r| serde_json::to_string(&r.pattern_params).unwrap_or_default()),
+        "roughness_seed" => records.iter().map(|r| r.roughness_seed).collect::<Vec<Option<u64>>>(),
+        "pattern_params" => pattern_params,
         "fragments" => u(&|r| r.fragments.len() as u32),
         "attempts" => u(&|r| r.attempts),
         "rejections" => u(&|r| r.rejections.len() as u32),
@@ -308,8 +344,12 @@ pub fn write_cases_parquet(
     run: &RunColumns,
     path: &Path,
     fsync: bool,
-) -> PolarsResult<()> {
-    write_df(&mut cases_frame(records, splits, run)?, path, fsync)
+) -> Result<(), ManifestError> {
+    Ok(write_df(
+        &mut cases_frame(records, splits, run)?,
+        path,
+        fsync,
+    )?)
 }
 
 /// Write `fragments.parquet` atomically (as [`write_cases_parquet`]).

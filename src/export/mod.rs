@@ -2,13 +2,15 @@
 //! Parquet manifests (`cases.parquet`, `fragments.parquet`, `timings.parquet`)
 //! written with polars.
 
+mod fragment;
 mod glb;
 mod manifest;
 mod points;
 
-pub use glb::glb_bytes;
+pub use fragment::{fragment_bytes, fragment_file_name};
+pub use glb::{GlbError, glb_bytes};
 pub use manifest::{
-    CaseRecord, CaseTimings, FragmentRecord, RunColumns, read_parquet_rows, write_cases_parquet,
-    write_fragments_parquet, write_timings_parquet,
+    CaseRecord, CaseTimings, FragmentRecord, ManifestError, RunColumns, read_parquet_rows,
+    write_cases_parquet, write_fragments_parquet, write_timings_parquet,
 };
 pub use points::{PointCloud, point_cloud_ply, sample_points};
