@@ -3,7 +3,7 @@
 use super::journal::{FileEntry, JournalEntry, file_entry, read_journal};
 use crate::config::Config;
 use crate::export::RunColumns;
-use crate::fsutil::{lock_dir, write_if_changed};
+use crate::fsutil::write_if_changed;
 use rayon::prelude::*;
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -46,14 +46,7 @@ pub fn merge(
         rules_hash: info.rules_hash.clone(),
         intact: cfg.output.intact,
     };
-    std::fs::create_dir_all(out.join("cases")).map_err(|e| werr(out, e))?;
-    let _lock = lock_dir(out).map_err(|e| {
-        if e.kind() == std::io::ErrorKind::WouldBlock {
-            RunError::Locked(out.to_path_buf())
-        } else {
-            werr(out, e)
-        }
-    })?;
+    let _lock = open_output(out)?;
     if let Ok(existing) = std::fs::read_to_string(out.join("dataset.json"))
         && existing != info_text
     {

@@ -3,7 +3,7 @@
 use super::journal::{JournalEntry, JournalWriter, read_journal, write_journal};
 use crate::bone::Bone;
 use crate::config::Config;
-use crate::fsutil::{lock_dir, write_atomic_sync, write_if_changed};
+use crate::fsutil::{write_atomic_sync, write_if_changed};
 use crate::mesh::io::ply_bytes;
 use rayon::prelude::*;
 use std::collections::{BTreeMap, BTreeSet};
@@ -32,14 +32,7 @@ pub fn generate(
         let plan = Plan::new(cfg)?;
         return check(cfg, &plan, out, &ids, opts, progress, t0);
     }
-    std::fs::create_dir_all(out.join("cases")).map_err(|e| werr(out, e))?;
-    let _lock = lock_dir(out).map_err(|e| {
-        if e.kind() == std::io::ErrorKind::WouldBlock {
-            RunError::Locked(out.to_path_buf())
-        } else {
-            werr(out, e)
-        }
-    })?;
+    let _lock = open_output(out)?;
     let plan = Plan::new(cfg)?;
     let keep: BTreeSet<u32> = ids.iter().copied().collect();
     clean_cases_dir(out, &keep)?;
