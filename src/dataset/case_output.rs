@@ -140,27 +140,9 @@ pub(crate) fn case_files(
             }
             let mut points_path = String::new();
             if cfg.output.points_per_fragment > 0 {
-                let mut rng = rand_pcg::Pcg64::seed_from_u64(case_seed(
-                    inputs.seed,
-                    POINTS_STREAM - frag.region as u64,
-                ));
-                let cloud = sample_points(
-                    &frag.mesh,
-                    cfg.output.points_per_fragment as usize,
-                    &mut rng,
-                );
-                let file = format!("points_{stem}.ply");
-                files.push((
-                    file.clone(),
-                    point_cloud_ply(
-                        &cloud,
-                        &[
-                            format!("bonefrac {version} case {} fragment {} {} points", inputs.case_id, frag.region, frag.role.name()),
-                            "normal: outward face normal; label: 1 outer cortex, 2 canal, 3 fracture surface".into(),
-                        ],
-                    ),
-                ));
+                let (file, bytes) = points_file(cfg, inputs, frag, &stem);
                 points_path = format!("{rel}/{file}");
+                files.push((file, bytes));
             }
             let (lo, hi) = frag.mesh.bounding_box().unwrap_or_default();
             rec.fragments.push(FragmentRecord {
@@ -193,4 +175,36 @@ pub(crate) fn case_files(
 
 pub(crate) fn case_name(case_id: u32) -> String {
     format!("case_{case_id:06}")
+}
+
+/// The point cloud of one fragment (`output.points_per_fragment`): its file
+/// name and bytes, drawn from the fragment's own stream of the case seed.
+fn points_file(
+    cfg: &Config,
+    inputs: &CaseInputs,
+    frag: &crate::fracture::Fragment,
+    stem: &str,
+) -> (String, Vec<u8>) {
+    let version = env!("CARGO_PKG_VERSION");
+    let mut rng =
+        rand_pcg::Pcg64::seed_from_u64(case_seed(inputs.seed, POINTS_STREAM - frag.region as u64));
+    let cloud = sample_points(
+        &frag.mesh,
+        cfg.output.points_per_fragment as usize,
+        &mut rng,
+    );
+    let bytes = point_cloud_ply(
+        &cloud,
+        &[
+            format!(
+                "bonefrac {version} case {} fragment {} {} points",
+                inputs.case_id,
+                frag.region,
+                frag.role.name()
+            ),
+            "normal: outward face normal; label: 1 outer cortex, 2 canal, 3 fracture surface"
+                .into(),
+        ],
+    );
+    (format!("points_{stem}.ply"), bytes)
 }
