@@ -28,6 +28,26 @@ impl Default for CanalOptions {
     }
 }
 
+/// Cortical thickness t = R − the canal radius at `v` (mm), from a canal's
+/// `(v, radius)` rings (sorted by v, the body only): inside the canal's body
+/// `[v0, v1]` the ring at or after `v`, 0 outside it (and never below 0). The
+/// one thickness profile of procedural and imported bones.
+pub(crate) fn wall_thickness(
+    canal_radius: &[(f64, f64)],
+    body: [f64; 2],
+    v: f64,
+    radius: f64,
+) -> f64 {
+    if v >= body[0] && v <= body[1] {
+        let k = canal_radius
+            .partition_point(|x| x.0 < v)
+            .min(canal_radius.len() - 1);
+        (radius - canal_radius[k].1).max(0.0)
+    } else {
+        0.0
+    }
+}
+
 /// A synthesised canal.
 #[derive(Clone, Debug)]
 pub struct Canal {

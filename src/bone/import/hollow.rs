@@ -5,6 +5,7 @@ use super::shaft::{Rings, Shaft};
 use super::{ImportError, shaft_error};
 use crate::bone::canal::{
     CanalError, CanalOptions, OuterIndex, WALL_SEARCH_MM, build_canal, enforce_wall, thinnest_wall,
+    wall_thickness,
 };
 use crate::bone::{BoneKind, Centerline, ProfileSample};
 use crate::mesh::Mesh;
@@ -164,14 +165,7 @@ pub(super) fn profile(h: &Hollow) -> Vec<ProfileSample> {
     let mut profile = Vec::with_capacity(vs.len());
     for (i, &v) in vs.iter().enumerate() {
         let radius = grid[i].iter().sum::<f64>() / n_seg as f64;
-        let thickness = if v >= body[0] && v <= body[1] {
-            let k = radius_of_canal
-                .partition_point(|x| x.0 < v)
-                .min(radius_of_canal.len() - 1);
-            (radius - radius_of_canal[k].1).max(0.0)
-        } else {
-            0.0
-        };
+        let thickness = wall_thickness(radius_of_canal, body, v, radius);
         profile.push(ProfileSample {
             v,
             radius,

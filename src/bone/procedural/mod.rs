@@ -25,6 +25,7 @@ mod shapes;
 use super::anthropometry::{self, Dimensions};
 use super::canal::{
     CanalOptions, OuterIndex, WALL_SEARCH_MM, build_canal, enforce_wall, thinnest_wall,
+    wall_thickness,
 };
 use super::sweep::{Ring, round_segments, sweep};
 use super::{Bone, BoneKind, BoneMeta, Centerline, ProfileSample, Sex, Side};
@@ -552,15 +553,7 @@ fn profile(placed: &Placed, canal: &CanalPart) -> Vec<ProfileSample> {
         } else {
             0.0
         };
-        let thickness = if v >= body[0] && v <= body[1] {
-            let k = canal
-                .radius
-                .partition_point(|x| x.0 < v)
-                .min(canal.radius.len() - 1);
-            (radius - canal.radius[k].1).max(0.0)
-        } else {
-            0.0
-        };
+        let thickness = wall_thickness(&canal.radius, body, v, radius);
         profile.push(ProfileSample {
             v,
             radius,
