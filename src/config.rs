@@ -232,6 +232,18 @@ impl OutputFormat {
         }
     }
 
+    /// The format of a file extension (`ply`, `obj`, `stl`, `glb`).
+    pub fn from_extension(ext: &str) -> Option<OutputFormat> {
+        [
+            OutputFormat::Ply,
+            OutputFormat::Obj,
+            OutputFormat::Stl,
+            OutputFormat::Glb,
+        ]
+        .into_iter()
+        .find(|f| f.extension() == ext)
+    }
+
     /// The [`Format`] of the mesh writers, `None` for GLB (written by [`crate::export::glb_bytes`]).
     pub fn mesh_format(self) -> Option<Format> {
         match self {
@@ -304,9 +316,15 @@ pub struct OutputConfig {
     /// Points sampled per fragment (area-weighted, with normals and labels,
     /// written as `points_NN_<role>.ply`); 0 = no point clouds. Default value: 0.
     pub points_per_fragment: u32,
-    /// Also write the fracture-assembly layout (`assembly/<case>/piece_i.<ext>`
-    /// in assembled pose, `assembly/{train,val,test}.txt`). Default value: false.
-    pub assembly: bool,
+    /// Points sampled per case over the whole assembled bone (`points_object.ply`):
+    /// split between the fragments by area with at least 30 each, as Jigsaw
+    /// samples an object; 0 = none. Default value: 0.
+    pub points_per_object: u32,
+    /// The Breaking Bad layout the reassembly benchmarks read
+    /// (`assembly/<subset>/<bone>/<bone_id>/fractured_<case>/piece_KK.<ext>`);
+    /// `assembly = true` is short for `[output.assembly] enabled = true`.
+    /// Default value: disabled.
+    pub assembly: AssemblyConfig,
     /// Displaced fragments with ground-truth poses. Default value: disabled.
     pub displacement: DisplacementConfig,
     /// Flush every file and folder of a case to the disk (fsync) before the
@@ -324,10 +342,125 @@ impl Default for OutputConfig {
             formats: vec![OutputFormat::Ply],
             intact: false,
             points_per_fragment: 0,
-            assembly: false,
+            points_per_object: 0,
+            assembly: AssemblyConfig::default(),
             displacement: DisplacementConfig::default(),
             fsync: false,
         }
+    }
+}
+
+/// Coordinates of the assembly layout's pieces.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AssemblyScale {
+    /// Millimetres, the case folder's frame (the pieces are hard links to the fragments).
+    Mm,
+    /// The assembled bone's bounding box centred on the origin and scaled so its
+    /// longest side is 1: `x_unit = scale · x_mm + offset` (both in the manifests).
+    Unit,
+}
+
+/// Which benchmarks' split lists the assembly layout carries beside the
+/// Breaking Bad lists (`<subset>.{train,val,test}.txt`, always written).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AssemblyFlavour {
+    /// multi_part_assembly, Jigsaw, PuzzleFusion++, DiffAssemble: the object lists only.
+    BreakingBad,
+    /// GARF's `scripts/process_breakingbad.py`: also `data_split/<subset>.{train,val}.txt`; PLY pieces.
+    Garf,
+    /// Rectified Point Flow's folder format: also `data_split/{train,val,test}.txt`
+    /// listing samples; PLY pieces.
+    Rpf,
+}
+
+impl AssemblyFlavour {
+    /// The name in configs.
+    pub fn name(self) -> &'static str {
+        match self {
+            AssemblyFlavour::BreakingBad => "breaking_bad",
+            AssemblyFlavour::Garf => "garf",
+            AssemblyFlavour::Rpf => "rpf",
+        }
+    }
+}
+
+/// `[output.assembly]`: the Breaking Bad tree of the reassembly benchmarks.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct AssemblyConfig {
+    /// Write the layout. Default value: false.
+    pub enabled: bool,
+    /// The subset name: the tree's first folder and the split files' prefix
+    /// (letters, digits, `_`, `-`). Default value: "bonefrac".
+    pub subset: String,
+    /// `mm` (hard links to the fragments) or `unit` (the bone's bounding box
+    /// to a unit box, centred). Default value: mm.
+    pub scale: AssemblyScale,
+    /// `breaking_bad`, `garf` or `rpf`. Default value: breaking_bad.
+    pub flavour: AssemblyFlavour,
+}
+
+impl Default for AssemblyConfig {
+    fn default() -> Self {
+        AssemblyConfig {
+            enabled: false,
+            subset: "bonefrac".into(),
+            scale: AssemblyScale::Mm,
+            flavour: AssemblyFlavour::BreakingBad,
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for AssemblyConfig {
+    /// A table, or a bool (`assembly = true`: enabled with every default).
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        #[derive(Deserialize)]
+        #[serde(deny_unknown_fields, default)]
+        struct Table {
+            enabled: bool,
+            subset: String,
+            scale: AssemblyScale,
+            flavour: AssemblyFlavour,
+        }
+        impl Default for Table {
+            fn default() -> Self {
+                let a = AssemblyConfig::default();
+                Table {
+                    enabled: a.enabled,
+                    subset: a.subset,
+                    scale: a.scale,
+                    flavour: a.flavour,
+                }
+            }
+        }
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = AssemblyConfig;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("true, false or a table (enabled, subset, scale, flavour)")
+            }
+            fn visit_bool<E: serde::de::Error>(self, b: bool) -> Result<AssemblyConfig, E> {
+                Ok(AssemblyConfig {
+                    enabled: b,
+                    ..AssemblyConfig::default()
+                })
+            }
+            fn visit_map<M: serde::de::MapAccess<'de>>(
+                self,
+                m: M,
+            ) -> Result<AssemblyConfig, M::Error> {
+                let t = Table::deserialize(serde::de::value::MapAccessDeserializer::new(m))?;
+                Ok(AssemblyConfig {
+                    enabled: t.enabled,
+                    subset: t.subset,
+                    scale: t.scale,
+                    flavour: t.flavour,
+                })
+            }
+        }
+        d.deserialize_any(V)
     }
 }
 
@@ -596,6 +729,36 @@ impl Config {
             return Err(bad(
                 "output.displacement.minor_scale",
                 format!("{} must be within [0, 1]", d.minor_scale),
+            ));
+        }
+        let a = &self.output.assembly;
+        if a.subset.is_empty()
+            || !a
+                .subset
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+        {
+            return Err(bad(
+                "output.assembly.subset",
+                format!("'{}': use letters, digits, '_' or '-'", a.subset),
+            ));
+        }
+        if a.enabled
+            && a.flavour != AssemblyFlavour::BreakingBad
+            && !self.output.formats.contains(&OutputFormat::Ply)
+        {
+            return Err(bad(
+                "output.assembly.flavour",
+                format!(
+                    "{} reads PLY pieces: add \"ply\" to output.formats",
+                    a.flavour.name()
+                ),
+            ));
+        }
+        if self.output.points_per_object > 10_000_000 {
+            return Err(bad(
+                "output.points_per_object",
+                "must be at most 10,000,000".into(),
             ));
         }
         if self.output.points_per_fragment > 10_000_000 {

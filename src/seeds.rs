@@ -32,6 +32,8 @@ pub(crate) const CHOICE_STREAM: u64 = u64::MAX;
 pub(crate) const SPLIT_STREAM: u64 = u64::MAX - 1;
 /// Stream index of the fragment displacements (`output.displacement`).
 pub(crate) const DISPLACE_STREAM: u64 = u64::MAX - 2;
+/// Stream index of a case's object point cloud (`output.points_per_object`).
+pub(crate) const OBJECT_POINTS_STREAM: u64 = u64::MAX - 3;
 /// Stream indices of the point clouds count down from here, one per fragment.
 pub(crate) const POINTS_STREAM: u64 = u64::MAX - 16;
 

@@ -185,8 +185,8 @@ fn threads_do_not_change_a_byte() {
             .any(|k| k.starts_with("cases/case_000000/points_00_")),
         "no point cloud"
     );
-    assert!(files.contains_key("assembly/case_000000/piece_0.ply"));
-    assert!(files.contains_key("assembly/train.txt"));
+    assert!(files.contains_key("assembly/bonefrac/femur/femur_m_r_mean/fractured_0/piece_00.ply"));
+    assert!(files.contains_key("assembly/bonefrac.train.txt"));
     assert!(files.contains_key("splits/train.txt"));
 }
 
@@ -562,7 +562,10 @@ fn a_config_change_regenerates_only_what_it_affects() {
         summary(&generate(&cfg_splits, &out, &["--resume"]))["generated"],
         0
     );
-    assert!(out.join("assembly/case_000003/piece_1.ply").is_file());
+    assert!(
+        out.join("assembly/bonefrac/femur/femur_m_r_mean/fractured_3/piece_01.ply")
+            .is_file()
+    );
     // A change of what the cases depend on regenerates them all.
     let cfg_rough = write_config(
         &d,
@@ -694,6 +697,7 @@ fn record(case_id: u32, ao_type: &str, bone_id: &str, ok: bool) -> CaseRecord {
         intact_volume_mm3: 1.0,
         pattern_path: String::new(),
         fragments: Vec::new(),
+        points_path: String::new(),
         displacement: None,
         input_hash: String::new(),
         tool_version: String::new(),
@@ -999,4 +1003,131 @@ fn removed_keys_say_what_replaced_them() {
             .to_string();
         assert!(e.contains(at) && e.contains(says), "{text}: {e}");
     }
+}
+
+#[test]
+fn assembly_config_takes_a_bool_or_a_table() {
+    let base = "[dataset]\nname = \"x\"\n[output]\n";
+    let cfg = Config::parse(&format!("{base}assembly = true\n"), Path::new("a.toml")).unwrap();
+    assert!(cfg.output.assembly.enabled);
+    assert_eq!(cfg.output.assembly.subset, "bonefrac");
+    let t = format!(
+        "{base}formats = [\"ply\"]\n[output.assembly]\nenabled = true\nsubset = \"bones\"\nscale = \"unit\"\nflavour = \"rpf\"\n"
+    );
+    let cfg = Config::parse(&t, Path::new("a.toml")).unwrap();
+    assert_eq!(
+        cfg.output.assembly.scale,
+        bonefrac::config::AssemblyScale::Unit
+    );
+    // The canonical text (config.toml) reads back to the same config.
+    let canon = bonefrac::dataset::canonical_config(&cfg).unwrap();
+    assert_eq!(Config::parse(&canon, Path::new("canon.toml")).unwrap(), cfg);
+    // A typo in the table names its line.
+    let e = Config::parse(
+        &format!("{base}[output.assembly]\nenabled = true\nscael = \"unit\"\n"),
+        Path::new("a.toml"),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.starts_with("a.toml:6:") && e.contains("scael"), "{e}");
+    let e = Config::parse(
+        &format!(
+            "{base}formats = [\"obj\"]\n[output.assembly]\nenabled = true\nflavour = \"garf\"\n"
+        ),
+        Path::new("a.toml"),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("output.assembly.flavour") && e.contains("ply"),
+        "{e}"
+    );
+    let e = Config::parse(
+        &format!("{base}[output.assembly]\nsubset = \"a/b\"\n"),
+        Path::new("a.toml"),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("output.assembly.subset"), "{e}");
+}
+
+/// The unit box: every piece vertex is `scale · x_mm + offset` of the case
+/// folder's fragment, the case spans a centred unit box; going back to `mm`
+/// turns the pieces into hard links and leaves no stale sample folder.
+#[test]
+fn assembly_pieces_in_the_unit_box_and_back() {
+    use bonefrac::mesh::io::read_mesh;
+    let d = scratch("assembly_unit");
+    let cfg = write_config(
+        &d,
+        3,
+        "points_per_object = 200\n[output.assembly]\nenabled = true\nscale = \"unit\"\n",
+    );
+    let out = d.join("out");
+    generate(&cfg, &out, &[]);
+    let cases = read_parquet_rows(&out.join("cases.parquet")).unwrap();
+    let col = |name: &str| cases.column(name).unwrap().f64().unwrap().get(0).unwrap();
+    let (s, off) = (
+        col("assembly_scale"),
+        glam::DVec3::new(
+            col("assembly_offset_x"),
+            col("assembly_offset_y"),
+            col("assembly_offset_z"),
+        ),
+    );
+    let sample = cases
+        .column("assembly_path")
+        .unwrap()
+        .str()
+        .unwrap()
+        .get(0)
+        .unwrap()
+        .to_string();
+    assert_eq!(sample, "assembly/bonefrac/femur/femur_m_r_mean/fractured_0");
+    let rec: CaseRecord =
+        serde_json::from_slice(&std::fs::read(out.join("cases/case_000000/case.json")).unwrap())
+            .unwrap();
+    let (mut lo, mut hi) = (glam::DVec3::INFINITY, glam::DVec3::NEG_INFINITY);
+    for (k, f) in rec.fragments.iter().enumerate() {
+        let piece = read_mesh(&out.join(&sample).join(format!("piece_{k:02}.ply"))).unwrap();
+        let frag = read_mesh(&out.join(&f.files[0])).unwrap();
+        assert_eq!(piece.triangles, frag.triangles);
+        assert_eq!(piece.labels, frag.labels);
+        for (p, q) in piece.positions.iter().zip(&frag.positions) {
+            assert!((*p - (*q * s + off)).length() < 1e-6, "{p} vs {q}");
+        }
+        let (a, b) = piece.bounding_box().unwrap();
+        (lo, hi) = (lo.min(a), hi.max(b));
+    }
+    assert!((hi - lo).max_element() - 1.0 < 1e-6 && (hi - lo).max_element() > 1.0 - 1e-6);
+    assert!((lo + hi).abs().max_element() < 1e-6, "{lo} {hi}");
+    // The object cloud: max(200, 30 per fragment) points, every one with its fragment.
+    let pts = std::fs::read(out.join("cases/case_000000/points_object.ply")).unwrap();
+    let head = String::from_utf8_lossy(&pts[..700]).to_string();
+    let n = 200.max(30 * rec.fragments.len());
+    assert!(head.contains(&format!("element vertex {n}\n")), "{head}");
+    assert!(head.contains("property ushort fragment"), "{head}");
+    // Back to millimetres: derived only, nothing regenerated; hard links.
+    let mm = write_config(&d, 3, "points_per_object = 200\nassembly = true\n");
+    assert_eq!(summary(&generate(&mm, &out, &["--resume"]))["generated"], 0);
+    for (k, f) in rec.fragments.iter().enumerate() {
+        let piece = out.join(&sample).join(format!("piece_{k:02}.ply"));
+        assert_eq!(
+            std::fs::read(&piece).unwrap(),
+            std::fs::read(out.join(&f.files[0])).unwrap()
+        );
+    }
+    let listed = std::fs::read_dir(out.join(&sample)).unwrap().count();
+    assert_eq!(listed, rec.fragments.len());
+    // Fewer cases: the dropped case's sample folder goes.
+    let two = write_config(&d, 2, "points_per_object = 200\nassembly = true\n");
+    generate(&two, &out, &["--resume"]);
+    assert!(
+        !out.join("assembly/bonefrac/femur/femur_m_r_mean/fractured_2")
+            .exists()
+    );
+    assert!(
+        out.join("assembly/bonefrac/femur/femur_m_r_mean/fractured_1")
+            .is_dir()
+    );
 }

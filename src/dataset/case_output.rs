@@ -3,7 +3,8 @@
 use crate::config::{Config, OutputFormat};
 use crate::displace::{apply_pose, draw_poses};
 use crate::export::{
-    CaseRecord, FragmentRecord, fragment_bytes, fragment_file_name, point_cloud_ply, sample_points,
+    CaseRecord, FragmentRecord, PointCloud, fragment_bytes, fragment_file_name, point_cloud_ply,
+    points_by_area, sample_points,
 };
 use crate::mesh::Label;
 use crate::mesh::Mesh;
@@ -14,7 +15,7 @@ use std::path::Path;
 
 use super::{RunError, case::*, plan::*, werr};
 use crate::seeds::case_seed;
-use crate::seeds::{DISPLACE_STREAM, POINTS_STREAM};
+use crate::seeds::{DISPLACE_STREAM, OBJECT_POINTS_STREAM, POINTS_STREAM};
 
 /// The files of a case (name within the case folder, bytes), `case.json`
 /// among them, and its record. An encoding failure is an error naming the
@@ -57,6 +58,7 @@ pub(crate) fn case_files(
         intact_volume_mm3: pb.prepared.intact_volume(),
         pattern_path: String::new(),
         fragments: Vec::new(),
+        points_path: String::new(),
         displacement: None,
         input_hash: inputs.input_hash.clone(),
         tool_version: version.into(),
@@ -167,6 +169,11 @@ pub(crate) fn case_files(
                 displaced_files,
             });
         }
+        if cfg.output.points_per_object > 0 {
+            let bytes = object_points(cfg, inputs, &fr.fragments);
+            rec.points_path = format!("{rel}/{OBJECT_POINTS_FILE}");
+            files.push((OBJECT_POINTS_FILE.into(), bytes));
+        }
     }
     let json = serde_json::to_vec_pretty(&rec).map_err(|e| werr(&path_of("case.json"), e))?;
     files.push(("case.json".into(), json));
@@ -175,6 +182,55 @@ pub(crate) fn case_files(
 
 pub(crate) fn case_name(case_id: u32) -> String {
     format!("case_{case_id:06}")
+}
+
+/// The object point cloud's file name in a case folder.
+pub(crate) const OBJECT_POINTS_FILE: &str = "points_object.ply";
+
+/// Parts with fewer points Jigsaw raises to this many (`min_part_point`).
+const MIN_POINTS_PER_PART: usize = 30;
+
+/// The case's object point cloud (`output.points_per_object`): the points
+/// split between the fragments by area as Jigsaw does ([`points_by_area`],
+/// at least 30 each), each fragment's share area-weighted on it, drawn in
+/// fragment order from the case's own stream; `fragment` per point.
+fn object_points(
+    cfg: &Config,
+    inputs: &CaseInputs,
+    fragments: &[crate::fracture::Fragment],
+) -> Vec<u8> {
+    let version = env!("CARGO_PKG_VERSION");
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(case_seed(inputs.seed, OBJECT_POINTS_STREAM));
+    let areas: Vec<f64> = fragments.iter().map(|f| f.areas.iter().sum()).collect();
+    let counts = points_by_area(
+        &areas,
+        cfg.output.points_per_object as usize,
+        MIN_POINTS_PER_PART,
+    );
+    let mut cloud = PointCloud::default();
+    for (frag, &n) in fragments.iter().zip(&counts) {
+        let part = sample_points(&frag.mesh, n, &mut rng);
+        cloud.fragments.extend(std::iter::repeat_n(
+            frag.region as u16,
+            part.positions.len(),
+        ));
+        cloud.positions.extend(part.positions);
+        cloud.normals.extend(part.normals);
+        cloud.labels.extend(part.labels);
+    }
+    point_cloud_ply(
+        &cloud,
+        &[
+            format!(
+                "bonefrac {version} case {} object points: {} over {} fragments by area, at least {MIN_POINTS_PER_PART} each",
+                inputs.case_id,
+                cloud.positions.len(),
+                fragments.len()
+            ),
+            "normal: outward face normal; label: 1 outer cortex, 2 canal, 3 fracture surface; fragment: fragment id"
+                .into(),
+        ],
+    )
 }
 
 /// The point cloud of one fragment (`output.points_per_fragment`): its file

@@ -45,16 +45,29 @@ pub fn finalize(
         .collect::<Result<_, RunError>>()?;
     let splits = assign_splits(&records, &cfg.dataset.splits);
     let fsync = cfg.output.fsync;
+    let places = if cfg.output.assembly.enabled {
+        let objects = object_splits(&records, &splits, &cfg.dataset.splits);
+        assembly_places(
+            &records,
+            &objects,
+            &cfg.output.assembly,
+            &cfg.output.formats,
+        )
+    } else {
+        Vec::new()
+    };
     // The three manifests, and the plain-file layout beside them, are independent: in parallel.
     let manifests = || -> Result<(), RunError> {
         let (cases, rest) = rayon::join(
             || {
                 let cp = out.join("cases.parquet");
-                write_cases_parquet(&records, &splits, run, &cp, fsync).map_err(|e| werr(&cp, e))
+                write_cases_parquet(&records, &splits, run, &places, &cp, fsync)
+                    .map_err(|e| werr(&cp, e))
             },
             || {
                 let fp = out.join("fragments.parquet");
-                write_fragments_parquet(&records, &splits, &fp, fsync).map_err(|e| werr(&fp, e))?;
+                write_fragments_parquet(&records, &splits, &places, &fp, fsync)
+                    .map_err(|e| werr(&fp, e))?;
                 let timings: Vec<CaseTimings> = entries
                     .values()
                     .map(|e| CaseTimings {
@@ -82,8 +95,8 @@ pub fn finalize(
             let p = sd.join(format!("{name}.txt"));
             write_if_changed(&p, text.as_bytes(), fsync).map_err(|e| werr(&p, e))?;
         }
-        if cfg.output.assembly {
-            write_assembly(out, &records, &splits, fsync)?;
+        if cfg.output.assembly.enabled {
+            write_assembly(out, cfg, &records, &places, fsync)?;
         }
         let cfgp = out.join("config.toml");
         let canonical = canonical_config(cfg).map_err(|e| werr(&cfgp, e))?;

@@ -20,7 +20,7 @@
 //! bones/<bone_id>.ply        intact bones (output.intact)
 //! cases.parquet  fragments.parquet  timings.parquet
 //! splits/{train,val,test}.txt
-//! assembly/case_NNNNNN/piece_K.<ext>, assembly/{train,val,test}.txt (output.assembly)
+//! assembly/<subset>/<bone>/<bone_id>/fractured_<case>/piece_KK.<ext>, assembly/<subset>.{train,val,test}.txt (output.assembly)
 //! run.json                   the run report (counts and wall-clock times)
 //! ```
 

@@ -196,6 +196,8 @@ impl Plan {
             fracture: &'a crate::fracture::FractureOptions,
             formats: &'a [OutputFormat],
             points_per_fragment: u32,
+            #[serde(skip_serializing_if = "is_zero")]
+            points_per_object: u32,
             rules_hash: &'a str,
             // Only when set, so the input hash of a config without them is unchanged.
             #[serde(skip_serializing_if = "Option::is_none")]
@@ -214,6 +216,7 @@ impl Plan {
             fracture: &cfg.fracture,
             formats: &cfg.output.formats,
             points_per_fragment: cfg.output.points_per_fragment,
+            points_per_object: cfg.output.points_per_object,
             rules_hash: &self.run.rules_hash,
             zones: cfg.patterns.zones,
             displacement: Some(&cfg.output.displacement).filter(|d| d.enabled),
@@ -229,6 +232,10 @@ impl Plan {
             input_hash,
         }
     }
+}
+
+fn is_zero(n: &u32) -> bool {
+    *n == 0
 }
 
 /// The relative time a case of each type takes (the factory bench's

@@ -61,6 +61,10 @@ pub struct CaseRecord {
     pub pattern_path: String,
     /// The fragments.
     pub fragments: Vec<FragmentRecord>,
+    /// The case's object point cloud (`output.points_per_object`), relative to
+    /// the dataset root; empty when not written.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub points_path: String,
     /// The distal main fragment's displacement (`output.displacement`), when enabled and ok.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub displacement: Option<crate::displace::Motion>,
@@ -68,6 +72,21 @@ pub struct CaseRecord {
     pub input_hash: String,
     /// Tool version.
     pub tool_version: String,
+}
+
+/// Where a case sits in the assembly layout (`output.assembly`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct AssemblyPlace {
+    /// The sample folder under `assembly/`: `<subset>/<bone>/<bone_id>/fractured_<case_id>`.
+    pub sample: String,
+    /// The split of the case's object (bone instance) in the layout's lists.
+    pub split: String,
+    /// `x_layout = scale · x_mm + offset`: 1 and 0 in millimetres.
+    pub scale: f64,
+    /// See `scale`, in layout units.
+    pub offset: [f64; 3],
+    /// The piece file names, in fragment order (`piece_00.obj`, …).
+    pub pieces: Vec<String>,
 }
 
 /// One fragment of a [`CaseRecord`].
@@ -176,7 +195,19 @@ pub(crate) fn cases_frame(
     records: &[CaseRecord],
     splits: &[String],
     run: &RunColumns,
+    assembly: &[Option<AssemblyPlace>],
 ) -> Result<DataFrame, ManifestError> {
+    let place = |i: usize| assembly.get(i).and_then(|p| p.as_ref());
+    let a_s = |g: &dyn Fn(&AssemblyPlace) -> String| {
+        (0..records.len())
+            .map(|i| place(i).map(g).unwrap_or_default())
+            .collect::<Vec<String>>()
+    };
+    let a_f = |g: &dyn Fn(&AssemblyPlace) -> f64| {
+        (0..records.len())
+            .map(|i| place(i).map_or(f64::NAN, g))
+            .collect::<Vec<f64>>()
+    };
     let pattern_params = records
         .iter()
         .map(|r| {
@@ -247,6 +278,13 @@ pub(crate) fn cases_frame(
         "angulation_deg" => f(&|r| nan(r.displacement.map(|m| m.angulation_deg))),
         "axial_rotation_deg" => f(&|r| nan(r.displacement.map(|m| m.rotation_deg))),
         "translation_mm" => f(&|r| nan(r.displacement.map(|m| m.translation_mm))),
+        "points_path" => s(&|r| r.points_path.clone()),
+        "assembly_path" => a_s(&|p| format!("assembly/{}", p.sample)),
+        "assembly_split" => a_s(&|p| p.split.clone()),
+        "assembly_scale" => a_f(&|p| p.scale),
+        "assembly_offset_x" => a_f(&|p| p.offset[0]),
+        "assembly_offset_y" => a_f(&|p| p.offset[1]),
+        "assembly_offset_z" => a_f(&|p| p.offset[2]),
     )?;
     let reasons: Vec<Series> = records
         .iter()
@@ -268,11 +306,27 @@ pub(crate) fn cases_frame(
 pub(crate) fn fragments_frame(
     records: &[CaseRecord],
     splits: &[String],
+    assembly: &[Option<AssemblyPlace>],
 ) -> PolarsResult<DataFrame> {
     let rows: Vec<(&CaseRecord, &FragmentRecord, &str)> = records
         .iter()
         .zip(splits)
         .flat_map(|(r, s)| r.fragments.iter().map(move |g| (r, g, s.as_str())))
+        .collect();
+    let pieces: Vec<String> = records
+        .iter()
+        .enumerate()
+        .flat_map(|(i, r)| {
+            let p = assembly.get(i).and_then(|p| p.as_ref());
+            (0..r.fragments.len()).map(move |k| {
+                p.and_then(|p| {
+                    p.pieces
+                        .get(k)
+                        .map(|n| format!("assembly/{}/{n}", p.sample))
+                })
+                .unwrap_or_default()
+            })
+        })
         .collect();
     let f = |g: &dyn Fn(&FragmentRecord) -> f64| rows.iter().map(|r| g(r.1)).collect::<Vec<f64>>();
     let u = |g: &dyn Fn(&FragmentRecord) -> u32| rows.iter().map(|r| g(r.1)).collect::<Vec<u32>>();
@@ -305,6 +359,7 @@ pub(crate) fn fragments_frame(
         "path" => s(&|g| g.files.first().cloned().unwrap_or_default()),
         "points_path" => s(&|g| g.points_path.clone()),
         "displaced_path" => s(&|g| g.displaced_files.first().cloned().unwrap_or_default()),
+        "assembly_path" => pieces,
     )?;
     let list = if neighbours.is_empty() {
         Series::new_empty(
@@ -342,11 +397,12 @@ pub fn write_cases_parquet(
     records: &[CaseRecord],
     splits: &[String],
     run: &RunColumns,
+    assembly: &[Option<AssemblyPlace>],
     path: &Path,
     fsync: bool,
 ) -> Result<(), ManifestError> {
     Ok(write_df(
-        &mut cases_frame(records, splits, run)?,
+        &mut cases_frame(records, splits, run, assembly)?,
         path,
         fsync,
     )?)
@@ -356,10 +412,15 @@ pub fn write_cases_parquet(
 pub fn write_fragments_parquet(
     records: &[CaseRecord],
     splits: &[String],
+    assembly: &[Option<AssemblyPlace>],
     path: &Path,
     fsync: bool,
 ) -> PolarsResult<()> {
-    write_df(&mut fragments_frame(records, splits)?, path, fsync)
+    write_df(
+        &mut fragments_frame(records, splits, assembly)?,
+        path,
+        fsync,
+    )
 }
 
 /// Write `timings.parquet` atomically: case id and the `_ms` columns.
