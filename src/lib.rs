@@ -87,6 +87,7 @@ pub mod fracture;
 pub mod fsutil;
 pub mod manual;
 pub mod mesh;
+pub mod panics;
 pub mod pattern;
 pub mod seeds;
 pub mod stats;

@@ -49,6 +49,9 @@ pub struct StatsReport {
     pub rejections: BTreeMap<String, u64>,
     /// Fragment volume histogram: (lower edge mm³, upper edge mm³, count).
     pub volume_histogram: Vec<Bin>,
+    /// Cases that panicked (bugs, apart from rejections): case id and the
+    /// panic's location and message from its `case.json`.
+    pub panicked: Vec<(u32, String)>,
 }
 
 fn strs(df: &DataFrame, name: &str, path: &Path) -> Result<Vec<String>, StatsError> {
@@ -128,6 +131,18 @@ fn equal_bins(values: &[f64], bins: usize) -> Vec<Bin> {
         .collect()
 }
 
+/// What a panicked case's `case.json` says of its panic.
+fn panic_of(dir: &Path, id: u32) -> String {
+    let p = dir.join(format!("cases/case_{id:06}/case.json"));
+    let rec = std::fs::read(&p)
+        .ok()
+        .and_then(|b| serde_json::from_slice::<crate::export::CaseRecord>(&b).ok());
+    match rec.and_then(|r| r.panic) {
+        Some(panic) => panic.to_string(),
+        None => format!("{}: no panic recorded", p.display()),
+    }
+}
+
 /// Compute the statistics of the dataset in `dir` and write them to `dir/stats/`.
 pub fn dataset_stats(dir: &Path) -> Result<StatsReport, StatsError> {
     let cp = dir.join("cases.parquet");
@@ -188,6 +203,15 @@ pub fn dataset_stats(dir: &Path) -> Result<StatsReport, StatsError> {
             *r.rejections.entry(reason_class(reason)).or_default() += 1;
         }
     }
+    if status.iter().any(|s| s == "panicked") {
+        let ids = nums(&cases, "case_id", &cp)?;
+        for (i, s) in status.iter().enumerate() {
+            if s == "panicked" {
+                let id = ids[i] as u32;
+                r.panicked.push((id, panic_of(dir, id)));
+            }
+        }
+    }
     r.volume_histogram = equal_bins(&volumes, 20);
     std::fs::create_dir_all(&r.folder).map_err(|source| StatsError::Write {
         path: r.folder.clone(),
@@ -245,6 +269,16 @@ pub fn dataset_stats(dir: &Path) -> Result<StatsReport, StatsError> {
     let _ = writeln!(text, "by split (ok cases):");
     for (k, n) in &r.by_split {
         let _ = writeln!(text, "  {k:<6} {n}");
+    }
+    if !r.panicked.is_empty() {
+        let _ = writeln!(
+            text,
+            "panicked: {} cases (bugs in bonefrac, not rejections; please report them)",
+            r.panicked.len()
+        );
+        for (id, what) in &r.panicked {
+            let _ = writeln!(text, "  case {id:06}: {what}");
+        }
     }
     let _ = writeln!(
         text,

@@ -674,6 +674,7 @@ fn record(case_id: u32, ao_type: &str, bone_id: &str, ok: bool) -> CaseRecord {
         status: if ok { "ok" } else { "failed" }.into(),
         attempts: 1,
         rejections: Vec::new(),
+        panic: None,
         ao_type: ao_type.into(),
         ao_code: format!("32{ao_type}"),
         zone: "middle".into(),
@@ -720,7 +721,9 @@ fn splits_are_stratified_and_depend_only_on_the_cases() {
             .filter(|(r, x)| r.ao_type == t && r.status == "ok" && *x == s)
             .count()
     };
-    // 75 A3: 60 / 8 / 7; 25 B2: 20 / 3 / 2 (rounded shares within each type).
+    // 75 A3: 60 / 7.5 / 7.5; 25 B2: 20 / 2.5 / 2.5. Largest remainder across
+    // the types: totals 80 / 10 / 10 (rounding within each type gave 80 / 11 / 9),
+    // ties to the first type's val.
     assert_eq!(
         (
             count("A3", "train"),
@@ -735,7 +738,7 @@ fn splits_are_stratified_and_depend_only_on_the_cases() {
             count("B2", "val"),
             count("B2", "test")
         ),
-        (20, 3, 2)
+        (20, 2, 3)
     );
     assert_eq!(splits[100], "", "a failed case has no split");
     // The order of the records does not matter (shards merge in any order).

@@ -33,6 +33,9 @@ pub struct GenerateArgs {
     /// Write nothing: report which cases are current (exit 0) or stale / missing (exit 2).
     #[arg(long)]
     pub check: bool,
+    /// Stop at the first case that panics (a bug; exit 1) instead of finishing the other cases first.
+    #[arg(long)]
+    pub fail_fast: bool,
 }
 
 /// Merge the output folders of the shards of one run into one dataset.
@@ -87,11 +90,12 @@ impl CliProgress {
             Some(b) => {
                 b.finish_and_clear();
                 eprintln!(
-                    "{}: {} cases planned: {} ok, {} failed, {} missing; {} generated, {} current; {} rejected attempts, {} fragments in {:.1} s",
+                    "{}: {} cases planned: {} ok, {} failed, {} panicked, {} missing; {} generated, {} current; {} rejected attempts, {} fragments in {:.1} s",
                     summary.output.display(),
                     summary.planned,
                     summary.ok,
                     summary.failed,
+                    summary.panicked,
                     summary.missing,
                     summary.generated,
                     summary.current,
@@ -112,6 +116,12 @@ impl CliProgress {
                     serde_json::to_string(&line).context("encoding the summary line")?
                 );
             }
+        }
+        for p in &summary.panics {
+            eprintln!(
+                "error: case {} panicked at {}: {} (a bug: see cases/case_{:06}/case.json; please report it)",
+                p.case_id, p.location, p.message, p.case_id
+            );
         }
         Ok(())
     }
@@ -227,6 +237,7 @@ pub fn run_generate(args: GenerateArgs) -> Result<ExitCode> {
         shard_count,
         resume,
         check,
+        fail_fast,
     } = args;
 
     let cfg = load_config(config.as_deref())?;
@@ -244,6 +255,7 @@ pub fn run_generate(args: GenerateArgs) -> Result<ExitCode> {
         resume,
         shard,
         check_only: check,
+        fail_fast,
     };
     let summary = generate(&cfg, &out, &opts, &progress)
         .with_context(|| format!("generating dataset '{}'", cfg.dataset.name))?;

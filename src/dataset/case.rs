@@ -14,6 +14,8 @@ pub(crate) struct CaseOutcome {
     pub(crate) attempts: u32,
     pub(crate) rejections: Vec<String>,
     pub(crate) result: Option<CaseResult>,
+    /// The panic that stopped the case (a bug), if one did.
+    pub(crate) panic: Option<crate::panics::CaughtPanic>,
 }
 
 /// The attempt that fractured: everything `bonefrac fracture` needs to
@@ -31,18 +33,10 @@ pub(crate) struct CaseResult {
 /// Patterns drawn per attempt before the attempt counts as rejected by the rules.
 pub(crate) const PATTERN_ATTEMPTS: u32 = 200;
 
-/// The message of a caught panic.
-pub(crate) fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
-    payload
-        .downcast_ref::<&str>()
-        .map(|s| s.to_string())
-        .or_else(|| payload.downcast_ref::<String>().cloned())
-        .unwrap_or_else(|| "unknown panic".into())
-}
-
-/// Try patterns until one fractures. A panic in a stage (a bug, never the
-/// input's fault) is caught and recorded as that attempt's rejection, so one
-/// bad case never stops a run.
+/// Try patterns until one fractures. A panic in a stage is a bug, never the
+/// input's fault: the case stops there and is recorded as panicked, with the
+/// panic's message and location (never as a rejection, which would quietly
+/// shift the dataset's mix).
 pub(crate) fn run_case(
     cfg: &Config,
     pb: &PlanBone,
@@ -53,7 +47,8 @@ pub(crate) fn run_case(
     let mut rejections = Vec::new();
     let [d0, d1] = bone.diaphysis;
     for attempt in 0..cfg.dataset.max_attempts {
-        let tried = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        let tried = crate::panics::catch(|| {
+            fault_injection(inputs.case_id);
             let mut rng = attempt_rng(inputs.seed, attempt);
             // A pattern validated and classified back to its type, with a
             // zone and centre drawn from the tables.
@@ -94,27 +89,48 @@ pub(crate) fn run_case(
                     roughness_seed,
                     fractured,
                 })
-        }));
+        });
         match tried {
             Ok(Ok(result)) => {
                 return CaseOutcome {
                     attempts: attempt + 1,
                     rejections,
                     result: Some(result),
+                    panic: None,
                 };
             }
             Ok(Err(e @ FractureError::Rejected(_))) | Ok(Err(e @ FractureError::Invariant(_))) => {
                 rejections.push(e.to_string())
             }
-            Err(payload) => rejections.push(format!(
-                "internal error (panic): {}",
-                panic_message(payload.as_ref())
-            )),
+            Err(panic) => {
+                return CaseOutcome {
+                    attempts: attempt + 1,
+                    rejections,
+                    result: None,
+                    panic: Some(panic),
+                };
+            }
         }
     }
     CaseOutcome {
         attempts: cfg.dataset.max_attempts,
         rejections,
         result: None,
+        panic: None,
+    }
+}
+
+/// Test hook: `BONEFRAC_FAULT_PANIC_CASES=3,7` makes those cases panic, so
+/// the tests can see a bug recorded as `panicked` end to end through the
+/// binary. Unset in every real run (read once).
+fn fault_injection(case_id: u32) {
+    static CASES: std::sync::OnceLock<Vec<u32>> = std::sync::OnceLock::new();
+    let cases = CASES.get_or_init(|| {
+        std::env::var("BONEFRAC_FAULT_PANIC_CASES")
+            .map(|v| v.split(',').filter_map(|s| s.trim().parse().ok()).collect())
+            .unwrap_or_default()
+    });
+    if cases.contains(&case_id) {
+        panic!("injected fault (BONEFRAC_FAULT_PANIC_CASES) in case {case_id}");
     }
 }

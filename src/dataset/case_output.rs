@@ -38,11 +38,14 @@ pub(crate) fn case_files(
         seed: inputs.seed,
         status: if o.result.is_some() {
             "ok".into()
+        } else if o.panic.is_some() {
+            "panicked".into()
         } else {
             "failed".into()
         },
         attempts: o.attempts,
         rejections: o.rejections.clone(),
+        panic: o.panic.clone(),
         ao_type: inputs.ao_type.code().into(),
         ao_code: String::new(),
         zone: String::new(),

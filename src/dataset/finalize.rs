@@ -119,7 +119,18 @@ pub fn finalize(
     Ok(RunSummary {
         output: out.to_path_buf(),
         ok: records.iter().filter(|r| r.status == "ok").count() as u32,
-        failed: records.iter().filter(|r| r.status != "ok").count() as u32,
+        failed: records.iter().filter(|r| r.status == "failed").count() as u32,
+        panicked: records.iter().filter(|r| r.status == "panicked").count() as u32,
+        panics: records
+            .iter()
+            .filter_map(|r| {
+                r.panic.as_ref().map(|p| CasePanic {
+                    case_id: r.case_id,
+                    message: p.message.clone(),
+                    location: p.location.clone(),
+                })
+            })
+            .collect(),
         rejections: records.iter().map(|r| r.rejections.len() as u32).sum(),
         fragments: records.iter().map(|r| r.fragments.len() as u32).sum(),
         ..RunSummary::default()

@@ -75,18 +75,65 @@ pub(crate) fn content_hash(bytes: &[u8]) -> String {
     format!("{:032x}", xxhash_rust::xxh3::xxh3_128(bytes))
 }
 
-/// Read `journal.jsonl` (absent = empty): the last valid line of each case wins;
-/// lines that do not parse (a write cut short) are skipped.
+/// Read `journal.jsonl` (absent = empty): the last valid line of each case
+/// wins. A last line without its newline that does not parse is a write cut
+/// short (a kill or a full disk) and is skipped; any other line that does not
+/// parse is an error naming its line (`InvalidData`), never silently dropped.
 pub fn read_journal(path: &Path) -> std::io::Result<BTreeMap<u32, JournalEntry>> {
-    let text = match std::fs::read_to_string(path) {
+    let text = match std::fs::read(path) {
         Ok(t) => t,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(BTreeMap::new()),
         Err(e) => return Err(e),
     };
+    parse_journal(&text)
+        .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidData, e.to_string()))
+}
+
+/// A journal line that is neither an entry nor a write cut short.
+#[derive(Debug, thiserror::Error)]
+#[error("line {line}: not a journal entry: {message}")]
+pub struct JournalLineError {
+    /// 1-based line number.
+    pub line: usize,
+    /// What the JSON reader said.
+    pub message: String,
+}
+
+/// Parse the text of `journal.jsonl` as [`read_journal`] does.
+pub fn parse_journal(text: &[u8]) -> Result<BTreeMap<u32, JournalEntry>, JournalLineError> {
     let mut out = BTreeMap::new();
-    for line in text.lines() {
-        if let Ok(e) = serde_json::from_str::<JournalEntry>(line) {
-            out.insert(e.case_id, e);
+    let mut lines = text.split(|&b| b == b'\n').enumerate().peekable();
+    while let Some((i, line)) = lines.next() {
+        // The piece after the last newline: empty for a complete file.
+        let last = lines.peek().is_none();
+        if line.iter().all(u8::is_ascii_whitespace) {
+            continue;
+        }
+        match serde_json::from_slice::<JournalEntry>(line) {
+            Ok(e) => {
+                let folder = format!("cases/case_{:06}/", e.case_id);
+                if let Some(f) = e.files.iter().find(|f| {
+                    f.path.strip_prefix(&folder).is_none_or(|name| {
+                        name.is_empty() || name.contains(['/', '\\']) || name.starts_with('.')
+                    })
+                }) {
+                    return Err(JournalLineError {
+                        line: i + 1,
+                        message: format!(
+                            "file '{}' is not a file of case {}'s folder {folder}",
+                            f.path, e.case_id
+                        ),
+                    });
+                }
+                out.insert(e.case_id, e);
+            }
+            Err(_) if last => {}
+            Err(e) => {
+                return Err(JournalLineError {
+                    line: i + 1,
+                    message: e.to_string(),
+                });
+            }
         }
     }
     Ok(out)
@@ -133,7 +180,16 @@ impl JournalWriter {
         let mut line = serde_json::to_vec(entry).map_err(std::io::Error::other)?;
         line.push(b'\n');
         let mut f = self.file.lock().unwrap_or_else(|p| p.into_inner());
-        f.write_all(&line)?;
-        if self.fsync { f.sync_data() } else { Ok(()) }
+        let before = f.metadata()?.len();
+        let res = f.write_all(&line).and_then(|()| match self.fsync {
+            true => f.sync_data(),
+            false => Ok(()),
+        });
+        if res.is_err() {
+            // A full disk wrote part of the line: take it back, so the
+            // journal never holds half an entry under its own name.
+            let _ = f.set_len(before);
+        }
+        res
     }
 }

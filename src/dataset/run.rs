@@ -49,15 +49,36 @@ pub fn generate(
     // The intact bones are written while the first cases run.
     let (bones_written, results) = rayon::join(
         || write_intact_bones(cfg, &plan, out),
-        || run_cases(cfg, &plan, out, &ids, &journal, &writer, progress),
+        || {
+            run_cases(
+                cfg,
+                &plan,
+                out,
+                &ids,
+                &journal,
+                &writer,
+                progress,
+                opts.fail_fast,
+            )
+        },
     );
     bones_written?;
     let results = results?;
     drop(writer);
+    if let Some(p) = results.iter().find_map(|r| r.2.as_ref()) {
+        // --fail-fast: the panicked case is recorded; nothing is finalized.
+        return Err(RunError::CasePanicked {
+            case_id: p.case_id,
+            message: p.message.clone(),
+            location: p.location.clone(),
+        });
+    }
 
     let current = results.iter().filter(|r| r.1).count() as u32;
-    let entries: BTreeMap<u32, JournalEntry> =
-        results.into_iter().map(|(e, _)| (e.case_id, e)).collect();
+    let entries: BTreeMap<u32, JournalEntry> = results
+        .into_iter()
+        .map(|(e, _, _)| (e.case_id, e))
+        .collect();
     let cases_ms = t0.elapsed().as_secs_f64() * 1e3 - plan_ms;
     let mut summary = finalize(out, cfg, &plan.run, &entries)?;
     let total_ms = t0.elapsed().as_secs_f64() * 1e3;
@@ -109,9 +130,18 @@ pub(crate) fn write_intact_bones(cfg: &Config, plan: &Plan, out: &Path) -> Resul
     Ok(())
 }
 
+/// Whether a journal entry can stand for its case on a resume: a case that
+/// panicked is always generated again (the bug may be fixed).
+fn reusable(e: &JournalEntry, inputs: &CaseInputs) -> bool {
+    e.input_hash == inputs.input_hash && e.status != "panicked"
+}
+
 /// Generate, check and write the cases `ids` in parallel, skipping those the
 /// journal shows current; each finished case is appended to the journal.
-/// Returns each case's journal entry and whether it was already current.
+/// Returns each case's journal entry, whether it was already current, and
+/// the case's panic when `fail_fast` stopped the run there. With `fail_fast`
+/// no case starts after one has panicked (cases already running finish).
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn run_cases(
     cfg: &Config,
     plan: &Plan,
@@ -120,17 +150,16 @@ pub(crate) fn run_cases(
     journal: &BTreeMap<u32, JournalEntry>,
     writer: &JournalWriter,
     progress: &dyn Progress,
-) -> Result<Vec<(JournalEntry, bool)>, RunError> {
-    let jpath = out.join("journal.jsonl");
+    fail_fast: bool,
+) -> Result<Vec<(JournalEntry, bool, Option<CasePanic>)>, RunError> {
+    let stop = std::sync::atomic::AtomicBool::new(false);
     let mut todo: Vec<CaseInputs> = ids.par_iter().map(|&i| plan.case_inputs(cfg, i)).collect();
     // Longest first, handed out one at a time as workers come free (greedy
     // list scheduling): the run does not wait at its end for one long case
     // that started late. The order only decides when a case runs, never
     // what it produces.
     let cost = |c: &CaseInputs| -> u64 {
-        let current = journal
-            .get(&c.case_id)
-            .is_some_and(|e| e.input_hash == c.input_hash);
+        let current = journal.get(&c.case_id).is_some_and(|e| reusable(e, c));
         if current {
             return 0;
         }
@@ -139,53 +168,91 @@ pub(crate) fn run_cases(
     todo.sort_by_cached_key(|c| (std::cmp::Reverse(cost(c)), c.case_id));
     todo.into_iter()
         .par_bridge()
-        .map(|inputs| -> Result<(JournalEntry, bool), RunError> {
-            let i = inputs.case_id;
-            if let Some(e) = journal.get(&i)
-                && e.input_hash == inputs.input_hash
-                && e.verify(out)
-            {
-                progress.case_done(&CaseEvent {
-                    case_id: i,
-                    ok: e.status == "ok",
-                    rejections: e.rejections,
-                    skipped: true,
-                    reason: String::new(),
-                });
-                return Ok((e.clone(), true));
-            }
-            let t = Instant::now();
-            // case_inputs drew the type from this bone's mix, so it is there.
-            let ti = plan.types[inputs.bone]
-                .iter()
-                .position(|t| t.0 == inputs.ao_type)
-                .expect("a case's type is in its bone's type mix");
-            let engine = &plan.engines[inputs.bone][ti];
-            let outcome = run_case(cfg, &plan.bones[inputs.bone], engine, &inputs);
-            let generate_ms = t.elapsed().as_secs_f64() * 1e3;
-            let t = Instant::now();
-            let (rec, files) = case_files(out, cfg, plan, &inputs, &outcome)?;
-            let written = write_case_dir(out, i, &files, cfg.output.fsync)?;
-            let entry = JournalEntry {
-                case_id: i,
-                input_hash: inputs.input_hash,
-                status: rec.status.clone(),
-                rejections: rec.rejections.len() as u32,
-                files: written,
-                generate_ms,
-                write_ms: t.elapsed().as_secs_f64() * 1e3,
-            };
-            writer.append(&entry).map_err(|e| werr(&jpath, e))?;
-            progress.case_done(&CaseEvent {
-                case_id: i,
-                ok: rec.status == "ok",
-                rejections: entry.rejections,
-                skipped: false,
-                reason: rec.rejections.last().cloned().unwrap_or_default(),
-            });
-            Ok((entry, false))
-        })
+        .filter_map(
+            |inputs| -> Option<Result<(JournalEntry, bool, Option<CasePanic>), RunError>> {
+                if stop.load(std::sync::atomic::Ordering::SeqCst) {
+                    return None;
+                }
+                Some(
+                    run_one(cfg, plan, out, journal, writer, progress, inputs).map(
+                        |(e, current, panic)| {
+                            if fail_fast && panic.is_some() {
+                                stop.store(true, std::sync::atomic::Ordering::SeqCst);
+                                (e, current, panic)
+                            } else {
+                                (e, current, None)
+                            }
+                        },
+                    ),
+                )
+            },
+        )
         .collect()
+}
+
+/// One case of [`run_cases`]: found current, or generated, written and journalled.
+fn run_one(
+    cfg: &Config,
+    plan: &Plan,
+    out: &Path,
+    journal: &BTreeMap<u32, JournalEntry>,
+    writer: &JournalWriter,
+    progress: &dyn Progress,
+    inputs: CaseInputs,
+) -> Result<(JournalEntry, bool, Option<CasePanic>), RunError> {
+    let jpath = out.join("journal.jsonl");
+    let i = inputs.case_id;
+    if let Some(e) = journal.get(&i)
+        && reusable(e, &inputs)
+        && e.verify(out)
+    {
+        progress.case_done(&CaseEvent {
+            case_id: i,
+            ok: e.status == "ok",
+            rejections: e.rejections,
+            skipped: true,
+            reason: String::new(),
+        });
+        return Ok((e.clone(), true, None));
+    }
+    let t = Instant::now();
+    // case_inputs drew the type from this bone's mix, so it is there.
+    let ti = plan.types[inputs.bone]
+        .iter()
+        .position(|t| t.0 == inputs.ao_type)
+        .expect("a case's type is in its bone's type mix");
+    let engine = &plan.engines[inputs.bone][ti];
+    let outcome = run_case(cfg, &plan.bones[inputs.bone], engine, &inputs);
+    let panic = outcome.panic.as_ref().map(|p| CasePanic {
+        case_id: i,
+        message: p.message.clone(),
+        location: p.location.clone(),
+    });
+    let generate_ms = t.elapsed().as_secs_f64() * 1e3;
+    let t = Instant::now();
+    let (rec, files) = case_files(out, cfg, plan, &inputs, &outcome)?;
+    let written = write_case_dir(out, i, &files, cfg.output.fsync)?;
+    let entry = JournalEntry {
+        case_id: i,
+        input_hash: inputs.input_hash,
+        status: rec.status.clone(),
+        rejections: rec.rejections.len() as u32,
+        files: written,
+        generate_ms,
+        write_ms: t.elapsed().as_secs_f64() * 1e3,
+    };
+    writer.append(&entry).map_err(|e| werr(&jpath, e))?;
+    progress.case_done(&CaseEvent {
+        case_id: i,
+        ok: rec.status == "ok",
+        rejections: entry.rejections,
+        skipped: false,
+        reason: match &outcome.panic {
+            Some(p) => p.to_string(),
+            None => rec.rejections.last().cloned().unwrap_or_default(),
+        },
+    });
+    Ok((entry, false, panic))
 }
 
 pub(crate) fn write_run_report(
@@ -238,7 +305,8 @@ pub(crate) fn check(
         shard: opts.shard,
         planned: ids.len() as u32,
         ok: present.iter().filter(|e| e.status == "ok").count() as u32,
-        failed: present.iter().filter(|e| e.status != "ok").count() as u32,
+        failed: present.iter().filter(|e| e.status == "failed").count() as u32,
+        panicked: present.iter().filter(|e| e.status == "panicked").count() as u32,
         generated: 0,
         current: present.len() as u32,
         missing: (ids.len() - present.len()) as u32,

@@ -32,7 +32,12 @@ pub(crate) fn write_case_dir(
             f.write_all(bytes)?;
             if fsync { f.sync_all() } else { Ok(()) }
         })()
-        .map_err(|e| werr(&p, e))?;
+        .map_err(|e| {
+            // A full disk or a vanished folder: take the partial folder
+            // away now rather than leave it to the next run's clean-up.
+            let _ = std::fs::remove_dir_all(&tmp);
+            werr(&p, e)
+        })?;
     }
     if fsync {
         sync_dir(&tmp).map_err(|e| werr(&tmp, e))?;

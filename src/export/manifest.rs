@@ -21,12 +21,16 @@ pub struct CaseRecord {
     pub case_id: u32,
     /// The case's seed (derived from the run seed and the case index).
     pub seed: u64,
-    /// `ok` or `failed`.
+    /// `ok`, `failed` (every attempt rejected) or `panicked` (a bug stopped
+    /// the case: see `panic`).
     pub status: String,
     /// Patterns tried.
     pub attempts: u32,
     /// Reason of every rejected attempt, in order.
     pub rejections: Vec<String>,
+    /// The panic that stopped a `panicked` case: message and source location.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub panic: Option<crate::panics::CaughtPanic>,
     /// AO/OTA type drawn for the case (`A3`).
     pub ao_type: String,
     /// Full AO/OTA code with the bone segment (`32A3`), empty when failed.
