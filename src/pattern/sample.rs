@@ -203,6 +203,24 @@ impl Engine {
     pub fn evaluate(&self, p: &Pattern) -> Report {
         let mut xs = Vec::with_capacity(2 * super::validate::PROBES);
         let mut violations = check_topology_with(p, &mut xs);
+        if violations.iter().any(|v| v.rule_id == "topology.structure") {
+            // Indices out of range, lines without points, open loops: the
+            // measures and the classifier assume a well-formed graph, so
+            // the structure violation is the one answer (nothing is measured).
+            return Report {
+                measures: Measures {
+                    radius_mm: self.radius_mm,
+                    ..Measures::default()
+                },
+                violations,
+                classification: Classification {
+                    ao_type: None,
+                    zone: None,
+                    reason: "not measured: the pattern's structure is invalid".into(),
+                },
+                attempts: 1,
+            };
+        }
         let m = measure_with(p, self.radius_mm, &mut xs);
         if violations.is_empty() {
             validate(&m, &self.checks, &mut violations);

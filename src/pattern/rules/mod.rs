@@ -255,7 +255,11 @@ impl Rules {
             frequencies,
             hash: String::new(),
         };
-        rules.check_complete(&mut issues);
+        // A table whose rows already have issues skips its completeness
+        // check: a rejected row's absence would only echo its own issue
+        // (one bad `*,*` row is missing for every bone and type).
+        let with_issues: Vec<String> = issues.iter().map(|i| i.file.clone()).collect();
+        rules.check_complete(&with_issues, &mut issues);
         if !issues.is_empty() {
             return Err(RulesError::Table(issues));
         }
@@ -352,9 +356,11 @@ impl Rules {
         out
     }
 
-    fn check_complete(&self, issues: &mut Vec<RuleIssue>) {
+    fn check_complete(&self, skip: &[String], issues: &mut Vec<RuleIssue>) {
+        let skip_sampling = skip.iter().any(|f| f == "sampling.csv");
+        let skip_frequencies = skip.iter().any(|f| f == "frequencies.csv");
         for bone in BoneKind::ALL {
-            for ao in AoType::ALL {
+            for ao in AoType::ALL.into_iter().filter(|_| !skip_sampling) {
                 for p in required_params(ao) {
                     if self.param(bone, ao, p).is_none() {
                         issues.push(RuleIssue {
@@ -372,7 +378,7 @@ impl Rules {
                     }
                 }
             }
-            for kind in ["type", "zone"] {
+            for kind in ["type", "zone"].into_iter().filter(|_| !skip_frequencies) {
                 let s = self.shares(bone, kind);
                 if s.iter().map(|x| x.1).sum::<f64>() <= 0.0 {
                     issues.push(RuleIssue {

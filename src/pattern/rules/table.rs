@@ -112,13 +112,18 @@ pub(super) fn read_table(
             return Vec::new();
         }
     };
+    // The header is the first line that is not a comment.
+    let header_line = text
+        .lines()
+        .position(|l| !l.starts_with('#'))
+        .map_or(1, |i| i as u64 + 1);
     let mut cols = Vec::with_capacity(wanted.len());
     for w in wanted {
         match headers.iter().position(|h| h == w) {
             Some(i) => cols.push(i),
             None => issues.push(RuleIssue {
                 file: file.into(),
-                line: 1,
+                line: header_line,
                 column: 0,
                 column_name: (*w).into(),
                 expected: format!("a column named '{w}' (header: {})", wanted.join(",")),
@@ -133,7 +138,7 @@ pub(super) fn read_table(
     for rec in rdr.records() {
         match rec {
             Ok(r) => {
-                let line = r.position().map(|p| p.line()).unwrap_or(0);
+                let line = r.position().map_or(0, |p| line_at(text, p.byte()));
                 if r.iter().all(|f| f.is_empty()) {
                     continue;
                 }
@@ -156,7 +161,7 @@ pub(super) fn read_table(
                 out.push((line, fields, cols.iter().map(|c| c + 1).collect()));
             }
             Err(e) => {
-                let line = e.position().map(|p| p.line()).unwrap_or(0);
+                let line = e.position().map_or(0, |p| line_at(text, p.byte()));
                 issues.push(RuleIssue {
                     file: file.into(),
                     line,
@@ -200,3 +205,22 @@ pub(super) fn parse_num(s: &str, empty: f64) -> Result<f64, ()> {
 pub(super) const BONES: &str = "a bone (femur, tibia, fibula, humerus, radius, ulna) or *";
 /// What a type field expects.
 pub(super) const TYPES: &str = "an AO/OTA type (A1 A2 A3 B2 B3 C2 C3, or Müller B1 C1) or *";
+
+/// The 1-based line of the record whose position the csv reader gives as
+/// byte `byte`: the reader's own line count skips comment lines, and its
+/// record offset is where it began looking, before the comment and blank
+/// lines it skipped; the record is on the first line after them.
+fn line_at(text: &str, byte: u64) -> u64 {
+    let start = (byte as usize).min(text.len());
+    let first = text.as_bytes()[..start]
+        .iter()
+        .filter(|&&b| b == b'\n')
+        .count();
+    let skipped = text
+        .get(start..)
+        .unwrap_or("")
+        .lines()
+        .take_while(|l| l.starts_with('#') || l.trim().is_empty())
+        .count();
+    (first + skipped) as u64 + 1
+}
