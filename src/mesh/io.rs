@@ -121,7 +121,44 @@ pub fn read_mesh_bytes(bytes: &[u8], format: Format, path: &Path) -> Result<Mesh
     }
 }
 
+/// A binary STL's declared triangle count against the file's length (84
+/// header bytes, 50 per triangle), before anything is read: a short file is
+/// an error that says so, never a read past its end. ASCII files (starting
+/// `solid` and not of a binary file's exact length) are not checked here.
+fn check_stl_size(bytes: &[u8], path: &Path) -> Result<(), MeshIoError> {
+    if bytes.len() < 84 {
+        return match bytes.starts_with(b"solid") {
+            true => Ok(()),
+            false => Err(parse_err(
+                path,
+                None,
+                format!(
+                    "{} bytes: too short for a binary STL (84-byte header) and not ASCII STL ('solid …')",
+                    bytes.len()
+                ),
+            )),
+        };
+    }
+    let n = u32::from_le_bytes([bytes[80], bytes[81], bytes[82], bytes[83]]) as u64;
+    let need = 84 + 50 * n;
+    if bytes.starts_with(b"solid") && need != bytes.len() as u64 {
+        return Ok(()); // ASCII
+    }
+    if need > bytes.len() as u64 {
+        return Err(parse_err(
+            path,
+            None,
+            format!(
+                "binary STL declares {n} triangles (84 + 50 × {n} = {need} bytes) but the file has {} bytes",
+                bytes.len()
+            ),
+        ));
+    }
+    Ok(())
+}
+
 fn read_stl(bytes: &[u8], path: &Path) -> Result<Mesh, MeshIoError> {
+    check_stl_size(bytes, path)?;
     let mut cur = Cursor::new(bytes);
     let indexed = stl_io::read_stl(&mut cur)
         .map_err(|e| parse_err(path, None, format!("not a valid STL file: {e}")))?;
@@ -347,7 +384,88 @@ fn scalar_u64(p: &Property) -> Option<u64> {
     })
 }
 
+/// The bytes a PLY scalar type takes in a binary file.
+fn ply_type_size(t: &str) -> Option<u64> {
+    Some(match t {
+        "char" | "uchar" | "int8" | "uint8" => 1,
+        "short" | "ushort" | "int16" | "uint16" => 2,
+        "int" | "uint" | "float" | "int32" | "uint32" | "float32" => 4,
+        "double" | "float64" => 8,
+        _ => return None,
+    })
+}
+
+/// A PLY header's declared element counts against the bytes after it,
+/// before anything is allocated: each element takes at least the sum of its
+/// scalar sizes and list counts in a binary file, and two characters per
+/// property in an ASCII one (a digit and a separator). A 200-byte file that
+/// declares four billion faces is an error naming the element and its header
+/// line, not an out-of-memory kill. Headers this scan does not understand are
+/// left to the PLY reader, which reports them.
+fn check_ply_sizes(bytes: &[u8], path: &Path) -> Result<(), MeshIoError> {
+    let Some(end) = bytes
+        .windows(11)
+        .position(|w| w == b"end_header\n" || w == b"end_header\r")
+    else {
+        return Ok(());
+    };
+    let Ok(header) = std::str::from_utf8(&bytes[..end]) else {
+        return Ok(());
+    };
+    let body = (bytes.len() - end - 11) as u128;
+    let mut binary = false;
+    // (name, count, header line, minimum bytes per element)
+    let mut elements: Vec<(String, u64, usize, u64)> = Vec::new();
+    for (i, line) in header.lines().enumerate() {
+        let w: Vec<&str> = line.split_whitespace().collect();
+        match w.as_slice() {
+            ["format", f, ..] => binary = f.starts_with("binary"),
+            ["element", name, count] => match count.parse::<u64>() {
+                Ok(c) => elements.push((name.to_string(), c, i + 1, 0)),
+                Err(_) => return Ok(()),
+            },
+            ["property", "list", count_type, _item_type, _name] => {
+                let (Some(e), Some(size)) = (elements.last_mut(), ply_type_size(count_type)) else {
+                    return Ok(());
+                };
+                e.3 += if binary { size } else { 2 };
+            }
+            ["property", t, _name] => {
+                let (Some(e), Some(size)) = (elements.last_mut(), ply_type_size(t)) else {
+                    return Ok(());
+                };
+                e.3 += if binary { size } else { 2 };
+            }
+            _ => {}
+        }
+    }
+    let mut need: u128 = 0;
+    for (name, count, line, per) in &elements {
+        if *per == 0 && *count > 0 {
+            return Err(parse_err(
+                path,
+                Some(*line),
+                format!("element '{name}' declares {count} entries but has no properties"),
+            ));
+        }
+        need += *count as u128 * *per as u128;
+        if need > body {
+            return Err(parse_err(
+                path,
+                Some(*line),
+                format!(
+                    "element '{name}' declares {count} entries, at least {} bytes with the elements before it, \
+                     but the file has {body} bytes after its header",
+                    need
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
 fn read_ply(bytes: &[u8], path: &Path) -> Result<Mesh, MeshIoError> {
+    check_ply_sizes(bytes, path)?;
     let mut reader = ply_rs_bw::parser::Reader::new(BufReader::new(bytes));
     let vparser = ply_rs_bw::parser::Parser::<PlyVertex>::new();
     let fparser = ply_rs_bw::parser::Parser::<PlyFace>::new();
