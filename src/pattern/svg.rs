@@ -46,7 +46,7 @@ pub fn pattern_svg(pattern: &Pattern, radius_mm: f64) -> String {
         );
         // Shade regions on a grid of cells, runs of one region merged per row.
         let (nx, ny) = (160usize, 60usize);
-        let mut sums = vec![(0.0, 0.0, 0usize); pattern.regions.len()];
+        let mut grid = vec![u32::MAX; nx * ny];
         for j in 0..ny {
             let y = ylo + (j as f64 + 0.5) / ny as f64 * (yhi - ylo);
             let row = region_row(pattern, layer, y, nx);
@@ -55,13 +55,9 @@ pub fn pattern_svg(pattern: &Pattern, radius_mm: f64) -> String {
             for i in 0..=nx {
                 let r = if i < nx {
                     let x = (i as f64 + 0.5) / nx as f64;
-                    let r = row[i] as usize;
-                    if let Some(acc) = sums.get_mut(r) {
-                        acc.0 += px(x);
-                        acc.1 += py(y);
-                        acc.2 += 1;
-                    }
-                    r
+                    let _ = x;
+                    grid[j * nx + i] = row[i];
+                    row[i] as usize
                 } else {
                     usize::MAX
                 };
@@ -118,13 +114,16 @@ pub fn pattern_svg(pattern: &Pattern, radius_mm: f64) -> String {
                 r##"<path d="{d}" fill="none" stroke="#222" stroke-width="1.5"/>"##
             );
         }
-        for (r, acc) in sums.iter().enumerate() {
-            if acc.2 > 0 {
+        for (r, cell) in label_cells(&grid, nx, ny, pattern.regions.len())
+            .into_iter()
+            .enumerate()
+        {
+            if let Some((i, j)) = cell {
                 let _ = writeln!(
                     s,
-                    r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">{r}: {}</text>"#,
-                    acc.0 / acc.2 as f64,
-                    acc.1 / acc.2 as f64,
+                    r#"<text x="{:.1}" y="{:.1}" text-anchor="middle" dominant-baseline="middle">{r}: {}</text>"#,
+                    ml + (i as f64 + 0.5) / nx as f64 * w,
+                    top + (j as f64 + 0.5) / ny as f64 * h,
                     pattern.regions[r].role.name()
                 );
             }
@@ -168,6 +167,64 @@ pub fn pattern_svg(pattern: &Pattern, radius_mm: f64) -> String {
     );
     s.push_str("</svg>\n");
     s
+}
+
+/// The cell to label each region at: the one of its cells farthest (in
+/// cells, 8-neighbour steps, x periodic across the seam) from any other
+/// region and from the drawing's top and bottom, so that a label sits inside
+/// its own region even when the region wraps around the seam or curls round
+/// another (its centroid then lies elsewhere). Ties go to the first cell in
+/// row order; `None` for a region with no cell.
+fn label_cells(grid: &[u32], nx: usize, ny: usize, regions: usize) -> Vec<Option<(usize, usize)>> {
+    let at = |i: usize, j: usize| grid[j * nx + i];
+    let mut dist = vec![u32::MAX; nx * ny];
+    let mut queue = std::collections::VecDeque::new();
+    for j in 0..ny {
+        for i in 0..nx {
+            let r = at(i, j);
+            let border = j == 0
+                || j + 1 == ny
+                || at((i + 1) % nx, j) != r
+                || at((i + nx - 1) % nx, j) != r
+                || at(i, j - 1) != r
+                || at(i, j + 1) != r;
+            if border {
+                dist[j * nx + i] = 1;
+                queue.push_back((i, j));
+            }
+        }
+    }
+    while let Some((i, j)) = queue.pop_front() {
+        let d = dist[j * nx + i];
+        for dj in [-1i64, 0, 1] {
+            let jj = j as i64 + dj;
+            if jj < 0 || jj >= ny as i64 {
+                continue;
+            }
+            for di in [nx - 1, 0, 1] {
+                let (ii, jj) = ((i + di) % nx, jj as usize);
+                if dist[jj * nx + ii] == u32::MAX && at(ii, jj) == at(i, j) {
+                    dist[jj * nx + ii] = d + 1;
+                    queue.push_back((ii, jj));
+                }
+            }
+        }
+    }
+    let mut best: Vec<Option<(u32, usize, usize)>> = vec![None; regions];
+    for j in 0..ny {
+        for i in 0..nx {
+            let r = at(i, j) as usize;
+            let d = dist[j * nx + i];
+            if let Some(b) = best.get_mut(r)
+                && b.is_none_or(|(bd, _, _)| d > bd)
+            {
+                *b = Some((d, i, j));
+            }
+        }
+    }
+    best.into_iter()
+        .map(|b| b.map(|(_, i, j)| (i, j)))
+        .collect()
 }
 
 /// [`Pattern::region_at`] at x = (i + ½)/nx for every column i of the row at
@@ -219,6 +276,75 @@ mod tests {
     use crate::pattern::{AoType, Engine, Rules};
     use crate::vocab::BoneKind;
     use rand::SeedableRng;
+
+    /// Each region's label in the drawing, as pattern coordinates (x in
+    /// turns, y in R) of the label's anchor, per layer.
+    fn labels(svg: &str, p: &Pattern) -> Vec<(Layer, u32, f64, f64)> {
+        // The same frame as pattern_svg.
+        let (ylo, yhi) = p.y_range();
+        let (ylo, yhi) = (ylo - 0.6, yhi + 0.6);
+        let w = 700.0;
+        let h = (yhi - ylo) * w / std::f64::consts::TAU;
+        let mut out = Vec::new();
+        for line in svg.lines().filter(|l| l.contains("dominant-baseline")) {
+            let num = |key: &str| -> f64 {
+                let a = line.find(key).unwrap() + key.len();
+                line[a..a + line[a..].find('"').unwrap()].parse().unwrap()
+            };
+            let (x, y) = (num(" x=\""), num(" y=\""));
+            let r: u32 = line[line.find('>').unwrap() + 1..]
+                .split(':')
+                .next()
+                .unwrap()
+                .parse()
+                .unwrap();
+            let (layer, top) = if y < 30.0 + h + 25.0 {
+                (Layer::Outer, 30.0)
+            } else {
+                (Layer::Inner, 30.0 + h + 50.0)
+            };
+            out.push((layer, r, (x - 60.0) / w, ylo + (y - top) / h * (yhi - ylo)));
+        }
+        out
+    }
+
+    #[test]
+    fn every_label_sits_inside_its_own_region_wherever_the_seam_falls() {
+        let rules = Rules::embedded().unwrap();
+        for ao in AoType::ALL {
+            let engine = Engine::new(&rules, BoneKind::Femur, ao).unwrap();
+            for seed in 0..3 {
+                let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+                let base = engine.sample_valid(&mut rng, 200).unwrap().0;
+                // Turn the pattern around the shaft so its regions straddle the seam.
+                for shift in [0.0, 0.2, 0.45, 0.7, 0.9] {
+                    let mut p = base.clone();
+                    for n in &mut p.nodes {
+                        n.outer[0] += shift;
+                        n.inner[0] += shift;
+                    }
+                    for e in &mut p.edges {
+                        for q in e.outer.iter_mut().chain(e.inner.iter_mut()) {
+                            q[0] += shift;
+                        }
+                    }
+                    let svg = pattern_svg(&p, 12.0);
+                    let found = labels(&svg, &p);
+                    assert!(
+                        found.len() >= 4,
+                        "{ao:?} seed {seed} shift {shift}: {found:?}"
+                    );
+                    for (layer, r, x, y) in found {
+                        assert_eq!(
+                            p.region_at(layer, x, y),
+                            r,
+                            "{ao:?} seed {seed} shift {shift}: label {r} on {layer:?} at ({x:.3}, {y:.3})"
+                        );
+                    }
+                }
+            }
+        }
+    }
 
     #[test]
     fn region_row_agrees_with_region_at() {
