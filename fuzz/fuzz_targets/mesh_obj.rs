@@ -1,0 +1,5 @@
+#![no_main]
+//! Fuzz target `mesh_obj`: see ../targets.rs.
+#[path = "../targets.rs"]
+mod targets;
+libfuzzer_sys::fuzz_target!(|data: &[u8]| targets::mesh_obj(data));

@@ -1,0 +1,295 @@
+//! The sweep: random (type × bone × seed × strategy × perturbation ×
+//! placement) cases over every library bone — procedural of every kind, sex
+//! and side, and every real mesh in the repository — each fractured with
+//! every invariant checked (`check = true`: each fragment closed,
+//! edge-manifold, outward oriented, without degenerate or duplicate faces,
+//! its assembled volume its mesh's, the volumes adding up to the intact
+//! bone's). Prints the outcomes by kind; fails on any invariant failure or
+//! panic. Rejections (a pattern the rules refuse, a cut the engine refuses)
+//! are listed with their reasons, numbers replaced by `#`.
+//!
+//! `cargo test --release --test sweep -- --ignored sweep` runs 10,000 cases
+//! (`SWEEP_CASES=N` for another count, `SWEEP_SEED=S`); with
+//! `SWEEP_OUT=DIR` the fragments of a random 2 % of the fractured cases are
+//! written there as PLY with `expected.json` (volume per file) for the
+//! independent check `tests/python/check_sweep.py` (trimesh). `cargo test`
+//! runs a small sweep (`sweep_small`).
+
+use bonefrac::bone::{Library, resolve};
+use bonefrac::fracture::{
+    CutStrategy, FractureError, FractureOptions, Placement, PreparedBone, fit_share,
+};
+use bonefrac::pattern::{AoType, Engine, Rules};
+use bonefrac::vocab::BoneKind;
+use rand::{Rng, RngExt, SeedableRng};
+use rayon::prelude::*;
+use std::collections::BTreeMap;
+use std::sync::{Mutex, OnceLock};
+
+/// The bones: every procedural kind × sex × side, and every real mesh of the library.
+fn bone_specs(seed: u64) -> Vec<String> {
+    let mut v = Vec::new();
+    for kind in BoneKind::ALL {
+        for sex in ["male", "female"] {
+            for side in ["left", "right"] {
+                v.push(format!(
+                    "{}:{sex}:{side}:seed={}",
+                    kind.name(),
+                    seed % 1000 + v.len() as u64
+                ));
+            }
+        }
+    }
+    for e in &Library::embedded().entries {
+        let l = e.spec.to_ascii_lowercase();
+        if [".stl", ".obj", ".ply"]
+            .iter()
+            .any(|x| l.split(':').next().unwrap_or("").ends_with(x))
+        {
+            v.push(e.name.clone());
+        }
+    }
+    v
+}
+
+/// What became of one case.
+#[derive(Debug)]
+enum Outcome {
+    Ok {
+        fragments: usize,
+        written: Vec<(String, f64)>,
+    },
+    /// The rules refused every pattern drawn (a rule table outcome, explained).
+    NoPattern(String),
+    /// The engine refused the cut, with its reason.
+    Rejected(String),
+    /// A checked invariant failed: a bug.
+    Invariant(String),
+    /// A panic: a bug.
+    Panicked(String),
+}
+
+/// A reason with its numbers replaced by `#`, so alike reasons count together.
+fn class(s: &str) -> String {
+    let mut out = String::new();
+    let mut in_num = false;
+    for c in s.chars() {
+        if c.is_ascii_digit() || (in_num && (c == '.' || c == 'e' || c == '-')) {
+            if !in_num {
+                out.push('#');
+            }
+            in_num = true;
+        } else {
+            in_num = false;
+            out.push(c);
+        }
+    }
+    out
+}
+
+struct Sweep {
+    specs: Vec<String>,
+    bones: Vec<OnceLock<Result<PreparedBone, String>>>,
+    rules: Rules,
+    library: Library,
+}
+
+impl Sweep {
+    fn bone(&self, i: usize) -> &Result<PreparedBone, String> {
+        self.bones[i].get_or_init(|| {
+            resolve(&self.specs[i], &self.library)
+                .map_err(|e| bonefrac::errors::chain(&e))
+                .and_then(|b| PreparedBone::new(b).map_err(|e| e.to_string()))
+        })
+    }
+
+    fn case(&self, seed: u64, i: u64, out: Option<&std::path::Path>) -> (String, AoType, Outcome) {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ i);
+        let bi = rng.random_range(0..self.specs.len());
+        let ao = AoType::ALL[rng.random_range(0..AoType::ALL.len())];
+        let spec = self.specs[bi].clone();
+        let prepared = match self.bone(bi) {
+            Ok(p) => p,
+            Err(e) => {
+                return (
+                    spec,
+                    ao,
+                    Outcome::Invariant(format!("bone did not build: {e}")),
+                );
+            }
+        };
+        let outcome = bonefrac::panics::catch(|| self.fracture(prepared, ao, &mut rng, out, i));
+        (
+            spec,
+            ao,
+            outcome.unwrap_or_else(|p| Outcome::Panicked(p.to_string())),
+        )
+    }
+
+    fn fracture(
+        &self,
+        prepared: &PreparedBone,
+        ao: AoType,
+        rng: &mut impl Rng,
+        out: Option<&std::path::Path>,
+        i: u64,
+    ) -> Outcome {
+        let bone = prepared.bone();
+        let engine = match Engine::new(&self.rules, bone.meta.kind, ao) {
+            Ok(e) => e,
+            Err(e) => return Outcome::NoPattern(e.to_string()),
+        };
+        let pattern = match engine.sample_valid(rng, 200) {
+            Ok((p, _)) => p,
+            Err(e) => return Outcome::NoPattern(bonefrac::errors::chain(&e)),
+        };
+        let mut opts = FractureOptions::default();
+        opts.strategy = [
+            CutStrategy::Hybrid,
+            CutStrategy::Subdivision,
+            CutStrategy::Approximation,
+        ][rng.random_range(0..3)];
+        opts.approximation_threshold = rng.random_range(0.02..0.3);
+        opts.perturbation.enabled = rng.random_bool(0.8);
+        opts.perturbation.method = [
+            bonefrac::fracture::PerturbMethod::Vertices,
+            bonefrac::fracture::PerturbMethod::Centroids,
+            bonefrac::fracture::PerturbMethod::Both,
+        ][rng.random_range(0..3)];
+        let lo = rng.random_range(0.05..1.0);
+        opts.perturbation.amplitude_mm = [lo, lo + rng.random_range(0.0..1.0)];
+        opts.check = true;
+        let share = fit_share(
+            pattern.centre.unwrap_or(rng.random_range(0.1..0.9)),
+            bone,
+            &pattern,
+            &opts,
+            prepared.long_edge_mm(),
+        );
+        let [d0, d1] = bone.diaphysis;
+        let v = d0 + share * (d1 - d0);
+        let placement = Placement {
+            v_center: v,
+            phi0: rng.random_range(0.0..std::f64::consts::TAU),
+            radius: bone.profile_at(v).radius,
+        };
+        let keep = rng.random_bool(0.02);
+        match prepared.fracture(&pattern, &placement, &opts, rng.random()) {
+            Ok(f) => {
+                let mut written = Vec::new();
+                if let (true, Some(dir)) = (keep, out) {
+                    for frag in &f.fragments {
+                        let name = format!("case_{i:06}_fragment_{:02}.ply", frag.region);
+                        bonefrac::mesh::io::write_mesh(&frag.mesh, &dir.join(&name))
+                            .expect("writing a sampled fragment");
+                        written.push((name, frag.volume));
+                    }
+                }
+                Outcome::Ok {
+                    fragments: f.fragments.len(),
+                    written,
+                }
+            }
+            Err(FractureError::Rejected(r)) => Outcome::Rejected(r),
+            Err(FractureError::Invariant(r)) => Outcome::Invariant(r),
+            #[allow(unreachable_patterns)]
+            Err(e) => Outcome::Invariant(e.to_string()),
+        }
+    }
+}
+
+fn run_sweep(cases: u64, seed: u64) {
+    let t0 = std::time::Instant::now();
+    let out = std::env::var_os("SWEEP_OUT").map(std::path::PathBuf::from);
+    if let Some(d) = &out {
+        std::fs::create_dir_all(d).unwrap();
+    }
+    let specs = bone_specs(seed);
+    let sweep = Sweep {
+        bones: specs.iter().map(|_| OnceLock::new()).collect(),
+        specs,
+        rules: Rules::embedded().unwrap(),
+        library: Library::embedded(),
+    };
+    let kinds: Mutex<BTreeMap<String, u64>> = Mutex::default();
+    let bugs: Mutex<Vec<String>> = Mutex::default();
+    let expected: Mutex<BTreeMap<String, f64>> = Mutex::default();
+    let used: Mutex<BTreeMap<String, u64>> = Mutex::default();
+    let fragments = std::sync::atomic::AtomicU64::new(0);
+    (0..cases).into_par_iter().for_each(|i| {
+        let (spec, ao, outcome) = sweep.case(seed, i, out.as_deref());
+        *used.lock().unwrap().entry(spec.clone()).or_default() += 1;
+        let kind = match &outcome {
+            Outcome::Ok {
+                fragments: n,
+                written,
+            } => {
+                fragments.fetch_add(*n as u64, std::sync::atomic::Ordering::Relaxed);
+                expected.lock().unwrap().extend(written.iter().cloned());
+                "ok".to_string()
+            }
+            Outcome::NoPattern(r) => format!("rejected by the rules: {}", class(r)),
+            Outcome::Rejected(r) => format!("rejected by the engine: {}", class(r)),
+            Outcome::Invariant(r) => {
+                bugs.lock()
+                    .unwrap()
+                    .push(format!("case {i} ({spec}, {ao:?}): invariant: {r}"));
+                format!("INVARIANT: {}", class(r))
+            }
+            Outcome::Panicked(r) => {
+                bugs.lock()
+                    .unwrap()
+                    .push(format!("case {i} ({spec}, {ao:?}): {r}"));
+                format!("PANICKED: {r}")
+            }
+        };
+        *kinds.lock().unwrap().entry(kind).or_default() += 1;
+    });
+    let wall = t0.elapsed().as_secs_f64();
+    let kinds = kinds.into_inner().unwrap();
+    let used = used.into_inner().unwrap();
+    println!(
+        "sweep: {cases} cases (seed {seed}) over {} bones, {} fragments, {wall:.1} s wall on {} threads",
+        used.len(),
+        fragments.into_inner(),
+        rayon::current_num_threads()
+    );
+    for (k, n) in &kinds {
+        println!("  {n:>6}  {k}");
+    }
+    if let Some(d) = &out {
+        let e = expected.into_inner().unwrap();
+        println!(
+            "sweep: {} sampled fragments written to {}",
+            e.len(),
+            d.display()
+        );
+        std::fs::write(
+            d.join("expected.json"),
+            serde_json::to_vec_pretty(&e).unwrap(),
+        )
+        .unwrap();
+    }
+    let bugs = bugs.into_inner().unwrap();
+    assert!(bugs.is_empty(), "{} bugs:\n{}", bugs.len(), bugs.join("\n"));
+}
+
+fn env_u64(name: &str, default: u64) -> u64 {
+    std::env::var(name)
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
+}
+
+#[test]
+#[ignore = "10,000 cases: cargo test --release --test sweep -- --ignored sweep"]
+fn sweep() {
+    run_sweep(env_u64("SWEEP_CASES", 10_000), env_u64("SWEEP_SEED", 1));
+}
+
+#[test]
+fn sweep_small() {
+    // A few cases on every run of the suite: the harness itself, and the
+    // bones drawn (built on first use).
+    run_sweep(8, 5);
+}
