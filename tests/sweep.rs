@@ -11,7 +11,8 @@
 //! `cargo test --release --test sweep -- --ignored sweep` runs 10,000 cases
 //! (`SWEEP_CASES=N` for another count, `SWEEP_SEED=S`); with
 //! `SWEEP_OUT=DIR` the fragments of a random 2 % of the fractured cases are
-//! written there as PLY with `expected.json` (volume per file) for the
+//! written there as PLY with `expected.json` (per case: bone, type, intact
+//! volume, each fragment file's volume) for the
 //! independent check `tests/python/check_sweep.py` (trimesh). `cargo test`
 //! runs a small sweep (`sweep_small`).
 
@@ -57,7 +58,8 @@ fn bone_specs(seed: u64) -> Vec<String> {
 enum Outcome {
     Ok {
         fragments: usize,
-        written: Vec<(String, f64)>,
+        /// A sampled case's name, intact volume and fragment files with their volumes.
+        written: Option<(String, f64, Vec<(String, f64)>)>,
     },
     /// The rules refused every pattern drawn (a rule table outcome, explained).
     NoPattern(String),
@@ -173,17 +175,20 @@ impl Sweep {
             phi0: rng.random_range(0.0..std::f64::consts::TAU),
             radius: bone.profile_at(v).radius,
         };
-        let keep = rng.random_bool(0.02);
+        // One case in fifty: 2 % of the cases, whatever they drew.
+        let keep = i % 50 == 0;
         match prepared.fracture(&pattern, &placement, &opts, rng.random()) {
             Ok(f) => {
-                let mut written = Vec::new();
+                let mut written = None;
                 if let (true, Some(dir)) = (keep, out) {
+                    let mut files = Vec::new();
                     for frag in &f.fragments {
                         let name = format!("case_{i:06}_fragment_{:02}.ply", frag.region);
                         bonefrac::mesh::io::write_mesh(&frag.mesh, &dir.join(&name))
                             .expect("writing a sampled fragment");
-                        written.push((name, frag.volume));
+                        files.push((name, frag.volume));
                     }
+                    written = Some((format!("case_{i:06}"), f.intact_volume, files));
                 }
                 Outcome::Ok {
                     fragments: f.fragments.len(),
@@ -213,7 +218,7 @@ fn run_sweep(cases: u64, seed: u64) {
     };
     let kinds: Mutex<BTreeMap<String, u64>> = Mutex::default();
     let bugs: Mutex<Vec<String>> = Mutex::default();
-    let expected: Mutex<BTreeMap<String, f64>> = Mutex::default();
+    let expected: Mutex<BTreeMap<String, serde_json::Value>> = Mutex::default();
     let used: Mutex<BTreeMap<String, u64>> = Mutex::default();
     let fragments = std::sync::atomic::AtomicU64::new(0);
     (0..cases).into_par_iter().for_each(|i| {
@@ -225,7 +230,19 @@ fn run_sweep(cases: u64, seed: u64) {
                 written,
             } => {
                 fragments.fetch_add(*n as u64, std::sync::atomic::Ordering::Relaxed);
-                expected.lock().unwrap().extend(written.iter().cloned());
+                if let Some((name, intact, files)) = written.as_ref() {
+                    let files: BTreeMap<&String, f64> =
+                        files.iter().map(|(n, v)| (n, *v)).collect();
+                    expected.lock().unwrap().insert(
+                        name.clone(),
+                        serde_json::json!({
+                            "spec": spec,
+                            "ao_type": ao.code(),
+                            "intact_volume_mm3": intact,
+                            "fragments": files,
+                        }),
+                    );
+                }
                 "ok".to_string()
             }
             Outcome::NoPattern(r) => format!("rejected by the rules: {}", class(r)),
