@@ -277,7 +277,7 @@ fn run_sweep(cases: u64, seed: u64) {
     if let Some(d) = &out {
         let e = expected.into_inner().unwrap();
         println!(
-            "sweep: {} sampled fragments written to {}",
+            "sweep: the fragments of {} sampled cases written to {}",
             e.len(),
             d.display()
         );
