@@ -44,7 +44,11 @@ def main() -> None:
     ap.add_argument("dataset", type=Path)
     ap.add_argument("--max-cases", type=int, default=None, help="check only the first N ok cases")
     args = ap.parse_args()
-    root: Path = args.dataset
+    # Pin the published version: resolve the dataset link once and read every
+    # file under the resolved folder, so a nightly run that publishes a new
+    # version meanwhile cannot mix two versions into one read.
+    root: Path = args.dataset.resolve()
+    print(f"reading {args.dataset} = {root.name}")
 
     cases = pl.read_parquet(root / "cases.parquet")
     frags = pl.read_parquet(root / "fragments.parquet")

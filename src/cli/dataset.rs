@@ -3,7 +3,10 @@
 
 use anyhow::{Context, Result, bail};
 use bonefrac::config::{Config, EMBEDDED_DEFAULT};
-use bonefrac::dataset::{CaseEvent, GenerateOptions, Progress, RunSummary, Shard, generate, merge};
+use bonefrac::dataset::{
+    CaseEvent, GenerateOptions, MergeOptions, Progress, RunSummary, Shard, generate, merge_with,
+    prune,
+};
 use serde::Serialize;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -47,6 +50,24 @@ pub struct MergeArgs {
     /// The merged dataset folder.
     #[arg(long)]
     pub out: PathBuf,
+    /// Publish the merged dataset even when cases are missing (exit code 2
+    /// all the same). Without it, an incomplete merge names the missing
+    /// shards, publishes nothing and exits with 2.
+    #[arg(long)]
+    pub allow_missing: bool,
+}
+
+/// Remove old published versions of a dataset, keeping the current one and the newest others.
+#[derive(clap::Args)]
+pub struct PruneArgs {
+    /// The dataset folder (the path given to generate or merge as --out).
+    pub dir: PathBuf,
+    /// How many versions to keep, the current one included (at least 1).
+    #[arg(long)]
+    pub keep: u32,
+    /// List what would be removed; remove nothing.
+    #[arg(long)]
+    pub dry_run: bool,
 }
 
 /// Statistics of a dataset from its manifests: counts by type, bone and split, rejection reasons, fragment sizes (CSV + SVG in DIR/stats/).
@@ -265,13 +286,83 @@ pub fn run_generate(args: GenerateArgs) -> Result<ExitCode> {
 
 /// `bonefrac merge`.
 pub fn run_merge(args: MergeArgs) -> Result<ExitCode> {
-    let MergeArgs { shards, out } = args;
+    let MergeArgs {
+        shards,
+        out,
+        allow_missing,
+    } = args;
 
     let progress = CliProgress::new();
-    let summary = merge(&shards, &out, &progress)
+    let opts = MergeOptions { allow_missing };
+    let summary = merge_with(&shards, &out, &opts, &progress)
         .with_context(|| format!("merging into {}", out.display()))?;
     progress.finish(&summary)?;
+    for p in &summary.absent_shards {
+        eprintln!(
+            "merge: shard folder {} does not exist (its task never published)",
+            p.display()
+        );
+    }
+    for m in &summary.missing_shards {
+        let shard = match m.shard {
+            Some(s) => format!("shard {}/{}", s.index, s.count),
+            None => "the shards".to_string(),
+        };
+        let mut list: Vec<String> = m.cases.iter().take(8).map(|c| c.to_string()).collect();
+        if m.cases.len() > 8 {
+            list.push("…".into());
+        }
+        eprintln!(
+            "merge: {shard} is missing {} case(s) ({})",
+            m.cases.len(),
+            list.join(", ")
+        );
+    }
+    if summary.missing > 0 {
+        match &summary.version {
+            None => eprintln!(
+                "error: merge refused: {} of {} cases missing; {} was not changed (give --allow-missing to publish an incomplete dataset)",
+                summary.missing,
+                summary.planned,
+                out.display()
+            ),
+            Some(v) => eprintln!(
+                "merge: published {v} with {} of {} cases missing (--allow-missing)",
+                summary.missing, summary.planned
+            ),
+        }
+    }
     Ok(ExitCode::from(summary.exit_code()))
+}
+
+/// `bonefrac prune`.
+pub fn run_prune(args: PruneArgs) -> Result<ExitCode> {
+    let PruneArgs { dir, keep, dry_run } = args;
+
+    let states =
+        prune(&dir, keep, dry_run).with_context(|| format!("pruning {}", dir.display()))?;
+    for s in &states {
+        let what = match (s.current, s.removed, dry_run) {
+            (true, _, _) => "current",
+            (false, false, _) => "kept",
+            (false, true, false) => "removed",
+            (false, true, true) => "would be removed",
+        };
+        println!("{}\t{what}\t{}", s.version, s.path.display());
+    }
+    let removed = states.iter().filter(|s| s.removed).count();
+    eprintln!(
+        "{}: {} version(s), {} {}",
+        dir.display(),
+        states.len(),
+        removed,
+        if dry_run {
+            "would be removed"
+        } else {
+            "removed"
+        }
+    );
+    Ok(ExitCode::SUCCESS)
 }
 
 /// `bonefrac stats`.

@@ -29,6 +29,8 @@ enum Command {
     Generate(dataset::GenerateArgs),
     /// Merge the output folders of the shards of one run into one dataset.
     Merge(dataset::MergeArgs),
+    /// Remove old published versions of a dataset, keeping the current one and the newest others.
+    Prune(dataset::PruneArgs),
     /// Statistics of a dataset from its manifests: counts by type, bone and split, rejection reasons, fragment sizes (CSV + SVG in DIR/stats/).
     Stats(dataset::StatsArgs),
     /// Fracture one bone with one pattern file (the manual route).
@@ -77,6 +79,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Command::Generate(a) => dataset::run_generate(a),
         Command::Merge(a) => dataset::run_merge(a),
         Command::Stats(a) => dataset::run_stats(a),
+        Command::Prune(a) => dataset::run_prune(a),
         Command::Fracture(a) => fracture::run_fracture(a),
         Command::Config {
             command: ConfigCommand::Check(a),

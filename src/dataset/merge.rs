@@ -10,21 +10,56 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use super::*;
-use super::{case_output::*, finalize::*, run::*, store::*};
+use super::{case_output::*, finalize::*, publish::*, run::*, store::*};
 
-/// Merge the outputs of the shards of one run into `out`: case folders are
-/// copied (skipping those already current in `out`), and the manifests rebuilt
-/// as for an unsharded run. Every shard must come from the same config, rules
-/// and version.
+/// Merge the outputs of the shards of one run into `out`, refusing (and
+/// publishing nothing) when cases are missing: [`merge_with`] with the
+/// default options.
 pub fn merge(
     shards: &[PathBuf],
     out: &Path,
     progress: &dyn Progress,
 ) -> Result<RunSummary, RunError> {
+    merge_with(shards, out, &MergeOptions::default(), progress)
+}
+
+/// Merge the outputs of the shards of one run into a new version of `out`:
+/// case folders are copied (those already current in `out` are shared with
+/// its current version), and the manifests rebuilt as for an unsharded run.
+/// Every shard must come from the same config, rules and version; each shard
+/// folder is resolved once (the version it links to). Shard folders that do
+/// not exist are skipped and listed. When cases are missing the summary names
+/// them by shard and nothing is published, unless `opts.allow_missing`.
+pub fn merge_with(
+    shards: &[PathBuf],
+    out: &Path,
+    opts: &MergeOptions,
+    progress: &dyn Progress,
+) -> Result<RunSummary, RunError> {
     let t0 = Instant::now();
-    let first = shards
-        .first()
-        .ok_or_else(|| RunError::Merge("give at least one shard folder".into()))?;
+    if shards.is_empty() {
+        return Err(RunError::Merge("give at least one shard folder".into()));
+    }
+    let mut absent = Vec::new();
+    let mut pinned = Vec::new();
+    for s in shards {
+        match pin(s) {
+            Ok(p) => pinned.push(p),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => absent.push(s.clone()),
+            Err(e) => return Err(werr(s, e)),
+        }
+    }
+    let shards = &pinned[..];
+    let first = shards.first().ok_or_else(|| {
+        RunError::Merge(format!(
+            "none of the shard folders exists ({})",
+            absent
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ))
+    })?;
     let read = |p: PathBuf| std::fs::read_to_string(&p).map_err(|e| werr(&p, e));
     let cfg_text = read(first.join("config.toml"))?;
     let info_text = read(first.join("dataset.json"))?;
@@ -46,18 +81,7 @@ pub fn merge(
         rules_hash: info.rules_hash.clone(),
         intact: cfg.output.intact,
     };
-    let _lock = open_output(out)?;
-    if let Ok(existing) = std::fs::read_to_string(out.join("dataset.json"))
-        && existing != info_text
-    {
-        return Err(RunError::Merge(format!(
-            "{} holds a dataset from another config; merge into an empty folder",
-            out.display()
-        )));
-    }
     let all: BTreeSet<u32> = (0..cfg.dataset.cases).collect();
-    let jpath = out.join("journal.jsonl");
-    let have = read_journal(&jpath).map_err(|e| werr(&jpath, e))?;
     let mut sources: BTreeMap<u32, (PathBuf, JournalEntry)> = BTreeMap::new();
     for s in shards {
         let jp = s.join("journal.jsonl");
@@ -78,6 +102,38 @@ pub fn merge(
             sources.insert(id, (s.clone(), e));
         }
     }
+    let refused = |present: &BTreeSet<u32>| -> Result<Option<RunSummary>, RunError> {
+        let missing: Vec<u32> = all.difference(present).copied().collect();
+        if missing.is_empty() {
+            return Ok(None);
+        }
+        let summary = RunSummary {
+            output: out.to_path_buf(),
+            planned: cfg.dataset.cases,
+            missing: missing.len() as u32,
+            missing_shards: missing_by_shard(shards, &missing)?,
+            absent_shards: absent.clone(),
+            total_ms: t0.elapsed().as_secs_f64() * 1e3,
+            ..RunSummary::default()
+        };
+        Ok((!opts.allow_missing).then_some(summary))
+    };
+    if let Some(s) = refused(&sources.keys().copied().collect())? {
+        return Ok(s);
+    }
+    let staging = stage(out, Seed::Resume, cfg.output.fsync)?;
+    let given = out;
+    let out = staging.dir.as_path();
+    if let Ok(existing) = std::fs::read_to_string(out.join("dataset.json"))
+        && existing != info_text
+    {
+        return Err(RunError::Merge(format!(
+            "{} holds a dataset from another config; merge into an empty folder",
+            given.display()
+        )));
+    }
+    let jpath = out.join("journal.jsonl");
+    let have = read_journal(&jpath).map_err(|e| werr(&jpath, e))?;
     clean_cases_dir(out, &sources.keys().copied().collect())?;
     progress.start(sources.len() as u32);
     let merged: Vec<Option<(JournalEntry, bool)>> = sources
@@ -152,12 +208,64 @@ pub fn merge(
             }
         }
     }
+    if let Some(s) = refused(&entries.keys().copied().collect())? {
+        return Ok(s);
+    }
     let mut summary = finalize(out, &cfg, &run, &entries)?;
+    summary.output = given.to_path_buf();
     summary.planned = cfg.dataset.cases;
     summary.current = current;
     summary.generated = entries.len() as u32 - current;
     summary.missing = cfg.dataset.cases - entries.len() as u32;
+    if summary.missing > 0 {
+        let present = entries.keys().copied().collect::<BTreeSet<u32>>();
+        let missing: Vec<u32> = all.difference(&present).copied().collect();
+        summary.missing_shards = missing_by_shard(shards, &missing)?;
+        summary.absent_shards = absent;
+    }
+    summary.version = Some(staging.version.clone());
     summary.total_ms = t0.elapsed().as_secs_f64() * 1e3;
     write_run_report(out, &summary, cfg.output.fsync)?;
+    staging.publish()?;
     Ok(summary)
+}
+
+/// The shard a shard folder's run report (`run.json`) says it holds.
+fn shard_of(dir: &Path) -> Option<Shard> {
+    let text = std::fs::read(dir.join("run.json")).ok()?;
+    let v: serde_json::Value = serde_json::from_slice(&text).ok()?;
+    serde_json::from_value(v.get("shard")?.clone()).ok()
+}
+
+/// `missing` cases grouped by the shard that should have held them, when the
+/// shard folders' run reports agree on a shard count (else one group).
+fn missing_by_shard(shards: &[PathBuf], missing: &[u32]) -> Result<Vec<MissingShard>, RunError> {
+    let counts: BTreeSet<u32> = shards
+        .iter()
+        .filter_map(|s| shard_of(s))
+        .map(|s| s.count)
+        .collect();
+    let count = match counts.len() {
+        1 => counts.first().copied(),
+        _ => None,
+    };
+    let Some(count) = count else {
+        return Ok(vec![MissingShard {
+            shard: None,
+            cases: missing.to_vec(),
+        }]);
+    };
+    let mut by: BTreeMap<u32, Vec<u32>> = BTreeMap::new();
+    for &c in missing {
+        by.entry(c % count).or_default().push(c);
+    }
+    by.into_iter()
+        .map(|(index, cases)| {
+            let shard = Shard::new(index, count).map_err(RunError::Merge)?;
+            Ok(MissingShard {
+                shard: Some(shard),
+                cases,
+            })
+        })
+        .collect()
 }

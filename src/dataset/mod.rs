@@ -8,10 +8,11 @@
 //! from the `case.json` records of the case folders, leaving files whose
 //! bytes are current untouched.
 //!
-//! Output layout (relative to the dataset root):
+//! Each run writes a new version and publishes it atomically behind the
+//! dataset path ([`publish`]: `DIR` → `.DIR.versions/vNNNNNN`). Output
+//! layout of a version (relative to the dataset root):
 //!
 //! ```text
-//! .lock                      held while a run or merge writes here
 //! config.toml                the resolved config (every default filled in)
 //! dataset.json               config hash, rules hash, tool version
 //! journal.jsonl              one line per completed case: input hash, files, sizes, hashes, _ms timings
@@ -31,6 +32,7 @@ mod finalize;
 pub mod journal;
 mod merge;
 mod plan;
+pub mod publish;
 mod run;
 mod shard;
 mod splits;
@@ -38,8 +40,9 @@ mod store;
 
 pub use crate::seeds::case_seed;
 pub use finalize::finalize;
-pub use merge::merge;
+pub use merge::{merge, merge_with};
 pub use plan::canonical_config;
+pub use publish::{VersionState, pin, prune};
 pub use run::generate;
 pub use shard::Shard;
 pub use splits::assign_splits;
@@ -181,6 +184,33 @@ pub struct RunSummary {
     pub cases_ms: f64,
     /// Of which: the manifests, splits, assembly layout and journal, ms.
     pub finalize_ms: f64,
+    /// The version published (`v000007`, the folder `DIR` now links to);
+    /// none when nothing was published (`--check`, a refused merge).
+    pub version: Option<String>,
+    /// Merge: the shards whose cases are missing, by shard (the merge was
+    /// refused unless `allow_missing`).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub missing_shards: Vec<MissingShard>,
+    /// Merge: shard folders given that do not exist (a task that never published).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub absent_shards: Vec<PathBuf>,
+}
+
+/// The cases of one shard that a merge did not find.
+#[derive(Clone, Debug, Serialize)]
+pub struct MissingShard {
+    /// The shard they belong to, when the shards' run reports give their count.
+    pub shard: Option<Shard>,
+    /// The missing cases, in order.
+    pub cases: Vec<u32>,
+}
+
+/// How to merge.
+#[derive(Clone, Debug, Default)]
+pub struct MergeOptions {
+    /// Publish the merged dataset even when cases are missing (exit code 2
+    /// all the same). Without it an incomplete merge publishes nothing.
+    pub allow_missing: bool,
 }
 
 /// A case that panicked (a bug).

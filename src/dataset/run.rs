@@ -11,7 +11,7 @@ use std::path::Path;
 use std::time::Instant;
 
 use super::*;
-use super::{case::*, case_output::*, finalize::*, plan::*, store::*};
+use super::{case::*, case_output::*, finalize::*, plan::*, publish::*, store::*};
 
 /// Generate the dataset described by `cfg` into `out`.
 ///
@@ -27,12 +27,20 @@ pub fn generate(
     let ids: Vec<u32> = (0..cfg.dataset.cases)
         .filter(|&i| opts.shard.is_none_or(|s| s.owns(i)))
         .collect();
-    let jpath = out.join("journal.jsonl");
     if opts.check_only {
         let plan = Plan::new(cfg)?;
         return check(cfg, &plan, out, &ids, opts, progress, t0);
     }
-    let _lock = open_output(out)?;
+    let seed = if opts.resume {
+        Seed::Resume
+    } else {
+        Seed::Empty
+    };
+    let staging = stage(out, seed, cfg.output.fsync)?;
+    let given = out;
+    // Everything is written into the new version's folder, published at the end.
+    let out = staging.dir.as_path();
+    let jpath = out.join("journal.jsonl");
     let plan = Plan::new(cfg)?;
     let keep: BTreeSet<u32> = ids.iter().copied().collect();
     clean_cases_dir(out, &keep)?;
@@ -90,7 +98,10 @@ pub fn generate(
     summary.current = current;
     summary.generated = summary.planned - current;
     summary.total_ms = total_ms;
+    summary.output = given.to_path_buf();
+    summary.version = Some(staging.version.clone());
     write_run_report(out, &summary, cfg.output.fsync)?;
+    staging.publish()?;
     Ok(summary)
 }
 

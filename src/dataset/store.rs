@@ -124,16 +124,3 @@ pub(crate) fn clean_cases_dir(root: &Path, keep: &BTreeSet<u32>) -> Result<(), R
     }
     Ok(())
 }
-
-/// Create the output folder (with `cases/`) and take its lock for this
-/// process: [`RunError::Locked`] when another run or merge holds it.
-pub(crate) fn open_output(out: &Path) -> Result<crate::fsutil::DirLock, RunError> {
-    std::fs::create_dir_all(out.join("cases")).map_err(|e| werr(out, e))?;
-    crate::fsutil::lock_dir(out).map_err(|e| {
-        if e.kind() == std::io::ErrorKind::WouldBlock {
-            RunError::Locked(out.to_path_buf())
-        } else {
-            werr(out, e)
-        }
-    })
-}
