@@ -316,12 +316,19 @@ fn quickstart_run_writes_meshes_and_manifests() {
         check_solid(&m).unwrap();
         assert!((signed_volume(&m) - v.unwrap()).abs() < 1e-3 * v.unwrap());
     }
-    // No staging folders left beside the output.
-    let leftovers: Vec<_> = std::fs::read_dir(dir.path())
+    // Beside the output only its versions folder, with no staging folder left in it.
+    let mut leftovers: Vec<_> = std::fs::read_dir(dir.path())
         .unwrap()
-        .map(|e| e.unwrap().file_name())
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
-    assert_eq!(leftovers.len(), 1, "{leftovers:?}");
+    leftovers.sort();
+    assert_eq!(leftovers, [".qs.versions", "qs"], "{leftovers:?}");
+    let mut versions: Vec<_> = std::fs::read_dir(dir.path().join(".qs.versions"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    versions.sort();
+    assert_eq!(versions, [".lock", "v000001"], "{versions:?}");
 }
 
 fn bonefrac_cmd() -> Command {
