@@ -259,13 +259,12 @@ fn a_plain_dataset_folder_becomes_the_first_version() {
 
 /// The files a reader of one snapshot loads, by name, `_ms` fields removed
 /// from the journal (the one file with timings among them).
-const SNAPSHOT_FILES: [&str; 9] = [
+const SNAPSHOT_FILES: [&str; 8] = [
     "cases.parquet",
     "fragments.parquet",
     "splits/train.txt",
     "splits/val.txt",
     "splits/test.txt",
-    "assembly/train.txt",
     "dataset.json",
     "config.toml",
     "journal.jsonl",
@@ -309,9 +308,11 @@ fn pinned_readers_never_see_two_runs_mixed() {
     let snap_a = snapshot(&pin(&out).unwrap());
     generate(&b, &out, &["--resume"]);
     let snap_b = snapshot(&pin(&out).unwrap());
-    assert!(snap_a.iter().chain(&snap_b).all(|f| f.is_some()));
     for (i, f) in SNAPSHOT_FILES.iter().enumerate() {
-        if !f.starts_with("splits/") && !f.starts_with("assembly/") {
+        assert!(snap_a[i].is_some() && snap_b[i].is_some(), "{f} missing");
+    }
+    for (i, f) in SNAPSHOT_FILES.iter().enumerate() {
+        if !f.starts_with("splits/") {
             assert_ne!(snap_a[i], snap_b[i], "{f} is the same in both runs");
         }
     }
