@@ -143,12 +143,15 @@ fn fail_fast_stops_at_the_first_panic() {
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{stderr}");
     assert!(stderr.contains("stopped by --fail-fast"), "{stderr}");
-    let folders = std::fs::read_dir(out.join("cases")).unwrap().count();
+    // Nothing is published; the run's work stays in its staging folder.
+    assert!(!out.exists(), "a failed run published");
+    let staging = tmp.path().join(".ds.versions/staging");
+    let folders = std::fs::read_dir(staging.join("cases")).unwrap().count();
     assert_eq!(
         folders, 1,
         "one thread: the first case panics, no other starts"
     );
-    assert!(!out.join("cases.parquet").exists(), "nothing finalized");
+    assert!(!staging.join("cases.parquet").exists(), "nothing finalized");
 }
 
 /// The rule tables with `sampling.csv` replaced by `text`; the issues' text.
@@ -417,7 +420,11 @@ fn a_full_disk_stops_with_exit_1_leaves_no_partial_file_and_resume_finishes_to_t
     assert!(stderr.contains("No space left on device"), "{stderr}");
     // Every visible file is complete: each case folder is the reference's,
     // the journal holds whole entries only, and no temporary is left.
-    let partial = tree(&ds);
+    // Nothing is published: the complete cases wait in the staging folder
+    // for the resumed run.
+    assert!(!ds.exists(), "a failed run published");
+    let staging = small.join(".ds.versions/staging");
+    let partial = tree(&staging);
     assert!(!partial.is_empty());
     let reference_files = tree(&reference);
     for (k, v) in &partial {
@@ -432,12 +439,12 @@ fn a_full_disk_stops_with_exit_1_leaves_no_partial_file_and_resume_finishes_to_t
             );
         }
     }
-    let journal = std::fs::read(ds.join("journal.jsonl")).unwrap();
+    let journal = std::fs::read(staging.join("journal.jsonl")).unwrap();
     assert!(
         journal.is_empty() || journal.ends_with(b"\n"),
         "half a journal line"
     );
-    let done = journal_files(&ds).len();
+    let done = journal_files(&staging).len();
     assert!(done < 6, "the disk did not fill ({done} cases)");
 
     // A read-only folder: a clear error, exit 1, nothing changed.
@@ -446,7 +453,7 @@ fn a_full_disk_stops_with_exit_1_leaves_no_partial_file_and_resume_finishes_to_t
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{stderr}");
     assert!(stderr.contains("Read-only file system"), "{stderr}");
-    assert_eq!(tree(&ds), partial);
+    assert_eq!(tree(&staging), partial);
 
     // Space freed: the resumed run finishes to the reference's bytes.
     sh(
