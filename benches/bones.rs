@@ -3,11 +3,18 @@
 //! median wall time of a few runs of each case (a plain timing harness, so a
 //! 1 M-triangle case does not need criterion's ten samples).
 //!
+//! CT-sized imports: `llp26_femur_l_mean.ply` (6,642 faces) subdivided
+//! uniformly (`mesh::subdivide`, k = 5, 10, 20: 166 k, 664 k and 2.66 M
+//! faces, the same surface), written as binary STL and imported from the
+//! file, beside the time to read that file alone.
+//!
 //! `cargo bench --bench bones [-- FILTER]` (add `--profile dev` on a shared machine).
 
 use bonefrac::bone::{
     BoneKind, ImportOptions, ProceduralSpec, Resolution, import_bone, procedural_bone,
 };
+use bonefrac::mesh::io::{read_mesh, write_mesh};
+use bonefrac::mesh::subdivide;
 use std::path::Path;
 use std::time::Instant;
 
@@ -27,7 +34,7 @@ fn main() {
     let filter: Option<String> = std::env::args().skip(1).find(|a| !a.starts_with('-'));
     let want = |name: &str| filter.as_deref().is_none_or(|f| name.contains(f));
     for kind in [BoneKind::Femur, BoneKind::Tibia, BoneKind::Ulna] {
-        for (tris, runs) in [(100_000usize, 5), (1_000_000, 3)] {
+        for (tris, runs) in [(100_000usize, 5), (390_000, 3), (1_000_000, 3)] {
             let name = format!("procedural/{}_{}k", kind.name(), tris / 1000);
             if !want(&name) {
                 continue;
@@ -64,5 +71,30 @@ fn main() {
         let path = dir.join(file);
         let (ms, n) = median_ms(5, || import_bone(&path, &o).unwrap().0.mesh.face_count());
         println!("{name:<48} median {ms:>9.1} ms over 5 runs, {n} triangles (edge 1.5 mm)");
+    }
+    let tmp = tempfile::tempdir().expect("temporary folder");
+    for (k, runs) in [(5u32, 5usize), (10, 3), (20, 3)] {
+        let base = dir.join("llp26_femur_l_mean.ply");
+        let faces = 6642 * (k * k) as usize;
+        let read_name = format!("read/femur_{}k", faces / 1000);
+        let import_name = format!("import/femur_{}k", faces / 1000);
+        if !want(&read_name) && !want(&import_name) {
+            continue;
+        }
+        let fine = subdivide(&read_mesh(&base).unwrap(), k);
+        let path = tmp.path().join(format!("llp26_femur_l_mean_x{k}.stl"));
+        write_mesh(&fine, &path).unwrap();
+        drop(fine);
+        if want(&read_name) {
+            let (ms, n) = median_ms(runs, || read_mesh(&path).unwrap().face_count());
+            println!(
+                "{read_name:<48} median {ms:>9.1} ms over {runs} runs, {n} triangles (binary STL)"
+            );
+        }
+        if want(&import_name) {
+            let o = ImportOptions::default();
+            let (ms, n) = median_ms(runs, || import_bone(&path, &o).unwrap().0.mesh.face_count());
+            println!("{import_name:<48} median {ms:>9.1} ms over {runs} runs, {n} triangles out");
+        }
     }
 }

@@ -6,7 +6,7 @@ use super::Centerline;
 use super::sweep::{Ring, smooth_circular, sweep};
 use crate::mesh::{Label, Mesh};
 use glam::DVec3;
-use std::collections::HashMap;
+use rayon::prelude::*;
 use std::f64::consts::{FRAC_PI_2, TAU};
 
 /// Options of canal synthesis. Lengths in mm.
@@ -91,8 +91,8 @@ pub(crate) fn build_canal(
     n_seg: usize,
     body: [f64; 2],
     cap: f64,
-    outer_r: &dyn Fn(f64, f64) -> Option<f64>,
-    thickness: &dyn Fn(f64, f64) -> f64,
+    outer_r: &(dyn Fn(f64, f64) -> Option<f64> + Sync),
+    thickness: &(dyn Fn(f64, f64) -> f64 + Sync),
     opts: &CanalOptions,
 ) -> Result<Canal, CanalError> {
     let section = |v: f64| -> Result<Vec<f64>, CanalError> {
@@ -145,15 +145,23 @@ pub(crate) fn build_canal(
         rings.push(cap_ring(body[0] - cap * al.cos(), &r0, al.sin())?);
     }
     let n_body = (((body[1] - body[0]) / h).ceil() as usize).max(1);
+    let v_of = |k: usize| body[0] + (body[1] - body[0]) * k as f64 / n_body as f64;
+    // The inner sections in parallel; the first failing one (in order) is the error.
+    let inner = (1..n_body)
+        .into_par_iter()
+        .map(|k| section(v_of(k)))
+        .collect::<Vec<_>>()
+        .into_iter()
+        .collect::<Result<Vec<_>, _>>()?;
     let mut radius = Vec::with_capacity(n_body + 1);
     for k in 0..=n_body {
-        let v = body[0] + (body[1] - body[0]) * k as f64 / n_body as f64;
+        let v = v_of(k);
         let r = if k == 0 {
             r0.clone()
         } else if k == n_body {
             r1.clone()
         } else {
-            section(v)?
+            inner[k - 1].clone()
         };
         radius.push((v, r.iter().sum::<f64>() / n_seg as f64));
         rings.push(Ring {
@@ -228,59 +236,144 @@ fn point_triangle_distance(p: DVec3, a: DVec3, b: DVec3, c: DVec3) -> f64 {
 /// How far the wall check looks, mm: walls thicker than this are reported as this.
 pub(crate) const WALL_SEARCH_MM: f64 = 3.0;
 
-/// A grid over the `OuterCortex` faces of a mesh for distance queries.
+/// A grid over the `OuterCortex` faces of a mesh for distance queries from
+/// points in a box (the canal's): flat cell lists, and only the faces that
+/// can be within reach of the box.
 pub(crate) struct OuterIndex<'a> {
     mesh: &'a Mesh,
+    /// The search radius, mm: distances are capped at it.
+    search: f64,
+    /// Cell size, mm: half the search radius, so a query visits the cells
+    /// of a 5×5×5 block that come within `search` (and the current best).
     cell: f64,
-    grid: HashMap<[i64; 3], Vec<u32>>,
+    /// Smallest cell key of the grid.
+    lo: [i64; 3],
+    /// Cells along each axis.
+    dims: [i64; 3],
+    /// Cell i holds `faces[start[i]..start[i + 1]]`, in increasing face order.
+    start: Vec<u32>,
+    faces: Vec<u32>,
 }
 
 impl<'a> OuterIndex<'a> {
-    /// Index the outer faces of `mesh`; distances are exact up to `search_mm`.
-    pub(crate) fn new(mesh: &'a Mesh, search_mm: f64) -> OuterIndex<'a> {
-        let cell = search_mm.max(0.5);
-        let mut idx = OuterIndex {
-            mesh,
-            cell,
-            grid: HashMap::new(),
+    /// Index the outer faces of `mesh` for queries from points in the box
+    /// `near` (min, max corners, mm); distances are exact up to `search_mm`.
+    pub(crate) fn new(mesh: &'a Mesh, search_mm: f64, near: (DVec3, DVec3)) -> OuterIndex<'a> {
+        let search = search_mm.max(0.5);
+        let cell = 0.5 * search;
+        let key = |p: DVec3| {
+            [
+                (p.x / cell).floor() as i64,
+                (p.y / cell).floor() as i64,
+                (p.z / cell).floor() as i64,
+            ]
         };
-        for f in 0..mesh.triangles.len() {
+        // The query cells and the two rings of cells a query reaches, with
+        // two more of room for points a little outside the box (the wall
+        // enforcement moves canal points towards the centerline).
+        let (klo, khi) = (key(near.0), key(near.1));
+        let lo = [klo[0] - 4, klo[1] - 4, klo[2] - 4];
+        let hi = [khi[0] + 4, khi[1] + 4, khi[2] + 4];
+        let dims = [hi[0] - lo[0] + 1, hi[1] - lo[1] + 1, hi[2] - lo[2] + 1];
+        let ncell = (dims[0] * dims[1] * dims[2]).max(0) as usize;
+        // Each outer face's clamped key range (None: out of reach).
+        let range = |f: usize| -> Option<([i64; 3], [i64; 3])> {
             if mesh.labels[f] != Label::OuterCortex {
-                continue;
+                return None;
             }
             let [a, b, c] = mesh.corners(f);
-            let (lo, hi) = (idx.key(a.min(b).min(c)), idx.key(a.max(b).max(c)));
-            for x in lo[0]..=hi[0] {
-                for y in lo[1]..=hi[1] {
-                    for z in lo[2]..=hi[2] {
-                        idx.grid.entry([x, y, z]).or_default().push(f as u32);
+            let (fl, fh) = (key(a.min(b).min(c)), key(a.max(b).max(c)));
+            let mut r = ([0; 3], [0; 3]);
+            for k in 0..3 {
+                r.0[k] = fl[k].max(lo[k]);
+                r.1[k] = fh[k].min(hi[k]);
+                if r.0[k] > r.1[k] {
+                    return None;
+                }
+            }
+            Some(r)
+        };
+        let at = |x: i64, y: i64, z: i64| {
+            (((x - lo[0]) * dims[1] + (y - lo[1])) * dims[2] + (z - lo[2])) as usize
+        };
+        let mut start = vec![0u32; ncell + 1];
+        let ranges: Vec<Option<([i64; 3], [i64; 3])>> =
+            (0..mesh.triangles.len()).map(range).collect();
+        for (l, h) in ranges.iter().flatten() {
+            for x in l[0]..=h[0] {
+                for y in l[1]..=h[1] {
+                    for z in l[2]..=h[2] {
+                        start[at(x, y, z) + 1] += 1;
                     }
                 }
             }
         }
-        idx
-    }
-
-    fn key(&self, p: DVec3) -> [i64; 3] {
-        [
-            (p.x / self.cell).floor() as i64,
-            (p.y / self.cell).floor() as i64,
-            (p.z / self.cell).floor() as i64,
-        ]
-    }
-
-    /// Distance from `p` to the nearest outer face, capped at the search radius.
-    pub(crate) fn distance(&self, p: DVec3) -> f64 {
-        let k = self.key(p);
-        let mut best = self.cell;
-        for x in -1..=1 {
-            for y in -1..=1 {
-                for z in -1..=1 {
-                    if let Some(fs) = self.grid.get(&[k[0] + x, k[1] + y, k[2] + z]) {
-                        for &f in fs {
-                            let [a, b, c] = self.mesh.corners(f as usize);
-                            best = best.min(point_triangle_distance(p, a, b, c));
+        for i in 0..ncell {
+            start[i + 1] += start[i];
+        }
+        let mut fill = start.clone();
+        let mut faces = vec![0u32; start[ncell] as usize];
+        for (f, r) in ranges.iter().enumerate() {
+            if let Some((l, h)) = r {
+                for x in l[0]..=h[0] {
+                    for y in l[1]..=h[1] {
+                        for z in l[2]..=h[2] {
+                            let i = at(x, y, z);
+                            faces[fill[i] as usize] = f as u32;
+                            fill[i] += 1;
                         }
+                    }
+                }
+            }
+        }
+        OuterIndex {
+            mesh,
+            search,
+            cell,
+            lo,
+            dims,
+            start,
+            faces,
+        }
+    }
+
+    /// Distance from `p` (in the box the index was made for) to the nearest
+    /// outer face, capped at the search radius: min(search, exact distance),
+    /// whatever the cell size (a cell farther than the best so far is skipped).
+    pub(crate) fn distance(&self, p: DVec3) -> f64 {
+        let q = [p.x / self.cell, p.y / self.cell, p.z / self.cell];
+        let k = q.map(|x| x.floor() as i64);
+        // Distance (in cells) from p to the slab of cell index i along an axis.
+        let gap = |x: f64, i: i64| {
+            let (a, b) = (i as f64, (i + 1) as f64);
+            if x < a {
+                a - x
+            } else if x > b {
+                x - b
+            } else {
+                0.0
+            }
+        };
+        let mut best = self.search;
+        for x in k[0] - 2..=k[0] + 2 {
+            let gx = gap(q[0], x);
+            for y in k[1] - 2..=k[1] + 2 {
+                let gy = gap(q[1], y);
+                for z in k[2] - 2..=k[2] + 2 {
+                    let gz = gap(q[2], z);
+                    let box_d = (gx * gx + gy * gy + gz * gz).sqrt() * self.cell;
+                    // (1e-9 mm of slack for the rounding of box_d)
+                    if box_d - 1e-9 >= best {
+                        continue;
+                    }
+                    let c = [x - self.lo[0], y - self.lo[1], z - self.lo[2]];
+                    if (0..3).any(|i| c[i] < 0 || c[i] >= self.dims[i]) {
+                        continue;
+                    }
+                    let i = ((c[0] * self.dims[1] + c[1]) * self.dims[2] + c[2]) as usize;
+                    for &f in &self.faces[self.start[i] as usize..self.start[i + 1] as usize] {
+                        let [a, b, c] = self.mesh.corners(f as usize);
+                        best = best.min(point_triangle_distance(p, a, b, c));
                     }
                 }
             }
@@ -289,21 +382,30 @@ impl<'a> OuterIndex<'a> {
     }
 }
 
+/// The bounding box of `points`, (min, max) mm; a point box at the origin for none.
+pub(crate) fn points_box(points: impl IntoIterator<Item = DVec3>) -> (DVec3, DVec3) {
+    let mut it = points.into_iter();
+    let Some(first) = it.next() else {
+        return (DVec3::ZERO, DVec3::ZERO);
+    };
+    it.fold((first, first), |(lo, hi), p| (lo.min(p), hi.max(p)))
+}
+
 /// Pull canal vertices (in `canal`, rings around `cl`) towards the
 /// centerline wherever they come within `target` mm of the outer shell, a
-/// few rounds; returns the thinnest wall left.
+/// few rounds; returns the thinnest wall left and the first canal vertex
+/// where it occurs (what [`thinnest_wall`] of the joined mesh gives, capped
+/// at the index's search radius).
 pub(crate) fn enforce_wall(
     cl: &Centerline,
     canal: &mut Mesh,
     outer: &OuterIndex,
     target: f64,
-) -> f64 {
+) -> (f64, DVec3) {
     let (lo, hi) = (0.0, cl.length());
-    let mut thinnest = f64::MAX;
     let mut active: Vec<usize> = Vec::new();
     for (i, p) in canal.positions.iter().enumerate() {
         let d = outer.distance(*p);
-        thinnest = thinnest.min(d);
         if d < target {
             active.push(i);
         }
@@ -332,18 +434,20 @@ pub(crate) fn enforce_wall(
         }
         active = still;
     }
-    thinnest = f64::MAX;
+    let mut best = (outer.search, DVec3::ZERO);
     for p in &canal.positions {
-        thinnest = thinnest.min(outer.distance(*p));
+        let d = outer.distance(*p);
+        if d < best.0 {
+            best = (d, *p);
+        }
     }
-    thinnest
+    best
 }
 
 /// The thinnest wall: the smallest distance from a vertex of the `Canal`
 /// faces of `mesh` to the `OuterCortex` faces, and the canal vertex where it
 /// occurs. Distances beyond `search_mm` are reported as `search_mm`.
 pub fn thinnest_wall(mesh: &Mesh, search_mm: f64) -> (f64, DVec3) {
-    let idx = OuterIndex::new(mesh, search_mm);
     let mut canal_vertex = vec![false; mesh.positions.len()];
     for f in 0..mesh.triangles.len() {
         if mesh.labels[f] == Label::Canal {
@@ -352,13 +456,19 @@ pub fn thinnest_wall(mesh: &Mesh, search_mm: f64) -> (f64, DVec3) {
             }
         }
     }
+    let canal_points = || {
+        mesh.positions
+            .iter()
+            .zip(&canal_vertex)
+            .filter(|(_, c)| **c)
+            .map(|(p, _)| *p)
+    };
+    let idx = OuterIndex::new(mesh, search_mm, points_box(canal_points()));
     let mut best = (search_mm.max(0.5), DVec3::ZERO);
-    for (i, p) in mesh.positions.iter().enumerate() {
-        if canal_vertex[i] {
-            let d = idx.distance(*p);
-            if d < best.0 {
-                best = (d, *p);
-            }
+    for p in canal_points() {
+        let d = idx.distance(p);
+        if d < best.0 {
+            best = (d, p);
         }
     }
     best

@@ -9,12 +9,14 @@
 mod check;
 pub mod io;
 mod measure;
+mod subdivide;
 
 pub use check::{CheckOptions, MeshCheckError, MeshReport, Problem, check_mesh, check_solid};
 pub(crate) use measure::volume6_term;
 pub use measure::{
     area_by_label, connected_components, signed_volume, triangle_area, volume_and_areas,
 };
+pub use subdivide::subdivide;
 
 use glam::DVec3;
 use serde::{Deserialize, Serialize};

@@ -1,6 +1,7 @@
 //! The long axis (PCA of the surface) and the centerline (a quadratic fit
 //! of cross-section centroids) of the picked component.
 
+use super::slicer::Slicer;
 use super::{ImportError, shaft_error};
 use crate::bone::Centerline;
 use crate::mesh::Mesh;
@@ -19,26 +20,6 @@ fn principal_axis(m: [[f64; 3]; 3]) -> DVec3 {
         v = w.normalize_or(v);
     }
     v
-}
-
-/// Segments where the plane through `c` with normal `n` cuts the mesh.
-pub(super) fn slice(mesh: &Mesh, c: DVec3, n: DVec3) -> Vec<[DVec3; 2]> {
-    let mut out = Vec::new();
-    for f in 0..mesh.triangles.len() {
-        let p = mesh.corners(f);
-        let d = p.map(|q| (q - c).dot(n));
-        let mut pts = Vec::with_capacity(2);
-        for k in 0..3 {
-            let (a, b) = (k, (k + 1) % 3);
-            if (d[a] < 0.0) != (d[b] < 0.0) {
-                pts.push(p[a] + (p[b] - p[a]) * (d[a] / (d[a] - d[b])));
-            }
-        }
-        if pts.len() == 2 {
-            out.push([pts[0], pts[1]]);
-        }
-    }
-    out
 }
 
 /// Least squares fit y = c0 + c1 x + c2 x²; returns [c0, c1, c2] (the mean
@@ -137,10 +118,10 @@ pub(super) fn long_axis(mesh: &Mesh) -> LongAxis {
 
 /// Centerline: quadratic fit of the centroids of 25 cross-sections over the
 /// middle 60 % of the bone, sampled at 65 points from `s[0]` to `s[1]`.
-/// Input: the mesh in mm centred on the axis's mean, the unit `axis`, the
+/// Input: the mesh (bucketed by `slicer`) in mm centred on the axis's mean, the unit `axis`, the
 /// extent `s` (mm) along it and the `length` (mm).
 pub(super) fn fit_centerline(
-    mesh: &Mesh,
+    slicer: &Slicer,
     axis: DVec3,
     s: [f64; 2],
     length: f64,
@@ -156,7 +137,7 @@ pub(super) fn fit_centerline(
     let (mut xs, mut c1s, mut c2s) = (Vec::new(), Vec::new(), Vec::new());
     for k in 0..=24 {
         let s = s0 + length * (0.2 + 0.6 * k as f64 / 24.0);
-        let segs = slice(mesh, axis * s, axis);
+        let segs = slicer.slice(axis * s, axis);
         let (mut w, mut acc) = (0.0, DVec3::ZERO);
         for sg in &segs {
             let l = sg[0].distance(sg[1]);

@@ -6,7 +6,7 @@ use super::{ImportError, shaft_error};
 use crate::bone::Centerline;
 use crate::mesh::Mesh;
 use glam::DVec3;
-use std::collections::HashMap;
+use rustc_hash::FxHashMap;
 use std::f64::consts::TAU;
 use std::path::Path;
 
@@ -57,7 +57,7 @@ fn cut_part(
         .iter()
         .map(|p| keep_sign * (*p - c).dot(n))
         .collect();
-    let mut edge_vid: HashMap<(u32, u32), u32> = HashMap::new();
+    let mut edge_vid: FxHashMap<(u32, u32), u32> = FxHashMap::default();
     let mut tris = Vec::new();
     let mut bedges: Vec<(u32, u32)> = Vec::new();
     let mut point_on = |i: u32, j: u32, positions: &mut Vec<DVec3>| -> u32 {
@@ -70,7 +70,7 @@ fn cut_part(
         })
     };
     for t in &mesh.triangles {
-        let inside: Vec<bool> = t.iter().map(|&v| d[v as usize] > 0.0).collect();
+        let inside = t.map(|v| d[v as usize] > 0.0);
         let cnt = inside.iter().filter(|x| **x).count();
         let g = |v: u32| v + base;
         match cnt {
@@ -96,7 +96,7 @@ fn cut_part(
         }
     }
     // The boundary loop: one cycle, star-shaped around the centerline.
-    let next: HashMap<u32, u32> = bedges.iter().copied().collect();
+    let next: FxHashMap<u32, u32> = bedges.iter().copied().collect();
     if next.len() != bedges.len() || bedges.is_empty() {
         return Err("the cut plane meets the surface in a non-simple curve".into());
     }

@@ -4,7 +4,7 @@
 use super::shaft::{Rings, Shaft};
 use super::{ImportError, shaft_error};
 use crate::bone::canal::{
-    CanalError, CanalOptions, OuterIndex, WALL_SEARCH_MM, build_canal, enforce_wall, thinnest_wall,
+    CanalError, CanalOptions, OuterIndex, WALL_SEARCH_MM, build_canal, enforce_wall, points_box,
     wall_thickness,
 };
 use crate::bone::{BoneKind, Centerline, ProfileSample};
@@ -128,14 +128,15 @@ pub(super) fn hollow_out(
     };
     let mut canal =
         build_canal(cl, n_seg, body, cap, &outer_r, &thickness, copts).map_err(canal_error)?;
-    {
-        let idx = OuterIndex::new(&shaft.outer, WALL_SEARCH_MM);
-        enforce_wall(cl, &mut canal.mesh, &idx, 1.25 * copts.min_wall_mm);
-    }
+    // The thinnest wall left is what `thinnest_wall` of the joined mesh gives.
+    let (wall, at) = {
+        let near = points_box(canal.mesh.positions.iter().copied());
+        let idx = OuterIndex::new(&shaft.outer, WALL_SEARCH_MM, near);
+        enforce_wall(cl, &mut canal.mesh, &idx, 1.25 * copts.min_wall_mm)
+    };
     let outer_faces = shaft.outer.face_count();
     let mut mesh = shaft.outer;
     mesh.append(&canal.mesh);
-    let (wall, at) = thinnest_wall(&mesh, WALL_SEARCH_MM);
     if wall < copts.min_wall_mm {
         let v = cl.locate(at, 0.0, arc).map(|a| a.v).unwrap_or(f64::NAN);
         return Err(canal_error(CanalError::WallTooThin {

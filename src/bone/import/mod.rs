@@ -19,6 +19,7 @@ mod ends;
 mod hollow;
 mod repair;
 mod shaft;
+mod slicer;
 mod weld;
 
 use super::canal::CanalError;
@@ -324,8 +325,9 @@ pub fn import_mesh(
     };
     let (side, side_source) = detect_side(opts.side, &tokens);
 
-    let cl = axis::fit_centerline(&mesh, long.axis, [s0, s1], units.length, path)?;
-    let shaft = shaft::remesh_shaft(&mesh, &cl, kind, opts.edge_length_mm, path)?;
+    let slicer = slicer::Slicer::new(&mesh, long.axis);
+    let cl = axis::fit_centerline(&slicer, long.axis, [s0, s1], units.length, path)?;
+    let shaft = shaft::remesh_shaft(&slicer, &cl, kind, opts.edge_length_mm, path)?;
     let hollow = hollow::hollow_out(shaft, &cl, kind, &opts.canal, path)?;
     let profile = hollow::profile(&hollow);
     let n_seg = hollow.rings.n_seg;

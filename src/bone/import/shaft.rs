@@ -2,13 +2,14 @@
 //! original surface in each normal plane, smoothed so coarse facets become
 //! round, between the two cut planes, stitched to the original ends.
 
-use super::axis::slice;
 use super::ends::{Ends, cut_ends, zip};
+use super::slicer::Slicer;
 use super::{ImportError, shaft_error};
 use crate::bone::sweep::{Ring, ring_points, round_segments, smooth_circular};
 use crate::bone::{BoneKind, Centerline};
 use crate::mesh::{CheckOptions, Label, Mesh, check_mesh};
 use glam::{DVec2, DVec3};
+use rayon::prelude::*;
 use std::f64::consts::TAU;
 use std::path::Path;
 
@@ -43,14 +44,15 @@ fn ray_hit(segs: &[[DVec2; 2]], d: DVec2) -> Option<f64> {
 /// The radii (mm) of `n` rays from the centerline at arc length `v` (mm),
 /// at φ = j/n turns, to the first crossing with `mesh` in the normal plane.
 fn ring_at(
-    mesh: &Mesh,
+    slicer: &Slicer,
     cl: &Centerline,
     v: f64,
     n: usize,
     path: &Path,
 ) -> Result<Vec<f64>, ImportError> {
     let (c, t, a, b) = cl.frame_at(v);
-    let segs: Vec<[DVec2; 2]> = slice(mesh, c, t)
+    let segs: Vec<[DVec2; 2]> = slicer
+        .slice(c, t)
         .into_iter()
         .map(|s| s.map(|p| DVec2::new((p - c).dot(a), (p - c).dot(b))))
         .collect();
@@ -97,7 +99,7 @@ pub(super) struct Shaft {
 /// mid-length radius, the ends cut ([`cut_ends`]), the rings sampled
 /// ([`ring_grid`]) and smoothed ([`smooth_grid`]), and stitched ([`stitch`]).
 pub(super) fn remesh_shaft(
-    mesh: &Mesh,
+    slicer: &Slicer,
     cl: &Centerline,
     kind: BoneKind,
     h: f64,
@@ -120,13 +122,14 @@ pub(super) fn remesh_shaft(
             format!("edge length {h} mm is outside 0.1..=10 mm"),
         ));
     }
-    let probe = ring_at(mesh, cl, v_mid, 64, path)?;
+    let mesh = slicer.mesh();
+    let probe = ring_at(slicer, cl, v_mid, 64, path)?;
     let r_mid = probe.iter().sum::<f64>() / 64.0;
     let n_seg = round_segments(TAU * r_mid / h).max(24);
     let hv = TAU * r_mid / n_seg as f64;
     let ends = cut_ends(mesh, cl, band, diaphysis, path)?;
     let n_rings = (((ends.vb - ends.va) / hv).round() as usize).max(4);
-    let mut rings = ring_grid(mesh, cl, [ends.va, ends.vb], n_rings, n_seg, path)?;
+    let mut rings = ring_grid(slicer, cl, [ends.va, ends.vb], n_rings, n_seg, path)?;
     smooth_grid(mesh, &mut rings, hv);
     let outer = stitch(cl, ends, &rings, path)?;
     Ok(Shaft {
@@ -141,7 +144,7 @@ pub(super) fn remesh_shaft(
 /// The `n_rings − 1` rings strictly between the cut planes `v` (mm),
 /// evenly spaced, each of `n_seg` rays ([`ring_at`]).
 fn ring_grid(
-    mesh: &Mesh,
+    slicer: &Slicer,
     cl: &Centerline,
     v: [f64; 2],
     n_rings: usize,
@@ -149,13 +152,16 @@ fn ring_grid(
     path: &Path,
 ) -> Result<Rings, ImportError> {
     let [va, vb] = v;
-    let mut grid: Vec<Vec<f64>> = Vec::with_capacity(n_rings - 1);
-    let mut vs = Vec::with_capacity(n_rings - 1);
-    for k in 1..n_rings {
-        let v = va + (vb - va) * k as f64 / n_rings as f64;
-        vs.push(v);
-        grid.push(ring_at(mesh, cl, v, n_seg, path)?);
-    }
+    let vs: Vec<f64> = (1..n_rings)
+        .map(|k| va + (vb - va) * k as f64 / n_rings as f64)
+        .collect();
+    // Rings in parallel; the first failing ring (in order) is the error.
+    let grid = vs
+        .par_iter()
+        .map(|&v| ring_at(slicer, cl, v, n_seg, path))
+        .collect::<Vec<_>>()
+        .into_iter()
+        .collect::<Result<Vec<_>, _>>()?;
     Ok(Rings { vs, grid, n_seg })
 }
 

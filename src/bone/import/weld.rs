@@ -4,7 +4,7 @@
 use super::{ImportError, ImportOptions};
 use crate::mesh::{Mesh, Problem, connected_components};
 use glam::DVec3;
-use std::collections::HashMap;
+use rustc_hash::FxHashMap;
 use std::path::Path;
 
 /// Weld vertices within `tol` (grid hashing, mm or file units), drop faces
@@ -18,7 +18,8 @@ pub(super) fn weld(mesh: &Mesh, tol: f64) -> (Mesh, usize, usize) {
             (p.z / tol).round() as i64,
         ]
     };
-    let mut map: HashMap<[i64; 3], u32> = HashMap::with_capacity(mesh.positions.len());
+    let mut map: FxHashMap<[i64; 3], u32> =
+        FxHashMap::with_capacity_and_hasher(mesh.positions.len(), Default::default());
     let mut positions = Vec::new();
     let remap: Vec<u32> = mesh
         .positions

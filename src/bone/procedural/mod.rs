@@ -24,14 +24,14 @@ mod shapes;
 
 use super::anthropometry::{self, Dimensions};
 use super::canal::{
-    CanalOptions, OuterIndex, WALL_SEARCH_MM, build_canal, enforce_wall, thinnest_wall,
-    wall_thickness,
+    CanalOptions, OuterIndex, WALL_SEARCH_MM, build_canal, enforce_wall, points_box, wall_thickness,
 };
 use super::sweep::{Ring, round_segments, sweep};
 use super::{Bone, BoneKind, BoneMeta, Centerline, ProfileSample, Sex, Side};
 use crate::mesh::{Label, Mesh};
 use glam::DVec3;
 use model::Model;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use shapes::build_model;
 use std::f64::consts::{PI, TAU};
@@ -271,7 +271,7 @@ pub fn procedural_bone(spec: &ProceduralSpec) -> Result<Bone, ProceduralError> {
     let mut mesh = outer_shell(&placed, &meridian, ends, r_mid, n_seg);
     let canal = add_canal(&placed, &mut mesh, n_seg, r_canal)?;
     let profile = profile(&placed, &canal);
-    let (wall, at) = thinnest_wall(&mesh, WALL_SEARCH_MM);
+    let (wall, at) = (canal.wall, canal.at);
     if wall < canal.min_wall_mm {
         let v = cl.locate(at, 0.0, arc).map(|a| a.v).unwrap_or(f64::NAN);
         let body = canal.body;
@@ -445,7 +445,8 @@ fn outer_shell(
     let s_total = *s_total;
     let h = TAU * r_mid / n_seg as f64;
     let n_rings = ((s_total / h).round() as usize).max(8);
-    let mut rings = Vec::with_capacity(n_rings);
+    // Each ring's u, then the rings' rays in parallel (a ring with a ray that misses is skipped).
+    let mut us = Vec::with_capacity(n_rings);
     let mut seg = 0;
     for k in 1..n_rings {
         let s = s_total * k as f64 / n_rings as f64;
@@ -453,25 +454,25 @@ fn outer_shell(
             seg += 1;
         }
         let t = ((s - s_acc[seg]) / (s_acc[seg + 1] - s_acc[seg]).max(1e-12)).clamp(0.0, 1.0);
-        let u = prof[seg].0 + t * (prof[seg + 1].0 - prof[seg].0);
-        let c = model.center(u);
-        let cc = [c[0], mirror * c[1]];
-        let mut r = Vec::with_capacity(n_seg);
-        for j in 0..n_seg {
-            let phi = j as f64 / n_seg as f64 * TAU;
-            match model.ray(u, cc, phi) {
-                Some(x) => r.push(x.max(1e-3)),
-                None => break,
+        us.push(prof[seg].0 + t * (prof[seg + 1].0 - prof[seg].0));
+    }
+    let rings: Vec<Ring> = us
+        .par_iter()
+        .filter_map(|&u| {
+            let c = model.center(u);
+            let cc = [c[0], mirror * c[1]];
+            let mut r = Vec::with_capacity(n_seg);
+            for j in 0..n_seg {
+                let phi = j as f64 / n_seg as f64 * TAU;
+                r.push(model.ray(u, cc, phi)?.max(1e-3));
             }
-        }
-        if r.len() == n_seg {
-            rings.push(Ring {
+            Some(Ring {
                 v: u * scale,
                 center: cc,
                 r,
-            });
-        }
-    }
+            })
+        })
+        .collect();
     let pole = |u: f64| {
         let c = model.center(u);
         let (p, _, a, b) = cl.frame_at(u * scale);
@@ -490,6 +491,10 @@ struct CanalPart {
     radius: Vec<(f64, f64)>,
     /// The minimum wall it was built for, mm.
     min_wall_mm: f64,
+    /// The thinnest wall between the shells, mm (capped at the search radius).
+    wall: f64,
+    /// The canal vertex where it occurs.
+    at: DVec3,
 }
 
 /// Diaphysis and canal: the canal over the diaphysis (the model's share of
@@ -524,12 +529,14 @@ fn add_canal(
     let copts = CanalOptions::default();
     let mut canal = build_canal(cl, n_seg, body, cap, &outer_r, &thickness, &copts)
         .map_err(|e| check_error(model.kind, e.to_string()))?;
-    {
-        let idx = OuterIndex::new(mesh, WALL_SEARCH_MM);
-        enforce_wall(cl, &mut canal.mesh, &idx, 1.25 * copts.min_wall_mm);
-    }
+    // The thinnest wall left is what `thinnest_wall` of the joined mesh gives.
+    let near = points_box(canal.mesh.positions.iter().copied());
+    let idx = OuterIndex::new(mesh, WALL_SEARCH_MM, near);
+    let (wall, at) = enforce_wall(cl, &mut canal.mesh, &idx, 1.25 * copts.min_wall_mm);
     mesh.append(&canal.mesh);
     Ok(CanalPart {
+        wall,
+        at,
         diaphysis,
         body,
         radius: canal.radius,
