@@ -519,3 +519,88 @@ fn library_bones_resolve_outside_the_checkout() {
     assert_eq!(err.matches("No such file or directory").count(), 1, "{err}");
     assert!(err.contains("no_such_bone.stl"), "{err}");
 }
+
+/// Axis-aligned bounding box of some points.
+fn bbox(points: impl Iterator<Item = DVec3>) -> (DVec3, DVec3) {
+    points.fold(
+        (DVec3::splat(f64::MAX), DVec3::splat(f64::MIN)),
+        |(lo, hi), p| (lo.min(p), hi.max(p)),
+    )
+}
+
+#[test]
+fn imported_fragments_are_in_the_files_frame() {
+    // The file moved far from the origin and given in cm: the fragments come
+    // out where the file's bone is (in mm), their boxes' union is the file's
+    // box within a voxel (0.5 mm), and the recorded frame takes canonical
+    // coordinates back to the file's.
+    let raw = bonefrac::mesh::io::read_mesh(&repo_bone("llp26_femur_l_mean.ply")).unwrap();
+    let shift = DVec3::new(-310.0, 1250.0, 77.5);
+    let mut moved = raw.clone();
+    for p in &mut moved.positions {
+        *p = (*p + shift) / 10.0; // cm
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let path = tmp(dir.path(), "ct_femur_left.ply", &moved, Format::Ply);
+    let mut opts = ImportOptions::default();
+    opts.unit = Some(bonefrac::bone::Unit::Cm);
+    let (b, _) = import_bone(&path, &opts).unwrap();
+    let (lo, hi) = bbox(raw.positions.iter().map(|p| *p + shift));
+    let (blo, bhi) = bbox(b.mesh.positions.iter().copied());
+    assert!(
+        blo.distance(lo) < 0.5 && bhi.distance(hi) < 0.5,
+        "bone box {blo} {bhi} vs file {lo} {hi}"
+    );
+    let p = sample_transverse(
+        &TransverseParams::default(),
+        &mut rand_pcg::Pcg64::seed_from_u64(3),
+    );
+    let v = 0.5 * (b.diaphysis[0] + b.diaphysis[1]);
+    let placement = Placement {
+        v_center: v,
+        phi0: 0.0,
+        radius: b.profile_at(v).radius,
+    };
+    let f = fracture(&b, &p, &placement, &FractureOptions::default(), 3).unwrap();
+    let (flo, fhi) = bbox(
+        f.fragments
+            .iter()
+            .flat_map(|g| g.mesh.positions.iter().copied()),
+    );
+    assert!(
+        flo.distance(lo) < 0.5 && fhi.distance(hi) < 0.5,
+        "fragments {flo} {fhi} vs file {lo} {hi}"
+    );
+    // The frame: a rigid map whose origin is the bone's centroid in the file
+    // and whose +z points from the distal end to the proximal one.
+    let m = b.meta.frame;
+    let col = |c: usize| DVec3::new(m[0][c], m[1][c], m[2][c]);
+    for i in 0..3 {
+        for j in 0..3 {
+            let d = col(i).dot(col(j));
+            assert!(
+                (d - if i == j { 1.0 } else { 0.0 }).abs() < 1e-12,
+                "not orthonormal: {m:?}"
+            );
+        }
+    }
+    assert!(
+        (col(0).cross(col(1)) - col(2)).length() < 1e-12,
+        "not right-handed"
+    );
+    assert_eq!(m[3], [0.0, 0.0, 0.0, 1.0]);
+    let origin = col(3);
+    assert!(
+        origin.x > lo.x
+            && origin.x < hi.x
+            && origin.y > lo.y
+            && origin.y < hi.y
+            && origin.z > lo.z
+            && origin.z < hi.z
+    );
+    let ends = b.centerline.points[0] - b.centerline.points[b.centerline.points.len() - 1];
+    assert!(ends.normalize().dot(col(2)) > 0.999);
+    // Procedural bones are built in canonical coordinates.
+    let pb = procedural_bone(&spec(BoneKind::Femur, Sex::Male, Side::Right, 0, 20_000)).unwrap();
+    assert_eq!(pb.meta.frame, bonefrac::bone::identity_frame());
+}

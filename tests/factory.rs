@@ -687,6 +687,7 @@ fn record(case_id: u32, ao_type: &str, bone_id: &str, ok: bool) -> CaseRecord {
             source: "procedural".into(),
             licence: "CC0".into(),
             params: Vec::new(),
+            frame: bonefrac::bone::identity_frame(),
         },
         bone_length_mm: 440.0,
         placement: None,

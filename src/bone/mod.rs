@@ -59,6 +59,25 @@ pub struct BoneMeta {
     pub licence: String,
     /// Named parameters (mm unless the name says otherwise): length, diameters, …
     pub params: Vec<(String, f64)>,
+    /// The bone's canonical frame in the coordinates its meshes are in: a
+    /// 4×4 row-major matrix taking canonical coordinates (mm; +z the long
+    /// axis towards the proximal end, +y the φ = 0 direction at the proximal
+    /// end, +x = y × z; origin at the outer surface's area centroid for an
+    /// imported bone) to the bone's coordinates — for an imported bone the
+    /// input file's, in mm. The identity for procedural bones, which are
+    /// built in canonical coordinates (origin at the chord's mid-point).
+    #[serde(default = "identity_frame")]
+    pub frame: [[f64; 4]; 4],
+}
+
+/// The 4×4 identity: the frame of a bone built in canonical coordinates.
+pub fn identity_frame() -> [[f64; 4]; 4] {
+    [
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+    ]
 }
 
 /// A hollow long bone ready to be fractured.

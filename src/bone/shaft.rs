@@ -262,6 +262,7 @@ pub fn shaft_bone(p: &ShaftParams) -> Result<Bone, ShaftError> {
                 ("ml_diameter".into(), p.ml_diameter),
                 ("thickness".into(), p.thickness),
             ],
+            frame: super::identity_frame(),
         },
     })
 }

@@ -173,6 +173,21 @@ pub struct CaseTimings {
     pub write_ms: f64,
 }
 
+/// A bone's 4×4 frame as JSON rows (`[[…],[…],[…],[…]]`, shortest round-trip numbers).
+fn frame_json(frame: &[[f64; 4]; 4]) -> String {
+    let rows: Vec<String> = frame
+        .iter()
+        .map(|r| {
+            let v: Vec<String> = r
+                .iter()
+                .map(|x| ryu::Buffer::new().format(*x).to_string())
+                .collect();
+            format!("[{}]", v.join(","))
+        })
+        .collect();
+    format!("[{}]", rows.join(","))
+}
+
 fn nan(v: Option<f64>) -> f64 {
     v.unwrap_or(f64::NAN)
 }
@@ -247,6 +262,7 @@ pub(crate) fn cases_frame(
         "side" => s(&|r| format!("{:?}", r.bone.side).to_lowercase()),
         "sex" => s(&|r| r.bone.sex.map(|x| format!("{x:?}").to_lowercase()).unwrap_or_default()),
         "bone_source" => s(&|r| r.bone.source.clone()),
+        "bone_frame" => s(&|r| frame_json(&r.bone.frame)),
         "bone_path" => s(&|r| if run.intact { format!("bones/{}.ply", r.bone.id) } else { String::new() }),
         "bone_length_mm" => f(&|r| r.bone_length_mm),
         "ap_diameter_mm" => f(&|r| param(&r.bone, "ap_diameter")),

@@ -348,8 +348,21 @@ pub fn import_mesh(
         thinnest_wall_mm: hollow.wall,
         segments: n_seg,
     };
+    // Back to the file's frame (in mm): the import ran centred on the
+    // centroid; a translation leaves arc lengths, tangents and frames as
+    // they are.
+    let offset = long.mean * scale;
+    let mut mesh = hollow.mesh;
+    for p in &mut mesh.positions {
+        *p += offset;
+    }
+    let mut cl = cl;
+    for p in &mut cl.points {
+        *p += offset;
+    }
+    let frame = canonical_frame(&cl, offset);
     let bone = Bone {
-        mesh: hollow.mesh,
+        mesh,
         centerline: cl,
         profile,
         diaphysis: hollow.diaphysis,
@@ -368,9 +381,26 @@ pub fn import_mesh(
                 ("unit_scale".into(), scale),
                 ("segments".into(), n_seg as f64),
             ],
+            frame,
         },
     };
     Ok((bone, report))
+}
+
+/// The canonical frame of an imported bone in its file's frame (see
+/// [`BoneMeta::frame`]): origin `origin` (the area centroid, mm), +z towards
+/// the proximal end of `cl`, +y its φ = 0 direction there.
+fn canonical_frame(cl: &super::Centerline, origin: glam::DVec3) -> [[f64; 4]; 4] {
+    let z = (cl.points[0] - cl.points[cl.points.len() - 1]).normalize();
+    let a = cl.anterior[0];
+    let y = (a - z * a.dot(z)).normalize();
+    let x = y.cross(z);
+    [
+        [x.x, y.x, z.x, origin.x],
+        [x.y, y.y, z.y, origin.y],
+        [x.z, y.z, z.z, origin.z],
+        [0.0, 0.0, 0.0, 1.0],
+    ]
 }
 
 /// The `ImportError::Shaft` of the file at `path`: what is wrong at arc length `v`, mm.

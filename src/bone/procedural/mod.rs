@@ -307,6 +307,7 @@ pub fn procedural_bone(spec: &ProceduralSpec) -> Result<Bone, ProceduralError> {
                 ("seed".into(), spec.seed as f64),
                 ("segments".into(), n_seg as f64),
             ],
+            frame: super::identity_frame(),
         },
     })
 }
