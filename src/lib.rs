@@ -92,4 +92,5 @@ pub mod pattern;
 pub mod seeds;
 pub mod stats;
 pub mod svg;
+pub mod view;
 pub mod vocab;

@@ -10,6 +10,7 @@ mod dataset;
 mod fracture;
 mod mesh;
 mod patterns;
+mod view;
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
@@ -55,6 +56,8 @@ enum Command {
         #[command(subcommand)]
         command: patterns::RulesCommand,
     },
+    /// Serve a dataset in the browser on localhost: a table of cases, a case in 3D (or --static OUT: a self-contained folder).
+    View(view::ViewArgs),
     /// Bone library: list, inspect, import and export bones.
     Bones {
         #[command(subcommand)]
@@ -89,6 +92,7 @@ fn run(cli: Cli) -> Result<ExitCode> {
         } => mesh::run_mesh_check(a),
         Command::Patterns { command } => Ok(patterns::run_patterns(command)?),
         Command::Rules { command } => Ok(patterns::run_rules(command)?),
+        Command::View(a) => view::run_view(a),
         Command::Bones { command } => bones::run(command),
     }
 }

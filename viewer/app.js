@@ -1,0 +1,321 @@
+// The bonefrac dataset viewer: a case table from cases.parquet (api/cases.json),
+// a case in 3D from its fragment meshes as glTF (glb/<file>), its case.json
+// and pattern.svg (data/<file>). Every URL is relative, so a `--static`
+// folder works behind any file server.
+import * as THREE from 'three';
+import { GLTFLoader } from 'three/addons/loaders/GLTFLoader.js';
+import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
+
+const $ = (id) => document.getElementById(id);
+const FILTERS = [['f-type', 'ao_type'], ['f-bone', 'bone'], ['f-split', 'split'], ['f-status', 'status']];
+const LABEL_COLOURS = { outer_cortex: 0xe3d8bf, canal: 0xc2665a, fracture: 0xe0302a, unlabelled: 0x808080 };
+const LABEL_NAMES = { outer_cortex: 'outer cortex', canal: 'canal', fracture: 'fracture surface' };
+const BACKGROUND = 0x20242a;
+const state = { cases: [], filtered: [], rec: null, frags: [], token: 0 };
+window.bonefrac = { timings: {}, background: BACKGROUND };
+
+function fail(err) {
+  console.error(err);
+  $('error').textContent = String(err.message || err);
+}
+
+const fmt = (x, d = 2) => (x === null || x === undefined || Number.isNaN(x)) ? '' : Number(x).toFixed(d);
+
+async function getJson(url) {
+  const r = await fetch(url);
+  if (!r.ok) throw new Error(`${url}: ${r.status} ${await r.text()}`);
+  return r.json();
+}
+
+// ---- the table ----------------------------------------------------------
+
+async function loadCases() {
+  const t0 = performance.now();
+  const doc = await getJson('api/cases.json');
+  state.cases = doc.cases;
+  const d = doc.dataset;
+  $('dataset').textContent = d
+    ? `${d.name} · ${state.cases.length} cases · bonefrac ${d.tool_version}`
+    : `${state.cases.length} cases`;
+  for (const [id, key] of FILTERS) {
+    const sel = $(id);
+    const values = [...new Set(state.cases.map((c) => c[key] ?? ''))].sort();
+    sel.replaceChildren(new Option('all', '*'), ...values.map((v) => new Option(v === '' ? '(none)' : v, v)));
+    sel.addEventListener('change', render);
+  }
+  $('f-text').addEventListener('input', render);
+  render();
+  window.bonefrac.timings.table_ms = performance.now() - t0;
+  document.body.dataset.ready = 'table';
+}
+
+function render() {
+  const want = FILTERS.map(([id, key]) => [key, $(id).value]);
+  const q = $('f-text').value.trim().toLowerCase();
+  state.filtered = state.cases.filter((c) =>
+    want.every(([k, v]) => v === '*' || (c[k] ?? '') === v) &&
+    (!q || [c.bone_id, c.ao_code, String(c.case_id)].some((s) => (s || '').toLowerCase().includes(q))));
+  const rows = document.createDocumentFragment();
+  for (const c of state.filtered) {
+    const tr = document.createElement('tr');
+    tr.dataset.caseId = c.case_id;
+    tr.className = c.status;
+    const cells = [c.case_id, c.status, c.split, c.ao_code || c.ao_type, c.zone, c.bone, c.bone_id,
+      c.fragments, c.rejections, fmt(c.fragments_volume_mm3 / 1000, 1)];
+    for (const v of cells) {
+      const td = document.createElement('td');
+      td.textContent = v ?? '';
+      tr.append(td);
+    }
+    tr.addEventListener('click', () => openCase(c).catch(fail));
+    rows.append(tr);
+  }
+  $('cases').tBodies[0].replaceChildren(rows);
+  $('count').textContent = `${state.filtered.length} of ${state.cases.length} cases`;
+}
+
+// ---- 3D -----------------------------------------------------------------
+
+let renderer, scene, camera, controls, root;
+
+function initGL() {
+  const canvas = $('canvas');
+  renderer = new THREE.WebGLRenderer({ canvas, antialias: true, preserveDrawingBuffer: true });
+  renderer.setPixelRatio(Math.min(window.devicePixelRatio, 2));
+  scene = new THREE.Scene();
+  scene.background = new THREE.Color(BACKGROUND);
+  camera = new THREE.PerspectiveCamera(30, 1, 1, 20000);
+  camera.up.set(0, 0, 1);
+  scene.add(new THREE.HemisphereLight(0xffffff, 0x445566, 1.6));
+  const key = new THREE.DirectionalLight(0xffffff, 1.8);
+  key.position.set(1, -2, 3);
+  camera.add(key);
+  scene.add(camera);
+  root = new THREE.Group();
+  scene.add(root);
+  controls = new OrbitControls(camera, canvas);
+  controls.addEventListener('change', draw);
+  new ResizeObserver(resize).observe($('view3d'));
+  resize();
+}
+
+function resize() {
+  const el = $('view3d');
+  const w = Math.max(1, el.clientWidth), h = Math.max(1, el.clientHeight);
+  renderer.setSize(w, h, false);
+  camera.aspect = w / h;
+  camera.updateProjectionMatrix();
+  draw();
+}
+
+function draw() {
+  if (renderer) renderer.render(scene, camera);
+}
+
+// The file the page shows for a fragment: its GLB when written, else its PLY
+// (the labels), else its first file (view_mesh_file in src/view/mod.rs).
+function meshFile(f) {
+  return f.files.find((p) => p.endsWith('.glb')) || f.files.find((p) => p.endsWith('.ply')) || f.files[0];
+}
+
+function fragmentColour(k, n) {
+  return new THREE.Color().setHSL((k / Math.max(n, 1) + 0.58) % 1, 0.55, 0.58);
+}
+
+function clearScene() {
+  for (const g of [...root.children]) {
+    root.remove(g);
+    g.traverse((o) => { if (o.isMesh) { o.geometry.dispose(); o.material.dispose(); } });
+  }
+  state.frags = [];
+}
+
+async function openCase(c) {
+  const token = ++state.token;
+  const t0 = performance.now();
+  document.body.dataset.ready = 'loading';
+  for (const tr of $('cases').tBodies[0].rows) tr.classList.toggle('selected', Number(tr.dataset.caseId) === c.case_id);
+  $('case-title').textContent = `case ${c.case_id} · ${c.ao_code || c.ao_type} · ${c.bone_id} · ${c.status}`;
+  clearScene();
+  draw();
+  if (c.status !== 'ok') {
+    $('controls').disabled = true;
+    $('pattern').removeAttribute('src');
+    showNumbers(c, null);
+    finishOpen(c, t0);
+    return;
+  }
+  const rec = await getJson(`data/${c.path}/case.json`);
+  if (token !== state.token) return;
+  state.rec = rec;
+  const loader = new GLTFLoader();
+  const loaded = await Promise.all(rec.fragments.map((f) => loader.loadAsync(`glb/${meshFile(f)}`)));
+  if (token !== state.token) return;
+  const n = rec.fragments.length;
+  loaded.forEach((gltf, k) => {
+    const f = rec.fragments[k];
+    const group = new THREE.Group();
+    group.matrixAutoUpdate = false;
+    // Millimetres, as the manifests: drop the node's 0.001 (metres for other viewers).
+    gltf.scene.traverse((o) => {
+      o.scale.set(1, 1, 1);
+      if (o.isMesh) {
+        const label = o.material.name || 'unlabelled';
+        o.userData.label = label;
+        o.userData.fragment = k;
+        o.material.dispose();
+        o.material = new THREE.MeshStandardMaterial({ roughness: 0.75, metalness: 0, flatShading: true, side: THREE.DoubleSide });
+      }
+    });
+    group.add(gltf.scene);
+    const pose = f.pose ? new THREE.Matrix4().set(...f.pose.flat()) : null;
+    group.userData = { fragment: f, pose, colour: fragmentColour(k, n) };
+    root.add(group);
+    state.frags.push(group);
+  });
+  // Exploded view: each fragment pushed away from the case centre.
+  const box = new THREE.Box3().setFromObject(root);
+  const centre = box.getCenter(new THREE.Vector3());
+  const size = box.getSize(new THREE.Vector3());
+  const spread = 0.18 * Math.max(size.x, size.y, size.z);
+  for (const g of state.frags) {
+    const f = g.userData.fragment;
+    const c2 = new THREE.Vector3().fromArray(f.bbox_min).add(new THREE.Vector3().fromArray(f.bbox_max)).multiplyScalar(0.5);
+    const dir = c2.sub(centre);
+    if (dir.lengthSq() < 1e-9) dir.set(1, 0, 0);
+    g.userData.explode = dir.normalize().multiplyScalar(spread);
+  }
+  const hasPoses = rec.fragments.some((f) => f.pose);
+  $('displaced').disabled = !hasPoses;
+  $('displaced').parentElement.title = hasPoses ? '' : 'no displaced pose (output.displacement off)';
+  $('controls').disabled = false;
+  $('displaced').disabled = !hasPoses;
+  if (!hasPoses) $('displaced').checked = false;
+  $('pattern').src = `data/${c.path}/pattern.svg`;
+  applyPose();
+  applyColours();
+  showNumbers(c, rec);
+  finishOpen(c, t0);
+}
+
+function finishOpen(c, t0) {
+  draw();
+  requestAnimationFrame(() => {
+    window.bonefrac.timings.case_ms = performance.now() - t0;
+    document.body.dataset.caseId = c.case_id;
+    document.body.dataset.ready = 'case';
+  });
+}
+
+function applyPose() {
+  const displaced = $('displaced').checked, exploded = $('exploded').checked;
+  for (const g of state.frags) {
+    const m = new THREE.Matrix4();
+    if (displaced && g.userData.pose) m.copy(g.userData.pose);
+    if (exploded) m.premultiply(new THREE.Matrix4().makeTranslation(g.userData.explode));
+    g.matrix.copy(m);
+    g.matrixWorldNeedsUpdate = true;
+  }
+  // Keep every fragment in view as they move.
+  root.updateMatrixWorld(true);
+  if (state.frags.length) fitCamera(new THREE.Box3().setFromObject(root));
+  draw();
+}
+
+function applyColours() {
+  const byLabel = document.querySelector('input[name=colour]:checked').value === 'label';
+  const labels = new Set();
+  for (const g of state.frags) {
+    g.traverse((o) => {
+      if (!o.isMesh) return;
+      labels.add(o.userData.label);
+      o.material.color.set(byLabel ? (LABEL_COLOURS[o.userData.label] ?? LABEL_COLOURS.unlabelled) : g.userData.colour);
+    });
+  }
+  const legend = $('legend');
+  legend.replaceChildren();
+  const item = (colour, text) => {
+    const sw = document.createElement('span');
+    sw.style.background = '#' + new THREE.Color(colour).getHexString();
+    legend.append(sw, text);
+  };
+  if (byLabel) {
+    for (const l of ['outer_cortex', 'canal', 'fracture']) if (labels.has(l)) item(LABEL_COLOURS[l], LABEL_NAMES[l]);
+  } else {
+    for (const g of state.frags) item(g.userData.colour, `${g.userData.fragment.fragment_id} ${g.userData.fragment.role}`);
+  }
+  document.body.dataset.colour = byLabel ? 'label' : 'fragment';
+  draw();
+}
+
+function fitCamera(box) {
+  const centre = box.getCenter(new THREE.Vector3());
+  const size = box.getSize(new THREE.Vector3());
+  const r = 0.5 * size.length();
+  const dist = r / Math.sin(THREE.MathUtils.degToRad(camera.fov / 2)) * 1.05;
+  camera.position.copy(centre).add(new THREE.Vector3(0, -dist, 0));
+  camera.near = dist / 100;
+  camera.far = dist * 10;
+  camera.updateProjectionMatrix();
+  controls.target.copy(centre);
+  controls.update();
+}
+
+// ---- numbers ------------------------------------------------------------
+
+function table(rows, head) {
+  const t = document.createElement('table');
+  if (head) {
+    const tr = t.createTHead().insertRow();
+    for (const h of head) { const th = document.createElement('th'); th.textContent = h; tr.append(th); }
+  }
+  const body = t.createTBody();
+  for (const r of rows) {
+    const tr = body.insertRow();
+    for (const v of r) tr.insertCell().textContent = v ?? '';
+  }
+  return t;
+}
+
+function showNumbers(c, rec) {
+  const out = $('numbers');
+  const rel = c.intact_volume_mm3 ? (c.fragments_volume_mm3 - c.intact_volume_mm3) / c.intact_volume_mm3 : NaN;
+  const rows = [
+    ['AO/OTA', `${c.ao_code || '(failed)'} (drawn ${c.ao_type}), ${c.zone || '–'} third`],
+    ['bone', `${c.bone_id} (${c.bone}, ${c.side}${c.sex ? ', ' + c.sex : ''}; ${c.bone_source}), ${fmt(c.bone_length_mm, 1)} mm`],
+    ['centre', `${fmt(c.centre_v_mm, 1)} mm (${fmt(c.centre_share * 100, 1)} % of the diaphysis), rotation ${fmt(c.rotation_deg, 1)}°`],
+    ['volume', `intact ${fmt(c.intact_volume_mm3 / 1000, 3)} cm³, fragments ${fmt(c.fragments_volume_mm3 / 1000, 3)} cm³ (Δ ${Number.isNaN(rel) ? '–' : rel.toExponential(1)})`],
+    ['quality 2r/R', `crossed faces ${c.crossed_faces}: mean ${fmt(c.quality_mean_before, 3)} → ${fmt(c.quality_mean_after, 3)}, min ${fmt(c.quality_min_before, 3)} → ${fmt(c.quality_min_after, 3)}`],
+    ['roughness', `${fmt(c.perturbation_mm, 2)} mm`],
+    ['attempts', `${c.attempts} (${c.rejections} rejected)`],
+  ];
+  if (c.displaced) rows.push(['displacement', `shortening ${fmt(c.shortening_mm, 1)} mm, angulation ${fmt(c.angulation_deg, 1)}°, rotation ${fmt(c.axial_rotation_deg, 1)}°, translation ${fmt(c.translation_mm, 1)} mm`]);
+  if (c.assembly_path) rows.push(['assembly', `${c.assembly_path} (${c.assembly_split}, scale ${c.assembly_scale})`]);
+  const parts = [table(rows)];
+  if (rec) {
+    parts.push(table(rec.fragments.map((f) => [f.fragment_id, f.role, fmt(f.volume_mm3 / 1000, 3),
+      fmt(f.area_outer_mm2, 0), fmt(f.area_canal_mm2, 0), fmt(f.area_fracture_mm2, 0), f.triangles]),
+    ['id', 'role', 'cm³', 'outer mm²', 'canal mm²', 'fracture mm²', 'triangles']));
+  }
+  const reasons = c.rejection_reasons || [];
+  if (reasons.length) {
+    const ol = document.createElement('ol');
+    for (const r of reasons) { const li = document.createElement('li'); li.textContent = r; ol.append(li); }
+    const h = document.createElement('div');
+    h.textContent = 'rejections:';
+    parts.push(h, ol);
+  }
+  out.replaceChildren(...parts);
+}
+
+// ---- start --------------------------------------------------------------
+
+for (const el of document.querySelectorAll('input[name=colour]')) el.addEventListener('change', applyColours);
+$('exploded').addEventListener('change', applyPose);
+$('displaced').addEventListener('change', applyPose);
+try {
+  initGL();
+} catch (e) {
+  fail(new Error(`WebGL is not available: ${e.message || e}`));
+}
+loadCases().catch(fail);
