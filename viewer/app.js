@@ -173,17 +173,32 @@ async function openCase(c) {
     root.add(group);
     state.frags.push(group);
   });
-  // Exploded view: each fragment pushed away from the case centre.
+  // Exploded view: the main fragments pushed apart along the shaft, the
+  // wedges and intermediate fragments outwards from the fracture zone.
   const box = new THREE.Box3().setFromObject(root);
-  const centre = box.getCenter(new THREE.Vector3());
   const size = box.getSize(new THREE.Vector3());
   const spread = 0.18 * Math.max(size.x, size.y, size.z);
+  const centreOf = (f) => new THREE.Vector3().fromArray(f.bbox_min).add(new THREE.Vector3().fromArray(f.bbox_max)).multiplyScalar(0.5);
+  const isMain = (f) => f.role === 'proximal' || f.role === 'distal';
+  const byRole = (r) => rec.fragments.find((f) => f.role === r);
+  const axis = (byRole('distal') && byRole('proximal'))
+    ? centreOf(byRole('distal')).sub(centreOf(byRole('proximal'))).normalize()
+    : new THREE.Vector3(0, 0, -1);
+  const minors = rec.fragments.filter((f) => !isMain(f));
+  const zone = minors.length
+    ? minors.reduce((a, f) => a.add(centreOf(f)), new THREE.Vector3()).multiplyScalar(1 / minors.length)
+    : box.getCenter(new THREE.Vector3());
   for (const g of state.frags) {
     const f = g.userData.fragment;
-    const c2 = new THREE.Vector3().fromArray(f.bbox_min).add(new THREE.Vector3().fromArray(f.bbox_max)).multiplyScalar(0.5);
-    const dir = c2.sub(centre);
-    if (dir.lengthSq() < 1e-9) dir.set(1, 0, 0);
-    g.userData.explode = dir.normalize().multiplyScalar(spread);
+    const dir = centreOf(f).sub(zone);
+    if (isMain(f)) {
+      dir.copy(axis).multiplyScalar(f.role === 'distal' ? 1 : -1);
+    } else {
+      dir.addScaledVector(axis, -dir.dot(axis));
+      if (dir.lengthSq() < 1e-9) dir.set(axis.y, -axis.x, 0);
+      if (dir.lengthSq() < 1e-9) dir.set(1, 0, 0);
+    }
+    g.userData.explode = dir.normalize().multiplyScalar(isMain(f) ? spread : 0.6 * spread);
   }
   const hasPoses = rec.fragments.some((f) => f.pose);
   $('displaced').disabled = !hasPoses;
