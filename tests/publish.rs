@@ -238,6 +238,11 @@ fn a_plain_dataset_folder_becomes_the_first_version() {
     assert_eq!(link_target(&out), Path::new(".data.versions/v000002"));
     // The old folder is version 1, unchanged.
     assert_eq!(files(&d.join(".data.versions/v000001")), before);
+    // `data/` (a trailing slash) names the dataset, not the version it links to.
+    let slash = PathBuf::from(format!("{}/", out.display()));
+    assert_eq!(generate(&cfg, &slash, &["--resume"])["version"], "v000003");
+    assert_eq!(link_target(&out), Path::new(".data.versions/v000003"));
+    assert!(d.join(".data.versions/v000002/cases.parquet").is_file());
     // A folder that holds something else is refused, untouched.
     let other = d.join("other");
     std::fs::create_dir_all(&other).unwrap();

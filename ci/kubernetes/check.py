@@ -52,6 +52,21 @@ def expand(s: str, env: dict) -> str:
                   lambda m: "$" if m.group(0) == "$$" else env.get(m.group(1), m.group(0)), s)
 
 
+def children(pid: int) -> list:
+    """The processes whose parent is `pid` (from /proc: no procps needed)."""
+    out = []
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                stat = (d / "stat").read_text()
+            except OSError:
+                continue
+            # pid (comm) state ppid ...: comm may hold spaces, so split after its ')'.
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                out.append(int(d.name))
+    return out
+
+
 def container_argv(job: dict, env: dict, mounts: dict) -> list:
     c = job["spec"]["template"]["spec"]["containers"][0]
     # No command: the image's entrypoint, bonefrac.
@@ -101,8 +116,8 @@ def main(work: Path) -> int:
                     fail(f"index {i} ended before it could be killed")
                 time.sleep(0.02)
             # The shell of the container and bonefrac under it, as the kubelet kills a pod.
-            for child in subprocess.run(["pgrep", "-P", str(p.pid)], capture_output=True, text=True).stdout.split():
-                os.kill(int(child), signal.SIGKILL)
+            for child in children(p.pid):
+                os.kill(child, signal.SIGKILL)
             p.kill()
             p.wait()
             log(f"index {i}: killed with SIGKILL after {len(journal.read_text().splitlines())} journalled cases")

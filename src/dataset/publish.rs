@@ -49,6 +49,11 @@ impl Layout {
     /// not one of ours (a dataset kept on another disk) is followed.
     pub fn of(out: &Path) -> Result<Layout, RunError> {
         let mut out = std::path::absolute(out).map_err(|e| werr(out, e))?;
+        // `data/` names the link itself, not the folder it points to (a
+        // trailing slash would make the system follow the link).
+        if let (Some(parent), Some(name)) = (out.parent(), out.file_name()) {
+            out = parent.join(name);
+        }
         if let Ok(meta) = std::fs::symlink_metadata(&out)
             && meta.file_type().is_symlink()
             && Layout::plain(&out)?.published_version().is_none()
