@@ -30,9 +30,13 @@ pub fn run_view(a: ViewArgs) -> Result<ExitCode> {
             a.dir.display()
         );
     }
+    // Pin the published version (DIR links to it): every request reads the
+    // same snapshot while a nightly run publishes the next one.
+    let root =
+        bonefrac::dataset::pin(&a.dir).with_context(|| format!("resolving {}", a.dir.display()))?;
     if let Some(out) = &a.static_out {
         let t = std::time::Instant::now();
-        let n = bonefrac::view::write_static(&a.dir, out)
+        let n = bonefrac::view::write_static(&root, out)
             .with_context(|| format!("writing the viewer into {}", out.display()))?;
         println!(
             "wrote {n} files into {} in {:.1} s; serve it with any static file server, e.g. \
@@ -51,7 +55,9 @@ pub fn run_view(a: ViewArgs) -> Result<ExitCode> {
     println!("serving {} at http://{local}/", a.dir.display());
     use std::io::Write;
     let _ = std::io::stdout().flush();
-    let root = a.dir.clone();
+    if root != a.dir {
+        eprintln!("{}: version {}", a.dir.display(), root.display());
+    }
     std::thread::scope(|s| {
         for stream in listener.incoming().flatten() {
             let root = &root;
