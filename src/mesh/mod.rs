@@ -12,10 +12,10 @@ mod measure;
 mod subdivide;
 
 pub use check::{CheckOptions, MeshCheckError, MeshReport, Problem, check_mesh, check_solid};
-pub(crate) use measure::volume6_term;
 pub use measure::{
     area_by_label, connected_components, signed_volume, triangle_area, volume_and_areas,
 };
+pub(crate) use measure::{point_inside, volume6_term};
 pub use subdivide::subdivide;
 
 use glam::DVec3;

@@ -17,6 +17,7 @@
 mod axis;
 mod ends;
 mod hollow;
+mod layers;
 mod repair;
 mod shaft;
 mod slicer;
@@ -113,6 +114,9 @@ pub struct ImportReport {
     pub components: usize,
     /// The component used (0 = the largest).
     pub component: usize,
+    /// Where the canal came from: `the file's inner shell` (a two-layer
+    /// file: its second shell lies inside the first) or `synthesised`.
+    pub canal: String,
     /// The unit and whether it was declared or inferred.
     pub unit: Unit,
     /// `declared` or `inferred from the length …`.
@@ -186,6 +190,16 @@ pub enum ImportError {
         unit: String,
         /// Length in mm.
         mm: f64,
+    },
+    /// One closed shell with tunnels: a canal that opens through the ends.
+    #[error(
+        "{path}: the surface has {genus} tunnel(s) through it (genus {genus}), as a segmentation whose canal opens into the ends gives; bonefrac takes the canal as a closed second shell inside the outer one (close the canal in the segmentation), or a bone without one"
+    )]
+    Tunnel {
+        /// The file.
+        path: PathBuf,
+        /// The genus of the surface.
+        genus: usize,
     },
     /// The bone kind could not be detected.
     #[error(
@@ -302,18 +316,56 @@ pub fn import_mesh(
 ) -> Result<(Bone, ImportReport), ImportError> {
     let mut repairs = Vec::new();
     let welded = weld::weld_step(raw, path, opts, &mut repairs)?;
+    // Two nested shells: the outer one and its canal (unless a component is chosen).
+    let (welded, canal) = match opts.component {
+        None => match layers::split_layers(&welded) {
+            Some((outer, canal)) => (outer, Some(canal)),
+            None => (welded, None),
+        },
+        Some(_) => (welded, None),
+    };
     let weld::Picked {
         mut mesh,
         index,
         ncomp,
     } = weld::pick_component(welded, path, opts.component)?;
     repair::check_or_repair(&mut mesh, path, opts.repair, &mut repairs)?;
+    let genus = genus(&mesh);
+    if genus > 0 {
+        return Err(ImportError::Tunnel {
+            path: path.to_path_buf(),
+            genus,
+        });
+    }
+    // The canal checked as a solid on its own (pointing out of itself), then into the cavity.
+    let mut canal = match canal {
+        Some(mut c) => {
+            if crate::mesh::signed_volume(&c) < 0.0 {
+                c.flip();
+            } else {
+                repairs.push("reversed the canal's faces (they pointed out of the canal; a canal's point into it)".into());
+            }
+            repair::check_or_repair(&mut c, path, opts.repair, &mut repairs)?;
+            c.flip();
+            for l in &mut c.labels {
+                *l = crate::mesh::Label::Canal;
+            }
+            Some(c)
+        }
+        None => None,
+    };
+    let file_components = if canal.is_some() { 2 } else { ncomp };
 
     let long = axis::long_axis(&mesh);
     let units = choose_unit(path, opts.unit, long.s1 - long.s0)?;
     let scale = units.unit.to_mm();
     for p in &mut mesh.positions {
         *p = (*p - long.mean) * scale;
+    }
+    if let Some(c) = &mut canal {
+        for p in &mut c.positions {
+            *p = (*p - long.mean) * scale;
+        }
     }
     let (s0, s1) = (long.s0 * scale, long.s1 * scale);
 
@@ -328,15 +380,24 @@ pub fn import_mesh(
     let slicer = slicer::Slicer::new(&mesh, long.axis);
     let cl = axis::fit_centerline(&slicer, long.axis, [s0, s1], units.length, path)?;
     let shaft = shaft::remesh_shaft(&slicer, &cl, kind, opts.edge_length_mm, path)?;
-    let hollow = hollow::hollow_out(shaft, &cl, kind, &opts.canal, path)?;
+    let canal_source = if canal.is_some() {
+        "the file's inner shell"
+    } else {
+        "synthesised"
+    };
+    let hollow = match canal {
+        Some(c) => layers::keep_canal(shaft, c, &cl, long.axis, &opts.canal, path)?,
+        None => hollow::hollow_out(shaft, &cl, kind, &opts.canal, path)?,
+    };
     let profile = hollow::profile(&hollow);
     let n_seg = hollow.rings.n_seg;
     let report = ImportReport {
         path: path.to_path_buf(),
         faces_read: raw.face_count(),
         vertices_read: raw.vertex_count(),
-        components: ncomp,
+        components: file_components,
         component: index,
+        canal: canal_source.into(),
         unit: units.unit,
         unit_source: units.source,
         kind_source,
@@ -385,6 +446,21 @@ pub fn import_mesh(
         },
     };
     Ok((bone, report))
+}
+
+/// The genus of a closed, edge-manifold, connected mesh: (2 − χ) / 2 with
+/// χ = V − E + F.
+fn genus(mesh: &Mesh) -> usize {
+    let mut used = vec![false; mesh.positions.len()];
+    for t in &mesh.triangles {
+        for &v in t {
+            used[v as usize] = true;
+        }
+    }
+    let v = used.iter().filter(|u| **u).count() as i64;
+    let f = mesh.triangles.len() as i64;
+    let chi = v - 3 * f / 2 + f;
+    ((2 - chi) / 2).max(0) as usize
 }
 
 /// The canonical frame of an imported bone in its file's frame (see
