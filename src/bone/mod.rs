@@ -3,6 +3,7 @@
 //! thickness profiles, the diaphysis interval and metadata.
 
 pub mod anthropometry;
+pub mod cache;
 pub mod canal;
 mod centerline;
 mod embedded;

@@ -39,6 +39,9 @@ pub struct GenerateArgs {
     /// Stop at the first case that panics (a bug; exit 1) instead of finishing the other cases first.
     #[arg(long)]
     pub fail_fast: bool,
+    /// Cache built bones in this folder by content hash (spec, mesh bytes, version): every shard and rerun pointed at it reads them instead of importing or building them again.
+    #[arg(long, value_name = "DIR")]
+    pub cache: Option<PathBuf>,
 }
 
 /// Merge the output folders of the shards of one run into one dataset.
@@ -259,6 +262,7 @@ pub fn run_generate(args: GenerateArgs) -> Result<ExitCode> {
         resume,
         check,
         fail_fast,
+        cache,
     } = args;
 
     let cfg = load_config(config.as_deref())?;
@@ -277,6 +281,7 @@ pub fn run_generate(args: GenerateArgs) -> Result<ExitCode> {
         shard,
         check_only: check,
         fail_fast,
+        cache,
     };
     let summary = generate(&cfg, &out, &opts, &progress)
         .with_context(|| format!("generating dataset '{}'", cfg.dataset.name))?;

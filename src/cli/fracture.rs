@@ -55,6 +55,9 @@ pub struct FractureArgs {
     /// case id, and `--config` defaults to `DATASET/config.toml`.
     #[arg(long, value_name = "DIR", conflicts_with_all = ["bone", "pattern", "at", "rotation_deg", "rotation_rad", "seed", "case_id"])]
     pub case: Option<PathBuf>,
+    /// Cache the built bone in this folder by content hash (spec, mesh bytes, version), and read it from there next time
+    #[arg(long, value_name = "DIR")]
+    pub cache: Option<PathBuf>,
 }
 
 /// `bonefrac fracture`.
@@ -70,6 +73,7 @@ pub fn run_fracture(args: FractureArgs) -> Result<ExitCode> {
         config,
         case_id,
         case,
+        cache,
     } = args;
 
     let recorded = case
@@ -108,7 +112,9 @@ pub fn run_fracture(args: FractureArgs) -> Result<ExitCode> {
         }
         None => (FractureOptions::default(), OutputOptions::default().formats),
     };
-    let bone = bonefrac::bone::resolve_embedded(&spec).context("--bone")?;
+    let library = bonefrac::bone::Library::embedded();
+    let (bone, _) = bonefrac::bone::cache::resolve_cached(&spec, &library, cache.as_deref())
+        .context("--bone")?;
     match bonefrac::manual::fracture_at(&bone, &pattern, share, phi0, &opts, seed) {
         Ok((placement, fractured)) => {
             if let (Some(dir), Some(want)) = (&case, want)

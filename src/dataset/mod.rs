@@ -144,6 +144,9 @@ pub struct GenerateOptions {
     /// Stop at the first case that panics (after recording it) instead of
     /// finishing the other cases first.
     pub fail_fast: bool,
+    /// Read built bones from, and write them to, this folder (by content
+    /// hash: `bone::cache`), so shards and reruns do not build them again.
+    pub cache: Option<PathBuf>,
 }
 
 /// What a run did.

@@ -78,7 +78,7 @@ pub(crate) fn bone_hash(spec: &str, bone: &Bone) -> Result<String, serde_json::E
 }
 
 impl Plan {
-    pub(crate) fn new(cfg: &Config) -> Result<Plan, RunError> {
+    pub(crate) fn new(cfg: &Config, cache: Option<&Path>) -> Result<Plan, RunError> {
         let entries: Vec<(String, f64)> = cfg
             .bones
             .iter()
@@ -95,11 +95,13 @@ impl Plan {
         let built: Vec<(std::sync::Arc<PreparedBone>, String)> = distinct
             .par_iter()
             .map(|spec| -> Result<_, RunError> {
-                let bone =
-                    crate::bone::resolve_embedded(spec).map_err(|source| RunError::Bone {
+                let library = crate::bone::Library::embedded();
+                let (bone, _) = crate::bone::cache::resolve_cached(spec, &library, cache).map_err(
+                    |source| RunError::Bone {
                         spec: spec.clone(),
                         source,
-                    })?;
+                    },
+                )?;
                 let (prepared, hash) = PreparedBone::new_with(bone, |b| bone_hash(spec, b));
                 let prepared = prepared.map_err(|source| RunError::Prepare {
                     spec: spec.clone(),

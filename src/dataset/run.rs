@@ -28,7 +28,7 @@ pub fn generate(
         .filter(|&i| opts.shard.is_none_or(|s| s.owns(i)))
         .collect();
     if opts.check_only {
-        let plan = Plan::new(cfg)?;
+        let plan = Plan::new(cfg, opts.cache.as_deref())?;
         return check(cfg, &plan, out, &ids, opts, progress, t0);
     }
     let seed = if opts.resume {
@@ -41,7 +41,7 @@ pub fn generate(
     // Everything is written into the new version's folder, published at the end.
     let out = staging.dir.as_path();
     let jpath = out.join("journal.jsonl");
-    let plan = Plan::new(cfg)?;
+    let plan = Plan::new(cfg, opts.cache.as_deref())?;
     let keep: BTreeSet<u32> = ids.iter().copied().collect();
     clean_cases_dir(out, &keep)?;
     let mut journal = if opts.resume {
