@@ -465,3 +465,12 @@ fn a_full_disk_stops_with_exit_1_leaves_no_partial_file_and_resume_finishes_to_t
     assert_eq!(summary(&ds)["generated"], 6 - done as u64);
     assert_same_dataset(&reference, &ds);
 }
+
+#[test]
+fn a_bad_face_of_an_ascii_ply_is_reported_on_its_line() {
+    let text = "ply\nformat ascii 1.0\ncomment made by hand\nelement vertex 3\nproperty float x\nproperty float y\n\
+        property float z\nelement face 2\nproperty list uchar int vertex_indices\nend_header\n\
+        0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n3 0 1 9\n";
+    let e = mesh_error(text.as_bytes(), "hand.ply");
+    assert_eq!(e, "hand.ply:15: face 1 refers to vertex 9, but there are 3 vertices");
+}

@@ -508,6 +508,22 @@ fn read_ply(bytes: &[u8], path: &Path) -> Result<Mesh, MeshIoError> {
             "no 'face' element: a point cloud, not a mesh",
         ));
     }
+    // In an ASCII file face `fi` is on its own line after the header and the
+    // elements before it; a binary file has no lines (the face number says where).
+    let face_line = |fi: usize| -> Option<usize> {
+        if header.encoding != ply::Encoding::Ascii {
+            return None;
+        }
+        let end = bytes.windows(10).position(|w| w == b"end_header")?;
+        let header_lines = bytes[..end].iter().filter(|&&b| b == b'\n').count() + 1;
+        let before: usize = header
+            .elements
+            .values()
+            .take_while(|e| e.name != "face")
+            .map(|e| e.count)
+            .sum();
+        Some(header_lines + before + fi + 1)
+    };
     let positions: Vec<DVec3> = verts.iter().map(|v| DVec3::from_array(v.p)).collect();
     let n = positions.len() as i64;
     let mut mesh = Mesh {
@@ -518,7 +534,7 @@ fn read_ply(bytes: &[u8], path: &Path) -> Result<Mesh, MeshIoError> {
         if f.indices.len() < 3 {
             return Err(parse_err(
                 path,
-                None,
+                face_line(fi),
                 format!(
                     "face {fi} has {} vertex indices (at least 3 needed)",
                     f.indices.len()
@@ -528,7 +544,7 @@ fn read_ply(bytes: &[u8], path: &Path) -> Result<Mesh, MeshIoError> {
         if let Some(bad) = f.indices.iter().find(|&&i| i < 0 || i >= n) {
             return Err(parse_err(
                 path,
-                None,
+                face_line(fi),
                 format!("face {fi} refers to vertex {bad}, but there are {n} vertices"),
             ));
         }
@@ -537,7 +553,7 @@ fn read_ply(bytes: &[u8], path: &Path) -> Result<Mesh, MeshIoError> {
             Some(c) => Label::from_code(c).ok_or_else(|| {
                 parse_err(
                     path,
-                    None,
+                    face_line(fi),
                     format!("face {fi} has label {c}; known labels are 0..=3"),
                 )
             })?,
