@@ -472,5 +472,8 @@ fn a_bad_face_of_an_ascii_ply_is_reported_on_its_line() {
         property float z\nelement face 2\nproperty list uchar int vertex_indices\nend_header\n\
         0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n3 0 1 9\n";
     let e = mesh_error(text.as_bytes(), "hand.ply");
-    assert_eq!(e, "hand.ply:15: face 1 refers to vertex 9, but there are 3 vertices");
+    assert_eq!(
+        e,
+        "hand.ply:15: face 1 refers to vertex 9, but there are 3 vertices"
+    );
 }
