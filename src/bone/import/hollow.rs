@@ -137,14 +137,7 @@ pub(super) fn hollow_out(
     let outer_faces = shaft.outer.face_count();
     let mut mesh = shaft.outer;
     mesh.append(&canal.mesh);
-    if wall < copts.min_wall_mm {
-        let v = cl.locate(at, 0.0, arc).map(|a| a.v).unwrap_or(f64::NAN);
-        return Err(canal_error(CanalError::WallTooThin {
-            wall,
-            v,
-            min: copts.min_wall_mm,
-        }));
-    }
+    check_wall(cl, wall, at, arc, copts.min_wall_mm).map_err(canal_error)?;
     Ok(Hollow {
         mesh,
         outer_faces,
@@ -174,4 +167,24 @@ pub(super) fn profile(h: &Hollow) -> Vec<ProfileSample> {
         });
     }
     profile
+}
+
+/// The wall left between canal and outer shell: at least `min_mm`, or the error
+/// naming where along the shaft (`at` is the thinnest point, `arc` the length).
+pub(super) fn check_wall(
+    cl: &Centerline,
+    wall: f64,
+    at: glam::DVec3,
+    arc: f64,
+    min_mm: f64,
+) -> Result<(), CanalError> {
+    if wall < min_mm {
+        let v = cl.locate(at, 0.0, arc).map(|a| a.v).unwrap_or(f64::NAN);
+        return Err(CanalError::WallTooThin {
+            wall,
+            v,
+            min: min_mm,
+        });
+    }
+    Ok(())
 }

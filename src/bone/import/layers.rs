@@ -4,12 +4,12 @@
 //! canal, as it is: only its orientation is fixed (into the cavity), and it
 //! must stay inside the outer shell with a wall.
 
-use super::hollow::Hollow;
-use super::shaft::Shaft;
+use super::hollow::{Hollow, check_wall};
+use super::shaft::{Shaft, ray_hit};
 use super::slicer::Slicer;
 use super::{ImportError, shaft_error};
 use crate::bone::Centerline;
-use crate::bone::canal::{CanalError, CanalOptions, WALL_SEARCH_MM, thinnest_wall};
+use crate::bone::canal::{CanalOptions, WALL_SEARCH_MM, thinnest_wall};
 use crate::mesh::{Mesh, connected_components};
 use glam::{DVec2, DVec3};
 use std::f64::consts::TAU;
@@ -59,25 +59,6 @@ pub(super) fn split_layers(mesh: &Mesh) -> Option<(Mesh, Mesh)> {
         mesh.select_faces(|f| comp[f] == outer),
         mesh.select_faces(|f| comp[f] == inner),
     ))
-}
-
-/// Radius of the first crossing of the ray from the origin along `d` with the 2D segments.
-fn ray_hit(segs: &[[DVec2; 2]], d: DVec2) -> Option<f64> {
-    let mut best: Option<f64> = None;
-    for s in segs {
-        let (p, q) = (s[0], s[1]);
-        let e = q - p;
-        let den = d.perp_dot(e);
-        if den.abs() < 1e-15 {
-            continue;
-        }
-        let t = p.perp_dot(e) / den;
-        let u = p.perp_dot(d) / den;
-        if t > 1e-9 && (-1e-12..=1.0 + 1e-12).contains(&u) && best.is_none_or(|b| t < b) {
-            best = Some(t);
-        }
-    }
-    best
 }
 
 /// The mean radius of the canal's section at arc length `v` (mm), from 32
@@ -177,14 +158,7 @@ pub(super) fn keep_canal(
     }
     mesh.append(&canal);
     let (wall, at) = thinnest_wall(&mesh, WALL_SEARCH_MM);
-    if wall < copts.min_wall_mm {
-        let v = cl.locate(at, 0.0, arc).map(|a| a.v).unwrap_or(f64::NAN);
-        return Err(canal_error(CanalError::WallTooThin {
-            wall,
-            v,
-            min: copts.min_wall_mm,
-        }));
-    }
+    check_wall(cl, wall, at, arc, copts.min_wall_mm).map_err(canal_error)?;
     Ok(Hollow {
         mesh,
         outer_faces,

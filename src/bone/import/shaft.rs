@@ -23,7 +23,7 @@ fn diaphysis_share(kind: BoneKind) -> f64 {
 }
 
 /// Radius of the first crossing of the ray from the origin along `d` with the 2D segments.
-fn ray_hit(segs: &[[DVec2; 2]], d: DVec2) -> Option<f64> {
+pub(super) fn ray_hit(segs: &[[DVec2; 2]], d: DVec2) -> Option<f64> {
     let mut best: Option<f64> = None;
     for s in segs {
         let (p, q) = (s[0], s[1]);
