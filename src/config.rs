@@ -327,6 +327,9 @@ pub struct OutputConfig {
     pub assembly: AssemblyConfig,
     /// Displaced fragments with ground-truth poses. Default value: disabled.
     pub displacement: DisplacementConfig,
+    /// Labelled voxel volumes (NIfTI), a synthetic CT and CT-like fragment
+    /// meshes per case. Default value: disabled.
+    pub volume: crate::volume::VolumeOptions,
     /// Flush every file and folder of a case to the disk (fsync) before the
     /// case counts as done, so a power loss never costs a completed case, and
     /// likewise the manifests, journal and other run files before they are
@@ -345,6 +348,7 @@ impl Default for OutputConfig {
             points_per_object: 0,
             assembly: AssemblyConfig::default(),
             displacement: DisplacementConfig::default(),
+            volume: crate::volume::VolumeOptions::default(),
             fsync: false,
         }
     }
@@ -766,6 +770,28 @@ impl Config {
                 "output.points_per_fragment",
                 "must be at most 10,000,000".into(),
             ));
+        }
+        let v = &self.output.volume;
+        if !(v.voxel_mm.is_finite() && (0.05..=10.0).contains(&v.voxel_mm)) {
+            return Err(bad(
+                "output.volume.voxel_mm",
+                format!("{} must be within [0.05, 10] mm", v.voxel_mm),
+            ));
+        }
+        for (f, x, max) in [
+            ("margin_mm", v.margin_mm, 100.0),
+            ("blur_mm", v.blur_mm, 10.0),
+            ("noise_hu", v.noise_hu, 1000.0),
+        ] {
+            if !(x.is_finite() && (0.0..=max).contains(&x)) {
+                return Err(bad(
+                    &format!("output.volume.{f}"),
+                    format!("{x} must be within [0, {max}]"),
+                ));
+            }
+        }
+        if v.smoothing > 100 {
+            return Err(bad("output.volume.smoothing", "must be at most 100".into()));
         }
         Ok(())
     }

@@ -34,6 +34,8 @@ pub(crate) const SPLIT_STREAM: u64 = u64::MAX - 1;
 pub(crate) const DISPLACE_STREAM: u64 = u64::MAX - 2;
 /// Stream index of a case's object point cloud (`output.points_per_object`).
 pub(crate) const OBJECT_POINTS_STREAM: u64 = u64::MAX - 3;
+/// Stream index of the synthetic CT noise (`output.volume`).
+pub(crate) const VOLUME_STREAM: u64 = u64::MAX - 4;
 /// Stream indices of the point clouds count down from here, one per fragment.
 pub(crate) const POINTS_STREAM: u64 = u64::MAX - 16;
 

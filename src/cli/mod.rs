@@ -10,6 +10,7 @@ mod dataset;
 mod fracture;
 mod mesh;
 mod patterns;
+mod realism;
 mod view;
 
 use anyhow::Result;
@@ -63,6 +64,14 @@ enum Command {
         #[command(subcommand)]
         command: bones::BonesCommand,
     },
+    /// Height maps of fracture zones: CSV, Parquet and a PNG heat map per fragment.
+    Heightmap(realism::HeightmapArgs),
+    /// Extract the fracture pattern from fragment meshes (labelled or not) in the assembled pose.
+    Extract(realism::ExtractArgs),
+    /// The paper's Table 4: extract a pattern from bone A's fragments, apply it to bone B, compare height maps.
+    Compare(realism::CompareArgs),
+    /// The CT-like round trip: generate, voxelise, extract and compare with the truth.
+    Validate(realism::ValidateArgs),
 }
 
 #[derive(Subcommand)]
@@ -94,6 +103,10 @@ fn run(cli: Cli) -> Result<ExitCode> {
         Command::Rules { command } => Ok(patterns::run_rules(command)?),
         Command::View(a) => view::run_view(a),
         Command::Bones { command } => bones::run(command),
+        Command::Heightmap(a) => realism::run_heightmap(a),
+        Command::Extract(a) => realism::run_extract(a),
+        Command::Compare(a) => realism::run_compare(a),
+        Command::Validate(a) => realism::run_validate(a),
     }
 }
 

@@ -63,6 +63,7 @@ pub(crate) fn case_files(
         fragments: Vec::new(),
         points_path: String::new(),
         displacement: None,
+        volume: None,
         input_hash: inputs.input_hash.clone(),
         tool_version: version.into(),
     };
@@ -177,10 +178,67 @@ pub(crate) fn case_files(
             rec.points_path = format!("{rel}/{OBJECT_POINTS_FILE}");
             files.push((OBJECT_POINTS_FILE.into(), bytes));
         }
+        if cfg.output.volume.enabled {
+            rec.volume = Some(volume_files(cfg, inputs, fr, &rel, &mut files, &path_of)?);
+        }
     }
     let json = serde_json::to_vec_pretty(&rec).map_err(|e| werr(&path_of("case.json"), e))?;
     files.push(("case.json".into(), json));
     Ok((rec, files))
+}
+
+/// The voxel volume of a case (`output.volume`): `labels.nii.gz`, and
+/// `ct.nii.gz` and the CT-like meshes when asked for.
+fn volume_files(
+    cfg: &Config,
+    inputs: &CaseInputs,
+    fr: &crate::fracture::Fractured,
+    rel: &str,
+    files: &mut Vec<(String, Vec<u8>)>,
+    path_of: &dyn Fn(&str) -> std::path::PathBuf,
+) -> Result<crate::export::VolumeRecord, RunError> {
+    use crate::volume::{ct_intensity, ct_like_meshes, ct_nifti_bytes, grid_around, labels_nifti_bytes, voxelize};
+    let o = &cfg.output.volume;
+    let meshes: Vec<&Mesh> = fr.fragments.iter().map(|f| &f.mesh).collect();
+    let vol = grid_around(&meshes, o.voxel_mm, o.margin_mm)
+        .and_then(|g| voxelize(&meshes, g))
+        .map_err(|e| werr(&path_of("labels.nii.gz"), e))?;
+    let desc = format!("bonefrac case {} labels", inputs.case_id);
+    let bytes = labels_nifti_bytes(&vol.grid, &vol.labels, &desc)
+        .map_err(|e| werr(&path_of("labels.nii.gz"), e))?;
+    files.push(("labels.nii.gz".into(), bytes));
+    let mut ct_path = String::new();
+    if o.ct {
+        let hu = ct_intensity(&vol, o, case_seed(inputs.seed, crate::seeds::VOLUME_STREAM));
+        let desc = format!("bonefrac case {} synthetic CT (HU)", inputs.case_id);
+        let bytes =
+            ct_nifti_bytes(&vol.grid, &hu, &desc).map_err(|e| werr(&path_of("ct.nii.gz"), e))?;
+        files.push(("ct.nii.gz".into(), bytes));
+        ct_path = format!("{rel}/ct.nii.gz");
+    }
+    let mut ct_meshes = Vec::new();
+    if o.ct_meshes {
+        for (frag, m) in fr.fragments.iter().zip(ct_like_meshes(&vol, o.smoothing)) {
+            let file = format!("ctlike_{:02}_{}.ply", frag.region, frag.role.name());
+            let bytes = crate::mesh::io::ply_bytes(
+                &m,
+                &[format!(
+                    "bonefrac case {} CT-like fragment {} (iso-surface at {} mm, unlabelled)",
+                    inputs.case_id, frag.region, o.voxel_mm
+                )],
+            );
+            ct_meshes.push(format!("{rel}/{file}"));
+            files.push((file, bytes));
+        }
+    }
+    Ok(crate::export::VolumeRecord {
+        voxel_mm: o.voxel_mm,
+        dims: vol.grid.dims,
+        affine: vol.grid.affine(),
+        labels_path: format!("{rel}/labels.nii.gz"),
+        ct_path,
+        ct_meshes,
+    })
 }
 
 pub(crate) fn case_name(case_id: u32) -> String {

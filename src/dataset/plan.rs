@@ -206,6 +206,8 @@ impl Plan {
             zones: Option<ZoneWeights>,
             #[serde(skip_serializing_if = "Option::is_none")]
             displacement: Option<&'a DisplacementConfig>,
+            #[serde(skip_serializing_if = "Option::is_none")]
+            volume: Option<&'a crate::volume::VolumeOptions>,
         }
         let key = Key {
             tool_version: env!("CARGO_PKG_VERSION"),
@@ -222,6 +224,7 @@ impl Plan {
             rules_hash: &self.run.rules_hash,
             zones: cfg.patterns.zones,
             displacement: Some(&cfg.output.displacement).filter(|d| d.enabled),
+            volume: Some(&cfg.output.volume).filter(|v| v.enabled),
         };
         // The key is plain data (strings, numbers, the config's structs): its JSON cannot fail.
         let json = serde_json::to_string(&key).expect("a case key serialises");

@@ -72,6 +72,9 @@ pub struct CaseRecord {
     /// The distal main fragment's displacement (`output.displacement`), when enabled and ok.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub displacement: Option<crate::displace::Motion>,
+    /// The voxel volume (`output.volume`), when written.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub volume: Option<VolumeRecord>,
     /// Hash of every input of the case (config sections that affect it, rule tables, tool version).
     pub input_hash: String,
     /// Tool version.
@@ -91,6 +94,23 @@ pub struct AssemblyPlace {
     pub offset: [f64; 3],
     /// The piece file names, in fragment order (`piece_00.obj`, …).
     pub pieces: Vec<String>,
+}
+
+/// The voxel volume of a case (`output.volume`).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct VolumeRecord {
+    /// Voxel side, mm.
+    pub voxel_mm: f64,
+    /// Voxels along x, y, z.
+    pub dims: [usize; 3],
+    /// Voxel index → mm (the fragments' frame), row-major 4×4 (NIfTI sform).
+    pub affine: [[f64; 4]; 4],
+    /// The label volume (0 background, fragment k → k + 1), relative to the dataset root.
+    pub labels_path: String,
+    /// The synthetic CT volume (HU), relative; empty when not written.
+    pub ct_path: String,
+    /// The CT-like fragment meshes (unlabelled iso-surfaces), relative; empty when not written.
+    pub ct_meshes: Vec<String>,
 }
 
 /// One fragment of a [`CaseRecord`].
@@ -305,6 +325,10 @@ pub(crate) fn cases_frame(
         "assembly_offset_x" => a_f(&|p| p.offset[0]),
         "assembly_offset_y" => a_f(&|p| p.offset[1]),
         "assembly_offset_z" => a_f(&|p| p.offset[2]),
+        "voxel_mm" => f(&|r| nan(r.volume.as_ref().map(|v| v.voxel_mm))),
+        "volume_path" => s(&|r| r.volume.as_ref().map(|v| v.labels_path.clone()).unwrap_or_default()),
+        "ct_path" => s(&|r| r.volume.as_ref().map(|v| v.ct_path.clone()).unwrap_or_default()),
+        "volume_affine" => s(&|r| r.volume.as_ref().map(|v| serde_json::to_string(&v.affine).unwrap_or_default()).unwrap_or_default()),
     )?;
     let reasons: Vec<Series> = records
         .iter()

@@ -1,0 +1,267 @@
+//! Which faces of a fragment are the outer cortex, the canal and the
+//! fracture surface: its labels when it has them (label 3 is the fracture
+//! surface), otherwise from geometry — a face's smoothed normal against the
+//! radial direction of the shaft, its depth in the intact cortex when the
+//! bone is known, and region growing: the fracture surface is what joins
+//! the periosteal to the endosteal surface.
+
+use super::{ExtractError, ShaftFrame};
+use crate::bone::AxialCoord;
+use crate::mesh::{Label, Mesh};
+use glam::DVec3;
+use rustc_hash::FxHashMap as HashMap;
+
+/// How a fragment's surfaces were found.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SurfaceSource {
+    /// From the mesh's face labels.
+    Labels,
+    /// From geometry (an unlabelled mesh, e.g. a CT segmentation).
+    Geometry,
+}
+
+/// A fragment with its surfaces found and its vertices charted.
+#[derive(Clone, Debug)]
+pub struct FragmentSurfaces {
+    /// The fragment's name (its file), for messages.
+    pub name: String,
+    /// The mesh.
+    pub mesh: Mesh,
+    /// Per face: outer cortex, canal, fracture, or unlabelled (outside the shaft).
+    pub labels: Vec<Label>,
+    /// Per vertex: (v, φ, r) in the frame, `None` outside its window.
+    pub coords: Vec<Option<AxialCoord>>,
+    /// How the labels were found.
+    pub source: SurfaceSource,
+}
+
+/// Normals within this angle of the radial direction are cortical (cos 40°).
+const RADIAL_COS: f64 = 0.766;
+/// Depth in the cortex (0 outer … 1 canal) beyond which a face cannot be
+/// a cortical surface.
+const DEPTH_MARGIN: f64 = 0.2;
+
+/// Boundary edges of a mesh (used by one face only): 0 for a closed mesh.
+pub fn open_edges(mesh: &Mesh) -> usize {
+    let mut count: HashMap<(u32, u32), i32> = HashMap::default();
+    for t in &mesh.triangles {
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            *count.entry((a.min(b), a.max(b))).or_default() += 1;
+        }
+    }
+    count.values().filter(|&&c| c == 1).count()
+}
+
+/// Face adjacency across edges shared by exactly two faces.
+fn face_neighbours(mesh: &Mesh) -> Vec<Vec<u32>> {
+    let mut by_edge: HashMap<(u32, u32), Vec<u32>> = HashMap::default();
+    for (f, t) in mesh.triangles.iter().enumerate() {
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            by_edge.entry((a.min(b), a.max(b))).or_default().push(f as u32);
+        }
+    }
+    let mut nb = vec![Vec::with_capacity(3); mesh.triangles.len()];
+    for fs in by_edge.values() {
+        if fs.len() == 2 {
+            nb[fs[0] as usize].push(fs[1]);
+            nb[fs[1] as usize].push(fs[0]);
+        }
+    }
+    nb
+}
+
+/// Find the surfaces of a fragment. `name` names it in errors.
+pub fn find_surfaces(
+    mesh: Mesh,
+    frame: &ShaftFrame,
+    name: &str,
+) -> Result<FragmentSurfaces, ExtractError> {
+    let err = |what: String| ExtractError::Fragment {
+        name: name.to_string(),
+        what,
+    };
+    if mesh.triangles.is_empty() {
+        return Err(err("the mesh has no faces".into()));
+    }
+    let open = open_edges(&mesh);
+    if open > 0 {
+        return Err(err(format!(
+            "the mesh is open ({open} boundary edges): a fragment must be a closed surface"
+        )));
+    }
+    let coords = frame.locate_all(&mesh.positions);
+    if coords.iter().all(|c| c.is_none()) {
+        return Err(err("no vertex lies along the shaft axis: not a fragment of this bone".into()));
+    }
+    let labelled = mesh.labels.contains(&Label::Fracture);
+    let (labels, source) = if labelled {
+        (mesh.labels.clone(), SurfaceSource::Labels)
+    } else {
+        (classify_geometry(&mesh, &coords, frame), SurfaceSource::Geometry)
+    };
+    let has = |l: Label| labels.contains(&l);
+    if !has(Label::Canal) {
+        return Err(err(
+            "no canal surface found (no face faces the shaft axis): not a hollow bone fragment".into(),
+        ));
+    }
+    if !has(Label::Fracture) {
+        return Err(err(
+            "no fracture surface found between the outer and the canal surface".into(),
+        ));
+    }
+    if !has(Label::OuterCortex) {
+        return Err(err("no outer cortical surface found".into()));
+    }
+    Ok(FragmentSurfaces {
+        name: name.to_string(),
+        mesh,
+        labels,
+        coords,
+        source,
+    })
+}
+
+/// Labels of an unlabelled fragment from its geometry.
+fn classify_geometry(mesh: &Mesh, coords: &[Option<AxialCoord>], frame: &ShaftFrame) -> Vec<Label> {
+    let nv = mesh.positions.len();
+    let nf = mesh.triangles.len();
+    // Vertex normals (area-weighted), smoothed over the one-ring three times:
+    // a segmentation's staircase averages out over about 1.5 voxels.
+    let mut vn = vec![DVec3::ZERO; nv];
+    for t in &mesh.triangles {
+        let [a, b, c] = t.map(|i| mesh.positions[i as usize]);
+        let n = (b - a).cross(c - a);
+        for i in t {
+            vn[*i as usize] += n;
+        }
+    }
+    let mut adj: Vec<Vec<u32>> = vec![Vec::new(); nv];
+    for t in &mesh.triangles {
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            adj[a as usize].push(b);
+        }
+    }
+    for _ in 0..3 {
+        let prev = vn.clone();
+        for i in 0..nv {
+            let mut s = prev[i].normalize_or_zero() * 2.0;
+            for &j in &adj[i] {
+                s += prev[j as usize].normalize_or_zero();
+            }
+            vn[i] = s;
+        }
+    }
+    let radial = |i: usize| -> Option<DVec3> {
+        let a = coords[i]?;
+        let (c, t, _, _) = frame.centerline.frame_at(a.v);
+        let d = mesh.positions[i] - c;
+        (d - t * d.dot(t)).try_normalize()
+    };
+    let rad: Vec<Option<DVec3>> = (0..nv).map(radial).collect();
+    let mut labels = vec![Label::Unlabelled; nf];
+    for (f, t) in mesh.triangles.iter().enumerate() {
+        let (mut n, mut r) = (DVec3::ZERO, DVec3::ZERO);
+        let mut ok = true;
+        let mut depth = 0.0;
+        let mut depth_n = 0;
+        for &i in t {
+            let i = i as usize;
+            n += vn[i].normalize_or_zero();
+            match rad[i] {
+                Some(d) => r += d,
+                None => ok = false,
+            }
+            if let Some(dd) = coords[i].as_ref().and_then(|a| frame.depth(a)) {
+                depth += dd;
+                depth_n += 1;
+            }
+        }
+        if !ok {
+            continue;
+        }
+        let (Some(n), Some(r)) = (n.try_normalize(), r.try_normalize()) else {
+            continue;
+        };
+        let c = n.dot(r);
+        let deep = depth_n == 3 && {
+            let d = depth / 3.0;
+            d > DEPTH_MARGIN && d < 1.0 - DEPTH_MARGIN
+        };
+        labels[f] = if deep {
+            Label::Fracture
+        } else if c > RADIAL_COS {
+            Label::OuterCortex
+        } else if c < -RADIAL_COS {
+            Label::Canal
+        } else {
+            Label::Fracture
+        };
+    }
+    // Region growing: a fracture candidate region that does not join the
+    // canal to the outer surface is not a fracture (bone ends, the caps of
+    // the canal, ridges such as the linea aspera); a small cortical island
+    // inside a fracture region is fracture surface.
+    let nb = face_neighbours(mesh);
+    let mut comp = vec![u32::MAX; nf];
+    let mut members: Vec<Vec<u32>> = Vec::new();
+    for seed in 0..nf {
+        if comp[seed] != u32::MAX {
+            continue;
+        }
+        let id = members.len() as u32;
+        let l = labels[seed];
+        let mut stack = vec![seed as u32];
+        comp[seed] = id;
+        let mut list = Vec::new();
+        while let Some(f) = stack.pop() {
+            list.push(f);
+            for &g in &nb[f as usize] {
+                if comp[g as usize] == u32::MAX && labels[g as usize] == l {
+                    comp[g as usize] = id;
+                    stack.push(g);
+                }
+            }
+        }
+        members.push(list);
+    }
+    let largest = |l: Label| {
+        members
+            .iter()
+            .filter(|m| labels[m[0] as usize] == l)
+            .map(|m| m.len())
+            .max()
+            .unwrap_or(0)
+    };
+    let (big_outer, big_canal) = (largest(Label::OuterCortex), largest(Label::Canal));
+    let mut new = labels.clone();
+    for m in &members {
+        let l = labels[m[0] as usize];
+        let mut touches = [false; 4];
+        for &f in m {
+            for &g in &nb[f as usize] {
+                touches[labels[g as usize].code() as usize] = true;
+            }
+        }
+        let relabel = match l {
+            Label::Fracture if !(touches[1] && touches[2]) => Some(if touches[2] {
+                Label::Canal
+            } else {
+                Label::OuterCortex
+            }),
+            Label::OuterCortex if m.len() * 20 < big_outer && !touches[0] => Some(Label::Fracture),
+            Label::Canal if m.len() * 20 < big_canal && !touches[0] => Some(Label::Fracture),
+            _ => None,
+        };
+        if let Some(r) = relabel {
+            for &f in m {
+                new[f as usize] = r;
+            }
+        }
+    }
+    new
+}

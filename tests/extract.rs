@@ -1,0 +1,126 @@
+//! Pattern extraction from the labelled fragments of every type: the lines
+//! come back within 0.05 mm (median) on both layers, the pattern passes the
+//! topology checks and classifies to the sampled type; one main fragment
+//! alone gives its own line; bad inputs give clear errors.
+
+use bonefrac::bone::{self, Library};
+use bonefrac::extract::{ExtractOptions, ShaftFrame, extract, find_surfaces};
+use bonefrac::fracture::{FractureOptions, PreparedBone};
+use bonefrac::pattern::{AoType, Role, Rules, check_topology};
+use bonefrac::roundtrip::{make_case, roundtrip_case};
+use std::sync::OnceLock;
+
+fn femur() -> &'static PreparedBone {
+    static B: OnceLock<PreparedBone> = OnceLock::new();
+    B.get_or_init(|| {
+        let b = bone::resolve("femur:mean:tris=60000", &Library::embedded()).unwrap();
+        PreparedBone::new(b).unwrap()
+    })
+}
+
+fn rules() -> &'static Rules {
+    static R: OnceLock<Rules> = OnceLock::new();
+    R.get_or_init(|| Rules::embedded().unwrap())
+}
+
+#[test]
+fn labelled_fragments_of_every_type_round_trip_near_exactly() {
+    let pb = femur();
+    let frame = ShaftFrame::of_bone(pb.bone());
+    for (k, ao) in AoType::ALL.iter().enumerate() {
+        for seed in [11u64, 12] {
+            let case = make_case(pb, rules(), *ao, seed + 100 * k as u64, &FractureOptions::default())
+                .unwrap();
+            let meshes = case
+                .fractured
+                .fragments
+                .iter()
+                .map(|f| (f.role.name(), f.mesh.clone()))
+                .collect();
+            let (ex, rt) = roundtrip_case(&case, &frame, meshes, &ExtractOptions::default())
+                .unwrap_or_else(|e| panic!("{ao:?} seed {seed}: {e}"));
+            assert!(
+                check_topology(&ex.pattern).is_empty(),
+                "{ao:?}: {:?}",
+                check_topology(&ex.pattern)
+            );
+            assert_eq!(rt.extracted_type, *ao, "{ao:?} seed {seed}: {}", ex.classification.reason);
+            assert_eq!(rt.regions, case.pattern.regions.len(), "{ao:?}");
+            for (layer, e) in [("outer", rt.outer), ("inner", rt.inner)] {
+                assert!(
+                    e.median_mm < 0.05 && e.p95_mm < 0.25,
+                    "{ao:?} seed {seed} {layer}: {e:?}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn one_main_fragment_alone_gives_its_own_line() {
+    let pb = femur();
+    let frame = ShaftFrame::of_bone(pb.bone());
+    let case = make_case(pb, rules(), AoType::B2, 5, &FractureOptions::default()).unwrap();
+    let prox = case
+        .fractured
+        .fragments
+        .iter()
+        .find(|f| f.role == Role::ProximalMain)
+        .unwrap();
+    let s = find_surfaces(prox.mesh.clone(), &frame, "proximal.ply").unwrap();
+    let ex = extract(&[s], &frame, Some(case.placement), &ExtractOptions::default()).unwrap();
+    // Its whole upper boundary is one simple line all around: an A pattern.
+    assert_eq!(ex.pattern.regions.len(), 2);
+    assert!(matches!(ex.pattern.ao_type, AoType::A1 | AoType::A2 | AoType::A3));
+    assert!(check_topology(&ex.pattern).is_empty());
+}
+
+#[test]
+fn fragments_without_the_bone_are_charted_on_their_own_axis() {
+    let pb = femur();
+    let case = make_case(pb, rules(), AoType::A3, 3, &FractureOptions::default()).unwrap();
+    let meshes: Vec<_> = case.fractured.fragments.iter().map(|f| f.mesh.clone()).collect();
+    let refs: Vec<&bonefrac::mesh::Mesh> = meshes.iter().collect();
+    let frame = ShaftFrame::fit(&refs).unwrap();
+    let surfaces: Vec<_> = meshes
+        .into_iter()
+        .enumerate()
+        .map(|(i, m)| find_surfaces(m, &frame, &format!("f{i}")).unwrap())
+        .collect();
+    let ex = extract(&surfaces, &frame, None, &ExtractOptions::default()).unwrap();
+    assert_eq!(ex.pattern.ao_type, AoType::A3, "{}", ex.classification.reason);
+}
+
+#[test]
+fn a_blob_has_no_shaft_axis() {
+    // A cube: no elongation.
+    let m = bonefrac::mesh::Mesh::new(
+        vec![
+            glam::DVec3::new(0.0, 0.0, 0.0),
+            glam::DVec3::new(1.0, 0.0, 0.0),
+            glam::DVec3::new(1.0, 1.0, 0.0),
+            glam::DVec3::new(0.0, 1.0, 0.0),
+            glam::DVec3::new(0.0, 0.0, 1.0),
+            glam::DVec3::new(1.0, 0.0, 1.0),
+            glam::DVec3::new(1.0, 1.0, 1.0),
+            glam::DVec3::new(0.0, 1.0, 1.0),
+        ],
+        vec![
+            [0, 2, 1],
+            [0, 3, 2],
+            [4, 5, 6],
+            [4, 6, 7],
+            [0, 1, 5],
+            [0, 5, 4],
+            [1, 2, 6],
+            [1, 6, 5],
+            [2, 3, 7],
+            [2, 7, 6],
+            [3, 0, 4],
+            [3, 4, 7],
+        ],
+        bonefrac::mesh::Label::Unlabelled,
+    );
+    let e = ShaftFrame::fit(&[&m]).unwrap_err().to_string();
+    assert!(e.contains("no shaft axis"), "{e}");
+}
