@@ -26,9 +26,19 @@ fn bench(c: &mut Criterion) {
     let frame = ShaftFrame::of_bone(&bone);
     let pb = PreparedBone::new(bone).expect("prepared");
     let case = make_case(&pb, &rules, AoType::B2, 3, &FractureOptions::default()).expect("case");
-    let frag_tris: usize = case.fractured.fragments.iter().map(|f| f.mesh.face_count()).sum();
+    let frag_tris: usize = case
+        .fractured
+        .fragments
+        .iter()
+        .map(|f| f.mesh.face_count())
+        .sum();
     println!("realism: femur of {tris} triangles, fragments {frag_tris} triangles");
-    let meshes: Vec<_> = case.fractured.fragments.iter().map(|f| f.mesh.clone()).collect();
+    let meshes: Vec<_> = case
+        .fractured
+        .fragments
+        .iter()
+        .map(|f| f.mesh.clone())
+        .collect();
     let opts = ExtractOptions::default();
     g.bench_function("extract/labelled_100k", |b| {
         b.iter(|| {

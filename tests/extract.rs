@@ -29,8 +29,14 @@ fn labelled_fragments_of_every_type_round_trip_near_exactly() {
     let frame = ShaftFrame::of_bone(pb.bone());
     for (k, ao) in AoType::ALL.iter().enumerate() {
         for seed in [11u64, 12] {
-            let case = make_case(pb, rules(), *ao, seed + 100 * k as u64, &FractureOptions::default())
-                .unwrap();
+            let case = make_case(
+                pb,
+                rules(),
+                *ao,
+                seed + 100 * k as u64,
+                &FractureOptions::default(),
+            )
+            .unwrap();
             let meshes = case
                 .fractured
                 .fragments
@@ -44,7 +50,11 @@ fn labelled_fragments_of_every_type_round_trip_near_exactly() {
                 "{ao:?}: {:?}",
                 check_topology(&ex.pattern)
             );
-            assert_eq!(rt.extracted_type, *ao, "{ao:?} seed {seed}: {}", ex.classification.reason);
+            assert_eq!(
+                rt.extracted_type, *ao,
+                "{ao:?} seed {seed}: {}",
+                ex.classification.reason
+            );
             assert_eq!(rt.regions, case.pattern.regions.len(), "{ao:?}");
             for (layer, e) in [("outer", rt.outer), ("inner", rt.inner)] {
                 assert!(
@@ -68,10 +78,19 @@ fn one_main_fragment_alone_gives_its_own_line() {
         .find(|f| f.role == Role::ProximalMain)
         .unwrap();
     let s = find_surfaces(prox.mesh.clone(), &frame, "proximal.ply").unwrap();
-    let ex = extract(&[s], &frame, Some(case.placement), &ExtractOptions::default()).unwrap();
+    let ex = extract(
+        &[s],
+        &frame,
+        Some(case.placement),
+        &ExtractOptions::default(),
+    )
+    .unwrap();
     // Its whole upper boundary is one simple line all around: an A pattern.
     assert_eq!(ex.pattern.regions.len(), 2);
-    assert!(matches!(ex.pattern.ao_type, AoType::A1 | AoType::A2 | AoType::A3));
+    assert!(matches!(
+        ex.pattern.ao_type,
+        AoType::A1 | AoType::A2 | AoType::A3
+    ));
     assert!(check_topology(&ex.pattern).is_empty());
 }
 
@@ -79,7 +98,12 @@ fn one_main_fragment_alone_gives_its_own_line() {
 fn fragments_without_the_bone_are_charted_on_their_own_axis() {
     let pb = femur();
     let case = make_case(pb, rules(), AoType::A3, 3, &FractureOptions::default()).unwrap();
-    let meshes: Vec<_> = case.fractured.fragments.iter().map(|f| f.mesh.clone()).collect();
+    let meshes: Vec<_> = case
+        .fractured
+        .fragments
+        .iter()
+        .map(|f| f.mesh.clone())
+        .collect();
     let refs: Vec<&bonefrac::mesh::Mesh> = meshes.iter().collect();
     let frame = ShaftFrame::fit(&refs).unwrap();
     let surfaces: Vec<_> = meshes
@@ -88,7 +112,12 @@ fn fragments_without_the_bone_are_charted_on_their_own_axis() {
         .map(|(i, m)| find_surfaces(m, &frame, &format!("f{i}")).unwrap())
         .collect();
     let ex = extract(&surfaces, &frame, None, &ExtractOptions::default()).unwrap();
-    assert_eq!(ex.pattern.ao_type, AoType::A3, "{}", ex.classification.reason);
+    assert_eq!(
+        ex.pattern.ao_type,
+        AoType::A3,
+        "{}",
+        ex.classification.reason
+    );
 }
 
 #[test]

@@ -35,11 +35,21 @@ pub fn cut_tube(ro: f64, ri: f64, h0: f64, theta: f64, n: usize, flip: bool) -> 
     let mut labels = Vec::new();
     for k in 0..nz {
         for i in 0..n {
-            let (a, b, c, d) = (id(0, k, i), id(0, k, i + 1), id(0, k + 1, i + 1), id(0, k + 1, i));
+            let (a, b, c, d) = (
+                id(0, k, i),
+                id(0, k, i + 1),
+                id(0, k + 1, i + 1),
+                id(0, k + 1, i),
+            );
             tris.push([a, b, c]);
             tris.push([a, c, d]);
             labels.extend([Label::OuterCortex; 2]);
-            let (a, b, c, d) = (id(1, k, i), id(1, k, i + 1), id(1, k + 1, i + 1), id(1, k + 1, i));
+            let (a, b, c, d) = (
+                id(1, k, i),
+                id(1, k, i + 1),
+                id(1, k + 1, i + 1),
+                id(1, k + 1, i),
+            );
             tris.push([a, c, b]);
             tris.push([a, d, c]);
             labels.extend([Label::Canal; 2]);
@@ -50,7 +60,12 @@ pub fn cut_tube(ro: f64, ri: f64, h0: f64, theta: f64, n: usize, flip: bool) -> 
         tris.push([o0, i0, i1]);
         tris.push([o0, i1, o1]);
         labels.extend([Label::OuterCortex; 2]);
-        let (o0, o1, i0, i1) = (id(0, nz, i), id(0, nz, i + 1), id(1, nz, i), id(1, nz, i + 1));
+        let (o0, o1, i0, i1) = (
+            id(0, nz, i),
+            id(0, nz, i + 1),
+            id(1, nz, i),
+            id(1, nz, i + 1),
+        );
         tris.push([o0, o1, i1]);
         tris.push([o0, i1, i0]);
         labels.extend([Label::Fracture; 2]);
@@ -83,13 +98,29 @@ fn a_plane_at_a_known_angle_gives_a_known_range_and_mean() {
         let range = 2.0 * ro * th.tan();
         let mean = ro * th.tan();
         assert_eq!(hm.plane, PlaneSide::Proximal);
-        assert!(((hm.plane_v_mm - 200.0) - (h0 - ro * th.tan())).abs() < 1e-6, "{}", hm.plane_v_mm);
-        assert!((hm.range_mm - range).abs() < 0.02 * range, "θ {deg}: range {} vs {range}", hm.range_mm);
-        assert!((hm.mean_mm - mean).abs() < 0.01 * mean, "θ {deg}: mean {} vs {mean}", hm.mean_mm);
+        assert!(
+            ((hm.plane_v_mm - 200.0) - (h0 - ro * th.tan())).abs() < 1e-6,
+            "{}",
+            hm.plane_v_mm
+        );
+        assert!(
+            (hm.range_mm - range).abs() < 0.02 * range,
+            "θ {deg}: range {} vs {range}",
+            hm.range_mm
+        );
+        assert!(
+            (hm.mean_mm - mean).abs() < 0.01 * mean,
+            "θ {deg}: mean {} vs {mean}",
+            hm.mean_mm
+        );
         // The periosteal row alone: the same mean; its own range is the full 2R tanθ.
         assert!((hm.outer_mean_mm - mean).abs() < 0.01 * mean);
         assert!(hm.filled > 0.99, "filled {}", hm.filled);
-        assert!((hm.thickness_mm - (ro - ri)).abs() < 0.05, "thickness {}", hm.thickness_mm);
+        assert!(
+            (hm.thickness_mm - (ro - ri)).abs() < 0.05,
+            "thickness {}",
+            hm.thickness_mm
+        );
     }
 }
 
@@ -147,7 +178,9 @@ fn a_mesh_without_a_fracture_surface_or_canal_is_an_error() {
     open.triangles.pop();
     open.labels.pop();
     open.fragments.pop();
-    let e = find_surfaces(open, &frame(), "open.ply").unwrap_err().to_string();
+    let e = find_surfaces(open, &frame(), "open.ply")
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("open.ply") && e.contains("open"), "{e}");
     // No canal: a solid cylinder has none.
     let e = find_surfaces(solid_cylinder(), &frame(), "solid.ply")

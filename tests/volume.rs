@@ -36,11 +36,19 @@ fn labels_add_up_to_the_fragments_and_read_back_with_their_affine() {
     for (k, f) in c.fractured.fragments.iter().enumerate() {
         let n = vol.labels.iter().filter(|l| **l as usize == k + 1).count();
         let rel = (n as f64 * v3 - f.volume).abs() / f.volume;
-        assert!(rel < 0.03, "fragment {k}: {} voxels = {:.0} mm³ vs {:.0}", n, n as f64 * v3, f.volume);
+        assert!(
+            rel < 0.03,
+            "fragment {k}: {} voxels = {:.0} mm³ vs {:.0}",
+            n,
+            n as f64 * v3,
+            f.volume
+        );
     }
     // The canal: inside the outer surface, in no fragment.
     let inside = vol.inside_outer.as_ref().unwrap();
-    let marrow = (0..vol.labels.len()).filter(|&i| inside[i] && vol.labels[i] == 0).count();
+    let marrow = (0..vol.labels.len())
+        .filter(|&i| inside[i] && vol.labels[i] == 0)
+        .count();
     assert!(marrow > 0);
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("labels.nii.gz");
@@ -48,12 +56,18 @@ fn labels_add_up_to_the_fragments_and_read_back_with_their_affine() {
     let obj = ReaderOptions::new().read_file(&path).unwrap();
     let h = obj.header().clone();
     assert_eq!(h.dim[0], 3);
-    assert_eq!([h.dim[1] as usize, h.dim[2] as usize, h.dim[3] as usize], g.dims);
+    assert_eq!(
+        [h.dim[1] as usize, h.dim[2] as usize, h.dim[3] as usize],
+        g.dims
+    );
     assert_eq!(h.sform_code, 1);
     let a = g.affine();
     for (row, s) in [h.srow_x, h.srow_y, h.srow_z].iter().enumerate() {
         for col in 0..4 {
-            assert!((s[col] as f64 - a[row][col]).abs() < 1e-3, "affine {row},{col}");
+            assert!(
+                (s[col] as f64 - a[row][col]).abs() < 1e-3,
+                "affine {row},{col}"
+            );
         }
     }
     assert!((h.pixdim[1] as f64 - 0.8).abs() < 1e-6);
@@ -104,6 +118,10 @@ fn ct_like_meshes_are_closed_unlabelled_and_keep_the_volume() {
         assert_eq!(open_edges(m), 0);
         assert!(m.labels.iter().all(|l| *l == Label::Unlabelled));
         let v = signed_volume(m);
-        assert!((v - f.volume).abs() / f.volume < 0.06, "{v} vs {}", f.volume);
+        assert!(
+            (v - f.volume).abs() / f.volume < 0.06,
+            "{v} vs {}",
+            f.volume
+        );
     }
 }

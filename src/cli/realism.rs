@@ -10,7 +10,8 @@ use bonefrac::heightmap::{
     HeightMapOptions, PlaneSide, height_map, heightmap_csv, heightmap_parquet, heightmap_png,
     heightmaps_png,
 };
-use bonefrac::mesh::{Mesh, read_mesh};
+use bonefrac::mesh::Mesh;
+use bonefrac::mesh::io::read_mesh;
 use bonefrac::pattern::Role;
 use bonefrac::roundtrip::table4::{table4_csv, table4_markdown, transfer};
 use bonefrac::roundtrip::validate::{
@@ -191,12 +192,18 @@ pub fn run_heightmap(a: HeightmapArgs) -> Result<ExitCode> {
     for s in &surfs {
         let m = height_map(s, &frame, &opts)?;
         let base = stem(&s.name);
-        write(&a.out.join(format!("{base}.heightmap.csv")), heightmap_csv(&m).as_bytes())?;
+        write(
+            &a.out.join(format!("{base}.heightmap.csv")),
+            heightmap_csv(&m).as_bytes(),
+        )?;
         write(
             &a.out.join(format!("{base}.heightmap.parquet")),
             &heightmap_parquet(&m).context("encoding Parquet")?,
         )?;
-        write(&a.out.join(format!("{base}.heightmap.png")), &heightmap_png(&m, &base))?;
+        write(
+            &a.out.join(format!("{base}.heightmap.png")),
+            &heightmap_png(&m, &base),
+        )?;
         println!(
             "{}\t{:?}\t{:.3}\t{:.3}\t{:.3}\t{:.3}\t{:.3}",
             s.name, m.plane, m.range_mm, m.mean_mm, m.outer_mean_mm, m.inner_mean_mm, m.filled
@@ -312,7 +319,8 @@ pub fn run_compare(a: CompareArgs) -> Result<ExitCode> {
 pub fn run_validate(a: ValidateArgs) -> Result<ExitCode> {
     let mut cfg = match &a.config {
         Some(p) => {
-            let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            let text =
+                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
             toml::from_str::<ValidateConfig>(&text).with_context(|| format!("{}", p.display()))?
         }
         None => ValidateConfig::default(),
@@ -361,7 +369,10 @@ pub fn run_validate(a: ValidateArgs) -> Result<ExitCode> {
         let bins: Vec<(f64, f64, u64)> = (0..nb)
             .map(|k| {
                 let (a0, a1) = (hi * k as f64 / nb as f64, hi * (k + 1) as f64 / nb as f64);
-                let c = v.iter().filter(|x| **x >= a0 && (**x < a1 || k == nb - 1)).count();
+                let c = v
+                    .iter()
+                    .filter(|x| **x >= a0 && (**x < a1 || k == nb - 1))
+                    .count();
                 (a0, a1, c as u64)
             })
             .collect();
@@ -376,7 +387,10 @@ pub fn run_validate(a: ValidateArgs) -> Result<ExitCode> {
             markers: &[(0.5, "0.5 mm".into())],
             decimals: 2,
         });
-        write(&a.out.join(format!("errors_{}.svg", s.group)), svg.as_bytes())?;
+        write(
+            &a.out.join(format!("errors_{}.svg", s.group)),
+            svg.as_bytes(),
+        )?;
     }
     print!("{md}");
     println!(

@@ -197,7 +197,9 @@ fn volume_files(
     files: &mut Vec<(String, Vec<u8>)>,
     path_of: &dyn Fn(&str) -> std::path::PathBuf,
 ) -> Result<crate::export::VolumeRecord, RunError> {
-    use crate::volume::{ct_intensity, ct_like_meshes, ct_nifti_bytes, grid_around, labels_nifti_bytes, voxelize};
+    use crate::volume::{
+        ct_intensity, ct_like_meshes, ct_nifti_bytes, grid_around, labels_nifti_bytes, voxelize,
+    };
     let o = &cfg.output.volume;
     let meshes: Vec<&Mesh> = fr.fragments.iter().map(|f| &f.mesh).collect();
     let vol = grid_around(&meshes, o.voxel_mm, o.margin_mm)

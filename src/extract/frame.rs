@@ -55,7 +55,8 @@ impl RadialMap {
         let mut inner = vec![f32::NAN; nv * RADIAL_NPHI];
         let m = &bone.mesh;
         // Samples: every vertex (with the label of a face using it) and every face centroid.
-        let mut pts: Vec<(glam::DVec3, Label)> = Vec::with_capacity(m.positions.len() + m.triangles.len());
+        let mut pts: Vec<(glam::DVec3, Label)> =
+            Vec::with_capacity(m.positions.len() + m.triangles.len());
         let mut vlabel = vec![Label::Unlabelled; m.positions.len()];
         for (f, t) in m.triangles.iter().enumerate() {
             let c = m.corners(f);
@@ -68,7 +69,9 @@ impl RadialMap {
         let located: Vec<Option<AxialCoord>> = {
             use rayon::prelude::*;
             let loc = bone.centerline.locator();
-            pts.par_iter().map(|(p, _)| loc.locate(*p, d0, d1)).collect()
+            pts.par_iter()
+                .map(|(p, _)| loc.locate(*p, d0, d1))
+                .collect()
         };
         for ((_, label), a) in pts.iter().zip(located) {
             let Some(a) = a else {
@@ -78,13 +81,25 @@ impl RadialMap {
             if !(0.0..nv as f64).contains(&iv) {
                 continue;
             }
-            let ip = (wrap01(a.phi / std::f64::consts::TAU) * RADIAL_NPHI as f64) as usize
-                % RADIAL_NPHI;
+            let ip =
+                (wrap01(a.phi / std::f64::consts::TAU) * RADIAL_NPHI as f64) as usize % RADIAL_NPHI;
             let k = iv as usize * RADIAL_NPHI + ip;
             let r = a.radius as f32;
             match label {
-                Label::OuterCortex => outer[k] = if outer[k].is_nan() { r } else { outer[k].max(r) },
-                Label::Canal => inner[k] = if inner[k].is_nan() { r } else { inner[k].min(r) },
+                Label::OuterCortex => {
+                    outer[k] = if outer[k].is_nan() {
+                        r
+                    } else {
+                        outer[k].max(r)
+                    }
+                }
+                Label::Canal => {
+                    inner[k] = if inner[k].is_nan() {
+                        r
+                    } else {
+                        inner[k].min(r)
+                    }
+                }
                 _ => {}
             }
         }
@@ -141,7 +156,11 @@ impl ShaftFrame {
         ShaftFrame {
             centerline: bone.centerline.clone(),
             v_window: [d0, d1],
-            mirror: if bone.meta.side == Side::Left { -1.0 } else { 1.0 },
+            mirror: if bone.meta.side == Side::Left {
+                -1.0
+            } else {
+                1.0
+            },
             kind: Some(bone.meta.kind),
             diaphysis: Some(bone.diaphysis),
             profile: bone.profile.clone(),
@@ -151,7 +170,12 @@ impl ShaftFrame {
 
     /// A straight frame along `axis` through `origin` (tests, analytic cases):
     /// v = 0 at `origin`, φ = 0 along `anterior`.
-    pub fn straight(origin: DVec3, axis: DVec3, anterior: DVec3, length: f64) -> Option<ShaftFrame> {
+    pub fn straight(
+        origin: DVec3,
+        axis: DVec3,
+        anterior: DVec3,
+        length: f64,
+    ) -> Option<ShaftFrame> {
         let axis = axis.try_normalize()?;
         let cl = Centerline::new(vec![origin, origin + axis * length], anterior)?;
         Some(ShaftFrame {
@@ -238,7 +262,8 @@ impl ShaftFrame {
 
     /// (v, φ, r) of a point, `None` outside the window.
     pub fn locate(&self, p: DVec3) -> Option<AxialCoord> {
-        self.centerline.locate(p, self.v_window[0], self.v_window[1])
+        self.centerline
+            .locate(p, self.v_window[0], self.v_window[1])
     }
 
     /// (v, φ, r) of many points, in parallel.

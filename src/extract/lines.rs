@@ -95,7 +95,11 @@ impl Columns {
         let keys = |c: &[Transition]| -> Vec<(u32, u32)> { c.iter().map(|t| (t.0, t.1)).collect() };
         for i in 0..n {
             let (p, q) = ((i + n - 1) % n, (i + 1) % n);
-            let (kp, kq, ki) = (keys(&self.cols[p]), keys(&self.cols[q]), keys(&self.cols[i]));
+            let (kp, kq, ki) = (
+                keys(&self.cols[p]),
+                keys(&self.cols[q]),
+                keys(&self.cols[i]),
+            );
             if kp == kq && ki != kp {
                 let avg: Vec<Transition> = self.cols[p]
                     .iter()
@@ -120,10 +124,7 @@ type Key = (u32, u32, u32);
 fn keyed(col: &[Transition]) -> Vec<(Key, f64)> {
     let mut out: Vec<(Key, f64)> = Vec::with_capacity(col.len());
     for t in col {
-        let occ = out
-            .iter()
-            .filter(|(k, _)| k.0 == t.0 && k.1 == t.1)
-            .count() as u32;
+        let occ = out.iter().filter(|(k, _)| k.0 == t.0 && k.1 == t.1).count() as u32;
         out.push(((t.0, t.1, occ), t.2));
     }
     out
@@ -370,7 +371,13 @@ pub(super) fn pair_layers(
             .iter()
             .enumerate()
             .filter(|(j, li)| !used[*j] && li.below == lo.below && li.above == lo.above)
-            .map(|(j, li)| (j, overlap(span(lo), span(li)) + 1e-9 * (li.start.is_none() == lo.start.is_none()) as u8 as f64))
+            .map(|(j, li)| {
+                (
+                    j,
+                    overlap(span(lo), span(li))
+                        + 1e-9 * (li.start.is_none() == lo.start.is_none()) as u8 as f64,
+                )
+            })
             .max_by(|a, b| a.1.total_cmp(&b.1));
         let Some((j, _)) = best else {
             return err(format!(
@@ -435,5 +442,118 @@ pub(super) fn pair_layers(
             }
         }
     }
+    Ok((nodes, edges))
+}
+
+/// The inner layer drawn along the outer layer's graph, when the two
+/// layers' own graphs differ (a junction that falls between the same two
+/// columns on one layer only, a segmentation's noise): each outer line's
+/// inner polyline is the inner layer's change between the same regions in
+/// the columns the outer line spans (the one nearest the outer line's
+/// height where there are several), and each junction's inner position the
+/// mean of the inner ends of its lines.
+pub(super) fn inner_along_outer(
+    outer: &LayerGraph,
+    inner: &Columns,
+) -> Result<(Vec<Node>, Vec<Edge>), ExtractError> {
+    let n = inner.n as f64;
+    let mut inner_lines: Vec<Vec<P2>> = Vec::with_capacity(outer.lines.len());
+    for l in &outer.lines {
+        let (x0, x1) = (l.pts[0][0], l.pts[l.pts.len() - 1][0]);
+        let mut pts: Vec<P2> = Vec::new();
+        let c0 = (x0 * n - 0.5).ceil() as i64;
+        let c1 = (x1 * n - 0.5).floor() as i64;
+        let loop_line = l.start.is_none();
+        let c1 = if loop_line {
+            c0 + inner.n as i64 - 1
+        } else {
+            c1
+        };
+        let mut seg = 0usize;
+        for c in c0..=c1 {
+            let x = (c as f64 + 0.5) / n;
+            while seg + 2 < l.pts.len() && l.pts[seg + 1][0] < x {
+                seg += 1;
+            }
+            let (a, b) = (l.pts[seg], l.pts[(seg + 1).min(l.pts.len() - 1)]);
+            let y_ref = if b[0] > a[0] {
+                a[1] + (b[1] - a[1]) * ((x - a[0]) / (b[0] - a[0])).clamp(0.0, 1.0)
+            } else {
+                a[1]
+            };
+            let col = &inner.cols[c.rem_euclid(inner.n as i64) as usize];
+            let best = col
+                .iter()
+                .filter(|t| t.0 == l.below && t.1 == l.above)
+                .min_by(|p, q| (p.2 - y_ref).abs().total_cmp(&(q.2 - y_ref).abs()));
+            if let Some(t) = best {
+                pts.push([x, t.2]);
+            }
+        }
+        if pts.is_empty() {
+            return Err(ExtractError::Lines(format!(
+                "the line between regions {} and {} has no counterpart on the inner layer",
+                l.below, l.above
+            )));
+        }
+        if loop_line {
+            let first = pts[0];
+            pts.push([first[0] + 1.0, first[1]]);
+        }
+        inner_lines.push(pts);
+    }
+    // Junctions: the mean of their lines' inner ends (x unwrapped near the outer node).
+    let mut sum = vec![([0.0f64; 2], 0usize); outer.nodes.len()];
+    for (l, pts) in outer.lines.iter().zip(&inner_lines) {
+        for (node, p) in [(l.start, pts[0]), (l.end, pts[pts.len() - 1])] {
+            if let Some(nd) = node {
+                let o = outer.nodes[nd as usize];
+                let x = p[0] - (p[0] - o[0]).round();
+                let s = &mut sum[nd as usize];
+                s.0[0] += x;
+                s.0[1] += p[1];
+                s.1 += 1;
+            }
+        }
+    }
+    let nodes: Vec<Node> = outer
+        .nodes
+        .iter()
+        .zip(&sum)
+        .map(|(o, (s, k))| Node {
+            outer: *o,
+            inner: if *k > 0 {
+                [s[0] / *k as f64, s[1] / *k as f64]
+            } else {
+                *o
+            },
+        })
+        .collect();
+    let edges = outer
+        .lines
+        .iter()
+        .zip(inner_lines)
+        .map(|(l, mut pts)| {
+            if let Some(s) = l.start {
+                let p = nodes[s as usize].inner;
+                let x = p[0] + (pts[0][0] - p[0]).round();
+                pts.insert(0, [x, p[1]]);
+            }
+            if let Some(e) = l.end {
+                let p = nodes[e as usize].inner;
+                let last = pts[pts.len() - 1];
+                let x = p[0] + (last[0] - p[0]).round();
+                pts.push([x, p[1]]);
+            }
+            Edge {
+                start: l.start,
+                end: l.end,
+                outer: l.pts.clone(),
+                inner: pts,
+                left: l.above,
+                right: l.below,
+            }
+        })
+        .collect();
     Ok((nodes, edges))
 }

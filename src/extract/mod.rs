@@ -22,7 +22,7 @@ pub use surfaces::{FragmentSurfaces, SurfaceSource, find_surfaces, open_edges};
 use crate::fracture::Placement;
 use crate::mesh::Label;
 use crate::pattern::{Classification, Pattern, Region, Role, classify, measure};
-use lines::{Columns, Span, layer_graph, pair_layers};
+use lines::{Columns, Span, inner_along_outer, layer_graph, pair_layers};
 use serde::{Deserialize, Serialize};
 
 /// Why a pattern could not be extracted.
@@ -188,7 +188,15 @@ pub fn extract(
     for label in [Label::OuterCortex, Label::Canal] {
         let mut spans: Vec<Vec<Span>> = vec![Vec::new(); columns];
         for (fi, f) in frags.iter().enumerate() {
-            column_spans(f, label, region[fi], frame, &placement, [y_lo, y_hi], &mut spans);
+            column_spans(
+                f,
+                label,
+                region[fi],
+                frame,
+                &placement,
+                [y_lo, y_hi],
+                &mut spans,
+            );
         }
         if let Some(v) = virtual_region {
             // The absent main fragment fills the window beyond the given one.
@@ -201,16 +209,19 @@ pub fn extract(
                 });
             }
         }
-        let c = Columns::from_spans(spans, 0.02, virtual_region);
-        layers.push(layer_graph(&c).map_err(|e| match e {
-            ExtractError::Lines(s) => ExtractError::Lines(format!(
-                "{} layer: {s}",
-                if label == Label::OuterCortex { "outer" } else { "inner" }
-            )),
-            e => e,
-        })?);
+        layers.push(Columns::from_spans(spans, 0.02, virtual_region));
     }
-    let (nodes, edges) = pair_layers(&layers[0], &layers[1])?;
+    let outer = layer_graph(&layers[0]).map_err(|e| match e {
+        ExtractError::Lines(s) => ExtractError::Lines(format!("outer layer: {s}")),
+        e => e,
+    })?;
+    // The inner layer's own graph when it matches the outer one; else the
+    // inner layer read along the outer graph.
+    let (nodes, edges) = match layer_graph(&layers[1]).and_then(|inner| pair_layers(&outer, &inner))
+    {
+        Ok(ne) => ne,
+        Err(_) => inner_along_outer(&outer, &layers[1])?,
+    };
     // Wedges when the main fragments touch somewhere, else intermediates.
     let touching = edges
         .iter()
@@ -257,7 +268,13 @@ pub fn extract(
     let fragments = frags
         .iter()
         .enumerate()
-        .map(|(i, f)| (f.name.clone(), pattern.regions[region[i] as usize].role, f.source))
+        .map(|(i, f)| {
+            (
+                f.name.clone(),
+                pattern.regions[region[i] as usize].role,
+                f.source,
+            )
+        })
         .collect();
     Ok(Extracted {
         pattern,

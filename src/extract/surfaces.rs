@@ -60,7 +60,10 @@ fn face_neighbours(mesh: &Mesh) -> Vec<Vec<u32>> {
     for (f, t) in mesh.triangles.iter().enumerate() {
         for k in 0..3 {
             let (a, b) = (t[k], t[(k + 1) % 3]);
-            by_edge.entry((a.min(b), a.max(b))).or_default().push(f as u32);
+            by_edge
+                .entry((a.min(b), a.max(b)))
+                .or_default()
+                .push(f as u32);
         }
     }
     let mut nb = vec![Vec::with_capacity(3); mesh.triangles.len()];
@@ -94,18 +97,24 @@ pub fn find_surfaces(
     }
     let coords = frame.locate_all(&mesh.positions);
     if coords.iter().all(|c| c.is_none()) {
-        return Err(err("no vertex lies along the shaft axis: not a fragment of this bone".into()));
+        return Err(err(
+            "no vertex lies along the shaft axis: not a fragment of this bone".into(),
+        ));
     }
     let labelled = mesh.labels.contains(&Label::Fracture);
     let (labels, source) = if labelled {
         (mesh.labels.clone(), SurfaceSource::Labels)
     } else {
-        (classify_geometry(&mesh, &coords, frame), SurfaceSource::Geometry)
+        (
+            classify_geometry(&mesh, &coords, frame),
+            SurfaceSource::Geometry,
+        )
     };
     let has = |l: Label| labels.contains(&l);
     if !has(Label::Canal) {
         return Err(err(
-            "no canal surface found (no face faces the shaft axis): not a hollow bone fragment".into(),
+            "no canal surface found (no face faces the shaft axis): not a hollow bone fragment"
+                .into(),
         ));
     }
     if !has(Label::Fracture) {
@@ -260,6 +269,32 @@ fn classify_geometry(mesh: &Mesh, coords: &[Option<AxialCoord>], frame: &ShaftFr
         if let Some(r) = relabel {
             for &f in m {
                 new[f as usize] = r;
+            }
+        }
+    }
+    // The fracture surface is one or a few large regions: a fracture
+    // region under a tenth of the largest (a ridge, the closed end of the
+    // canal) is cortex.
+    let frac: Vec<&Vec<u32>> = members
+        .iter()
+        .filter(|m| {
+            new[m[0] as usize] == Label::Fracture && labels[m[0] as usize] == Label::Fracture
+        })
+        .collect();
+    let area = |m: &Vec<u32>| -> f64 {
+        m.iter()
+            .map(|&f| {
+                let [a, b, c] = mesh.corners(f as usize);
+                crate::mesh::triangle_area(a, b, c)
+            })
+            .sum()
+    };
+    let areas: Vec<f64> = frac.iter().map(|m| area(m)).collect();
+    let big = areas.iter().copied().fold(0.0, f64::max);
+    for (m, a) in frac.iter().zip(&areas) {
+        if *a < 0.1 * big {
+            for &f in m.iter() {
+                new[f as usize] = Label::OuterCortex;
             }
         }
     }

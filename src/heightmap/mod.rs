@@ -238,7 +238,9 @@ pub fn height_map(
         .collect();
     Ok(HeightMap {
         name: f.name.clone(),
-        phi_deg: (0..ncol).map(|c| (c as f64 + 0.5) * 360.0 / ncol as f64).collect(),
+        phi_deg: (0..ncol)
+            .map(|c| (c as f64 + 0.5) * 360.0 / ncol as f64)
+            .collect(),
         depth: (0..nrow).map(|r| r as f64 / (nrow - 1) as f64).collect(),
         plane: side,
         plane_v_mm: plane_v,

@@ -131,9 +131,10 @@ pub fn heightmap_png(m: &HeightMap, title: &str) -> Vec<u8> {
 /// the range over all maps.
 pub fn heightmaps_png(maps: &[(&HeightMap, &str)], scale: Option<(f64, f64)>) -> Vec<u8> {
     let (lo, hi) = scale.unwrap_or_else(|| {
-        maps.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), (m, _)| {
-            (a.min(m.min_mm), b.max(m.max_mm))
-        })
+        maps.iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), (m, _)| {
+                (a.min(m.min_mm), b.max(m.max_mm))
+            })
     });
     let (lo, hi) = if lo.is_finite() && hi > lo {
         (lo, hi)
@@ -170,7 +171,13 @@ pub fn heightmaps_png(maps: &[(&HeightMap, &str)], scale: Option<(f64, f64)>) ->
         for deg in [0, 45, 90, 135, 180, 225, 270, 315, 360] {
             let x = x0 + (deg as usize * PLOT_W / 360).min(PLOT_W);
             cv.rect(x, TOP + PLOT_H, 1, 5, INK);
-            cv.text(&format!("{deg}"), x as f32, (TOP + PLOT_H + 18) as f32, 12.0, 0.5);
+            cv.text(
+                &format!("{deg}"),
+                x as f32,
+                (TOP + PLOT_H + 18) as f32,
+                12.0,
+                0.5,
+            );
         }
         cv.text(
             "φ around the shaft (degrees)",
@@ -213,7 +220,13 @@ pub fn heightmaps_png(maps: &[(&HeightMap, &str)], scale: Option<(f64, f64)>) ->
         let y = TOP + k * (PLOT_H - 1) / 4;
         let v = hi - (hi - lo) * k as f64 / 4.0;
         cv.rect(bx + 18, y, 4, 1, INK);
-        cv.text(&format!("{v:.1}"), (bx + 25) as f32, (y + 4) as f32, 12.0, 0.0);
+        cv.text(
+            &format!("{v:.1}"),
+            (bx + 25) as f32,
+            (y + 4) as f32,
+            12.0,
+            0.0,
+        );
     }
     cv.text("height (mm)", (bx + 9) as f32, (TOP - 8) as f32, 12.0, 0.5);
     cv.png()

@@ -14,7 +14,9 @@ use crate::extract::{
     ExtractError, ExtractOptions, Extracted, FragmentSurfaces, LineErrors, ShaftFrame, extract,
     find_surfaces, line_errors,
 };
-use crate::fracture::{FractureError, FractureOptions, Fractured, Placement, PreparedBone, fit_share};
+use crate::fracture::{
+    FractureError, FractureOptions, Fractured, Placement, PreparedBone, fit_share,
+};
 use crate::pattern::{AoType, Engine, Layer, Pattern, Rules};
 use crate::seeds::attempt_rng;
 use rand::RngExt;
@@ -52,14 +54,21 @@ pub fn make_case(
     opts: &FractureOptions,
 ) -> Result<Case, CaseError> {
     let b = bone.bone();
-    let engine = Engine::new(rules, b.meta.kind, ao).map_err(|e| CaseError::Sample(e.to_string()))?;
+    let engine =
+        Engine::new(rules, b.meta.kind, ao).map_err(|e| CaseError::Sample(e.to_string()))?;
     let mut last = None;
     for attempt in 0..8 {
         let mut rng = attempt_rng(seed, attempt);
         let (pattern, _) = engine
             .sample_valid(&mut rng, 200)
             .map_err(|e| CaseError::Sample(crate::errors::chain(&e)))?;
-        let share = fit_share(pattern.centre.unwrap_or(0.5), b, &pattern, opts, bone.long_edge_mm());
+        let share = fit_share(
+            pattern.centre.unwrap_or(0.5),
+            b,
+            &pattern,
+            opts,
+            bone.long_edge_mm(),
+        );
         let [d0, d1] = b.diaphysis;
         let v = d0 + share * (d1 - d0);
         let placement = Placement {
@@ -115,7 +124,13 @@ pub fn roundtrip_case(
         .unwrap_or(0.0);
     let rt = RoundTrip {
         outer: line_errors(&ex.pattern, &case.pattern, Layer::Outer, r, r),
-        inner: line_errors(&ex.pattern, &case.pattern, Layer::Inner, r, (r - t).max(0.1 * r)),
+        inner: line_errors(
+            &ex.pattern,
+            &case.pattern,
+            Layer::Inner,
+            r,
+            (r - t).max(0.1 * r),
+        ),
         extracted_type: ex.pattern.ao_type,
         regions: ex.pattern.regions.len(),
     };

@@ -118,9 +118,15 @@ pub fn transfer(
         .fragments
         .iter()
         .find(|f| f.role == role)
-        .ok_or_else(|| Table4Error::Missing(format!("the target has no {} fragment", role.name())))?;
+        .ok_or_else(|| {
+            Table4Error::Missing(format!("the target has no {} fragment", role.name()))
+        })?;
     let frame = ShaftFrame::of_bone(b);
-    let surf = find_surfaces(frag.mesh.clone(), &frame, &format!("{target_name} {}", role.name()))?;
+    let surf = find_surfaces(
+        frag.mesh.clone(),
+        &frame,
+        &format!("{target_name} {}", role.name()),
+    )?;
     let target_map = height_map(&surf, &frame, hm)?;
     let (ra, rb) = (extracted.placement.radius, target_placement.radius);
     let scaled = target_map.mean_mm * ra / rb;

@@ -157,7 +157,8 @@ fn run_case(
         }
         Err(e) => fig.error = format!("labelled: {}", crate::errors::chain(&e)),
     }
-    let meshes: Vec<&crate::mesh::Mesh> = case.fractured.fragments.iter().map(|f| &f.mesh).collect();
+    let meshes: Vec<&crate::mesh::Mesh> =
+        case.fractured.fragments.iter().map(|f| &f.mesh).collect();
     let ct = grid_around(&meshes, cfg.voxel_mm, 2.0)
         .and_then(|g| voxelize(&meshes, g))
         .map(|v| ct_like_meshes(&v, cfg.smoothing));
@@ -264,7 +265,16 @@ pub fn run_validation(
         .enumerate()
         .map(|(i, (bi, ao))| {
             let (spec, pb, frame) = &bones[*bi];
-            let f = run_case(i, spec, pb, frame, &rules, *ao, case_seed(cfg.seed, i as u64), cfg);
+            let f = run_case(
+                i,
+                spec,
+                pb,
+                frame,
+                &rules,
+                *ao,
+                case_seed(cfg.seed, i as u64),
+                cfg,
+            );
             progress(&f);
             f
         })
@@ -310,8 +320,12 @@ fn quantile(v: &mut Vec<f64>, q: f64) -> f64 {
 
 /// The summary of `cases` under the name `group`.
 pub fn summarize(group: &str, cases: &[&CaseFigures]) -> Summary {
-    let col = |f: &dyn Fn(&CaseFigures) -> f64| -> Vec<f64> { cases.iter().map(|c| f(c)).collect() };
-    let failed = cases.iter().filter(|c| !c.outer_median_mm.is_finite()).count();
+    let col =
+        |f: &dyn Fn(&CaseFigures) -> f64| -> Vec<f64> { cases.iter().map(|c| f(c)).collect() };
+    let failed = cases
+        .iter()
+        .filter(|c| !c.outer_median_mm.is_finite())
+        .count();
     Summary {
         group: group.to_string(),
         cases: cases.len(),

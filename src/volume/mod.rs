@@ -143,7 +143,9 @@ pub struct LabelVolume {
 /// Grid around the meshes' bounding box plus `margin_mm`.
 pub fn grid_around(meshes: &[&Mesh], voxel_mm: f64, margin_mm: f64) -> Result<Grid, VolumeError> {
     if !(voxel_mm > 0.0 && voxel_mm.is_finite()) {
-        return Err(VolumeError::Input(format!("voxel_mm {voxel_mm} must be positive")));
+        return Err(VolumeError::Input(format!(
+            "voxel_mm {voxel_mm} must be positive"
+        )));
     }
     let mut lo = DVec3::splat(f64::INFINITY);
     let mut hi = DVec3::splat(f64::NEG_INFINITY);
@@ -187,7 +189,9 @@ pub fn voxelize(meshes: &[&Mesh], grid: Grid) -> Result<LabelVolume, VolumeError
         )));
     }
     let [nx, ny, nz] = grid.dims;
-    let labelled = meshes.iter().all(|m| m.labels.contains(&Label::OuterCortex));
+    let labelled = meshes
+        .iter()
+        .all(|m| m.labels.contains(&Label::OuterCortex));
     // Surfaces: each fragment, and (when labelled) the outer cortex of all
     // fragments together as surface 255 (the intact outer surface).
     let rows = ny * nz;
@@ -321,7 +325,11 @@ pub fn ct_intensity(vol: &LabelVolume, opts: &VolumeOptions, seed: u64) -> Vec<i
     let noise = Normal::new(0.0f32, opts.noise_hu.max(0.0) as f32).expect("finite sigma");
     hu.iter()
         .map(|h| {
-            let x = if opts.noise_hu > 0.0 { h + noise.sample(&mut rng) } else { *h };
+            let x = if opts.noise_hu > 0.0 {
+                h + noise.sample(&mut rng)
+            } else {
+                *h
+            };
             x.round().clamp(i16::MIN as f32, i16::MAX as f32) as i16
         })
         .collect()
@@ -405,25 +413,43 @@ fn header(grid: &Grid, description: &str) -> nifti::NiftiHeader {
 
 /// Write a label volume (u8) as NIfTI-1 to `path` (`.nii.gz`: gzip),
 /// through a temporary file renamed into place.
-pub fn write_labels_nifti(path: &Path, grid: &Grid, data: &[u8], description: &str) -> Result<(), VolumeError> {
+pub fn write_labels_nifti(
+    path: &Path,
+    grid: &Grid,
+    data: &[u8],
+    description: &str,
+) -> Result<(), VolumeError> {
     let arr = array(grid, data)?;
     write_array(path, grid, description, |o| o.write_nifti(&arr))
 }
 
 /// Write an intensity volume (i16, HU) as NIfTI-1, as [`write_labels_nifti`].
-pub fn write_ct_nifti(path: &Path, grid: &Grid, data: &[i16], description: &str) -> Result<(), VolumeError> {
+pub fn write_ct_nifti(
+    path: &Path,
+    grid: &Grid,
+    data: &[i16],
+    description: &str,
+) -> Result<(), VolumeError> {
     let arr = array(grid, data)?;
     write_array(path, grid, description, |o| o.write_nifti(&arr))
 }
 
 /// A label volume's `.nii.gz` bytes (written through a temporary file:
 /// nifti's writer takes a path).
-pub fn labels_nifti_bytes(grid: &Grid, data: &[u8], description: &str) -> Result<Vec<u8>, VolumeError> {
+pub fn labels_nifti_bytes(
+    grid: &Grid,
+    data: &[u8],
+    description: &str,
+) -> Result<Vec<u8>, VolumeError> {
     via_temp(|p| write_labels_nifti(p, grid, data, description))
 }
 
 /// An intensity volume's `.nii.gz` bytes, as [`labels_nifti_bytes`].
-pub fn ct_nifti_bytes(grid: &Grid, data: &[i16], description: &str) -> Result<Vec<u8>, VolumeError> {
+pub fn ct_nifti_bytes(
+    grid: &Grid,
+    data: &[i16],
+    description: &str,
+) -> Result<Vec<u8>, VolumeError> {
     via_temp(|p| write_ct_nifti(p, grid, data, description))
 }
 
@@ -536,7 +562,11 @@ pub fn ct_like_meshes(vol: &LabelVolume, smooth: usize) -> Vec<Mesh> {
             for a in 0..3 {
                 let src = m.clone();
                 for idx in 0..src.len() {
-                    let c = [idx % dims[0], (idx / dims[0]) % dims[1], idx / (dims[0] * dims[1])];
+                    let c = [
+                        idx % dims[0],
+                        (idx / dims[0]) % dims[1],
+                        idx / (dims[0] * dims[1]),
+                    ];
                     if c[a] == 0 || c[a] + 1 == dims[a] {
                         continue;
                     }
