@@ -260,7 +260,17 @@ fn run_sweep(cases: u64, seed: u64) {
                 format!("PANICKED: {r}")
             }
         };
-        *kinds.lock().unwrap().entry(kind).or_default() += 1;
+        let mut k = kinds.lock().unwrap();
+        *k.entry(kind).or_default() += 1;
+        let done: u64 = k.values().sum();
+        if done % 500 == 0 {
+            // Progress on stderr (a long run under `nice` can take hours).
+            let bad = done - k.get("ok").copied().unwrap_or(0);
+            eprintln!(
+                "sweep: {done}/{cases} cases, {bad} not ok, {:.0} s",
+                t0.elapsed().as_secs_f64()
+            );
+        }
     });
     let wall = t0.elapsed().as_secs_f64();
     let kinds = kinds.into_inner().unwrap();
