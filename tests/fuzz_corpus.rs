@@ -55,7 +55,8 @@ fn every_crash_the_fuzzers_found_stays_fixed() {
 /// A small mutation fuzzer for machines without libFuzzer: each target's
 /// seeds mutated at random (bit flips, byte runs set, inserted, deleted or
 /// duplicated, digits replaced by extreme numbers, splices of two seeds) for
-/// `FUZZ_SECONDS` (default 60) per target, every input through the target
+/// `FUZZ_SECONDS` (default 60) of wall time, or `FUZZ_CPU_SECONDS` of CPU
+/// time, per target, every input through the target
 /// under [`bonefrac::panics::catch`]. A failing input is saved under
 /// `FUZZ_OUT` (default `target/fuzz-mutate/TARGET/`) to become a regression
 /// fixture. Run: `FUZZ_SECONDS=600 cargo test --release --test fuzz_corpus -- --ignored mutate --nocapture`.
@@ -67,6 +68,9 @@ fn mutate() {
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(60.0);
+    let cpu_budget: Option<f64> = std::env::var("FUZZ_CPU_SECONDS")
+        .ok()
+        .and_then(|v| v.parse().ok());
     let only = std::env::var("FUZZ_TARGETS").ok();
     let out = std::env::var_os("FUZZ_OUT")
         .map(std::path::PathBuf::from)
@@ -90,7 +94,14 @@ fn mutate() {
         let t0 = std::time::Instant::now();
         let cpu0 = cpu_seconds();
         let (mut runs, mut crashes) = (0u64, 0u64);
-        while t0.elapsed().as_secs_f64() < secs {
+        // The budget is CPU time when `FUZZ_CPU_SECONDS` is set (a fair
+        // measure on a shared machine), wall time otherwise.
+        let spent = || match cpu_budget {
+            Some(_) => cpu_seconds() - cpu0,
+            None => t0.elapsed().as_secs_f64(),
+        };
+        let budget = cpu_budget.unwrap_or(secs);
+        while runs % 64 != 0 || spent() < budget {
             let mut d = seeds[rng.random_range(0..seeds.len())].clone();
             for _ in 0..rng.random_range(1..6) {
                 mutate_once(&mut d, &seeds, &mut rng);
