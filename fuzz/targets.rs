@@ -160,9 +160,18 @@ pub fn journal(data: &[u8]) {
         Ok(entries) => {
             for (id, e) in &entries {
                 assert_eq!(*id, e.case_id);
+                // Every accepted file is a plain name inside its case's
+                // folder (`a..json` is one; `../x`, `a/b` and `.x` are not).
+                let folder = format!("cases/case_{:06}/", e.case_id);
                 for f in &e.files {
+                    let name = f.path.strip_prefix(&folder);
                     assert!(
-                        !f.path.contains(".."),
+                        name.is_some_and(|n| !n.is_empty()
+                            && !n.contains(['/', '\\'])
+                            && !n.starts_with('.')
+                            && std::path::Path::new(&f.path)
+                                .components()
+                                .all(|c| matches!(c, std::path::Component::Normal(_)))),
                         "a path out of the case folder: {}",
                         f.path
                     );

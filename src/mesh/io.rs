@@ -187,7 +187,8 @@ fn read_obj(bytes: &[u8], path: &Path) -> Result<Mesh, MeshIoError> {
         single_index: false,
         ..Default::default()
     };
-    let mut reader = BufReader::new(bytes);
+    let bytes = &without_texcoords_and_normals(bytes);
+    let mut reader = BufReader::new(&bytes[..]);
     let (models, _) =
         tobj::load_obj_buf(&mut reader, &opts, |_| Err(tobj::LoadError::OpenFileFailed)).map_err(
             |e| {
@@ -216,6 +217,31 @@ fn read_obj(bytes: &[u8], path: &Path) -> Result<Mesh, MeshIoError> {
     mesh.fragments = vec![0; n];
     // OBJ groups share one position list in the file; tobj copies it per model. Weld exact copies.
     Ok(weld_exact(mesh))
+}
+
+/// `bytes` with its `vt` and `vn` lines turned into comments of the same
+/// length, so line numbers stay true. bonefrac reads neither, and tobj 4.0.5
+/// multiplies their indices without an overflow check (a face `1/9223372036854775807`
+/// panics, or in a release build wraps to a wrong texture coordinate).
+fn without_texcoords_and_normals(bytes: &[u8]) -> std::borrow::Cow<'_, [u8]> {
+    let is_vt_vn = |line: &[u8]| {
+        let l = line.trim_ascii_start();
+        (l.starts_with(b"vt") || l.starts_with(b"vn"))
+            && l.get(2).is_none_or(|b| b.is_ascii_whitespace())
+    };
+    if !bytes.split(|&b| b == b'\n').any(is_vt_vn) {
+        return std::borrow::Cow::Borrowed(bytes);
+    }
+    let mut out = bytes.to_vec();
+    let mut start = 0;
+    for line in bytes.split(|&b| b == b'\n') {
+        if is_vt_vn(line) {
+            let lead = line.len() - line.trim_ascii_start().len();
+            out[start + lead] = b'#';
+        }
+        start += line.len() + 1;
+    }
+    std::borrow::Cow::Owned(out)
 }
 
 /// tobj does not report lines; find the first line it would object to for the common cases.
