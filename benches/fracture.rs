@@ -78,8 +78,19 @@ fn bench(c: &mut Criterion) {
                 f.fragments.len()
             );
             // The invariant check the factory runs on every case (watertight,
-            // oriented fragments whose volumes add up), on its own.
+            // oriented fragments whose volumes add up), on its own: the bulk
+            // copies checked against the prepared bone, the rest as a mesh.
             g.bench_function(format!("check/{name}/{tris}_triangles"), |b| {
+                b.iter(|| {
+                    prepared
+                        .check(black_box(&f), pattern, &placement, &opts)
+                        .unwrap()
+                })
+            });
+            // The same invariants checked on every edge and face (the oracle
+            // of the tests; the per-case check before it looked only at what
+            // the cut touched).
+            g.bench_function(format!("check_full/{name}/{tris}_triangles"), |b| {
                 b.iter(|| check_fractured(black_box(&f), 1e-6).unwrap())
             });
             drop(f);

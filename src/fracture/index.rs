@@ -51,6 +51,10 @@ pub(crate) struct AxisIndex {
     /// Sorted vertices between the diaphysis planes that no normal plane of
     /// the centerline holds; a zone whose planes enclose one is rejected.
     pub unlocated: Vec<u32>,
+    /// The sorted bone checked whole once, with its face adjacency, for the
+    /// per-case check of the bulk copies (`None`: not a valid solid; every
+    /// case then gets the full check).
+    pub intact: Option<super::verify::Intact>,
 }
 
 impl AxisIndex {
@@ -215,6 +219,7 @@ impl AxisIndex {
         // Of the sorted mesh, so it too is independent of the input order
         // (callers take it from `PreparedBone::long_edge_mm`).
         let long_edge = super::long_edge(&sorted);
+        let intact = super::verify::Intact::new(&sorted);
         Ok(AxisIndex {
             mesh: sorted,
             key: skey,
@@ -228,6 +233,7 @@ impl AxisIndex {
             long_edge,
             intact_volume: crate::mesh::signed_volume(mesh),
             unlocated,
+            intact,
         })
     }
 }

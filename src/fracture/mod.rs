@@ -12,6 +12,7 @@ mod cut;
 mod index;
 mod placement;
 mod split;
+mod verify;
 mod zone;
 
 pub use close::{PerturbMethod, Perturbation};
@@ -207,6 +208,21 @@ impl PreparedBone {
         self.index.long_edge
     }
 
+    /// The invariant check every case runs (`check = true`) on `f`, a
+    /// fracture of this bone by `pattern` at `placement` with `opts`: the
+    /// invariants of [`check_fractured`], looking at the bulk copies only
+    /// as far as the bone's own check allows (see `verify.rs`).
+    pub fn check(
+        &self,
+        f: &Fractured,
+        pattern: &Pattern,
+        placement: &Placement,
+        opts: &FractureOptions,
+    ) -> Result<(), FractureError> {
+        let range = ZoneRange::new(&self.bone, &self.index, pattern, placement, opts)?;
+        verify::check_indexed(&self.index, &range, f, opts.volume_tolerance)
+    }
+
     /// Fracture the bone: see [`fracture`].
     pub fn fracture(
         &self,
@@ -286,7 +302,8 @@ fn fracture_indexed(
         perturbation_amplitude_mm: field.amplitude(),
     };
     if opts.check {
-        check_fractured(&result, opts.volume_tolerance)?;
+        // check_fractured's invariants, at the cost of what the cut touched.
+        verify::check_indexed(idx, &range, &result, opts.volume_tolerance)?;
     }
     Ok(result)
 }
