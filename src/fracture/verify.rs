@@ -50,26 +50,46 @@ impl Intact {
     /// when it is not a valid closed solid (every case then gets the full check).
     pub(crate) fn new(sorted: &Mesh) -> Option<Intact> {
         mesh::check_solid(sorted).ok()?;
-        let nf = sorted.triangles.len();
-        // Each directed edge (a, b) keyed by (min, max); the two uses of an
-        // edge of a closed manifold mesh meet in the sorted list.
-        let mut uses: Vec<(u64, u32)> = Vec::with_capacity(3 * nf);
+        let (nf, nv) = (sorted.triangles.len(), sorted.positions.len());
+        if nf >= 1 << 30 {
+            return None;
+        }
+        // Each edge use packed as hi << 32 | face << 2 | k, grouped by the
+        // edge's lower vertex (a counting sort, linear in the faces); the
+        // two uses of an edge of a closed manifold mesh meet in its group.
+        let mut start = vec![0u32; nv + 1];
+        for t in &sorted.triangles {
+            for k in 0..3 {
+                start[t[k].min(t[(k + 1) % 3]) as usize + 1] += 1;
+            }
+        }
+        for v in 0..nv {
+            start[v + 1] += start[v];
+        }
+        let mut fill = start.clone();
+        let mut uses = vec![0u64; 3 * nf];
         for (f, t) in sorted.triangles.iter().enumerate() {
             for k in 0..3 {
                 let (a, b) = (t[k], t[(k + 1) % 3]);
-                let key = (a.min(b) as u64) << 32 | a.max(b) as u64;
-                uses.push((key, (f as u32) << 2 | k as u32));
+                let lo = a.min(b) as usize;
+                uses[fill[lo] as usize] = (a.max(b) as u64) << 32 | (f as u64) << 2 | k as u64;
+                fill[lo] += 1;
             }
         }
-        uses.sort_unstable();
         let mut neighbours = vec![[u32::MAX; 3]; nf];
-        for pair in uses.chunks(2) {
-            let [(ka, ua), (kb, ub)] = [pair[0], *pair.get(1)?];
-            if ka != kb {
-                return None;
+        for v in 0..nv {
+            let group = &mut uses[start[v] as usize..start[v + 1] as usize];
+            group.sort_unstable();
+            for pair in group.chunks(2) {
+                let [ua, ub] = [pair[0], *pair.get(1)?];
+                if ua >> 32 != ub >> 32 {
+                    return None;
+                }
+                let (fa, ka) = ((ua as u32 >> 2) as usize, (ua & 3) as usize);
+                let (fb, kb) = ((ub as u32 >> 2) as usize, (ub & 3) as usize);
+                neighbours[fa][ka] = fb as u32;
+                neighbours[fb][kb] = fa as u32;
             }
-            neighbours[(ua >> 2) as usize][(ua & 3) as usize] = ub >> 2;
-            neighbours[(ub >> 2) as usize][(ub & 3) as usize] = ua >> 2;
         }
         let mut prefix_reach = Vec::with_capacity(nf + 1);
         prefix_reach.push(0u32);
@@ -164,30 +184,60 @@ fn check_bulk(
     if let Some(i) = (b.kept..nv).find(|&i| !m.positions[i].is_finite()) {
         return bad(format!("vertex {i} is not finite"));
     }
-    // 1. The bulk is the bone's.
-    if m.positions[..b.kept] != bone.positions[b.vertex0..b.vertex0 + b.kept] {
+    // 1. The bulk is the bone's: its vertices bit for bit, and each face the
+    // bone's face with the same label and corners. Kept corners keep their id
+    // less `vertex0`; the others are zone vertices appended after the kept
+    // ones, at the bone's positions. Checked 64 faces at a time without
+    // branches (the common case: every corner kept), face by face where a
+    // block has a face that is not.
+    let same_bits = |a: &[glam::DVec3], b: &[glam::DVec3]| {
+        a.iter().zip(b).all(|(p, q)| {
+            (p.x.to_bits() == q.x.to_bits())
+                & (p.y.to_bits() == q.y.to_bits())
+                & (p.z.to_bits() == q.z.to_bits())
+        })
+    };
+    if !same_bits(
+        &m.positions[..b.kept],
+        &bone.positions[b.vertex0..b.vertex0 + b.kept],
+    ) {
         return bad("a bulk-copied vertex differs from the bone's".into());
     }
     let (v0, kept) = (b.vertex0 as u32, b.kept as u32);
     let src = &bone.triangles[b.src..b.src + b.faces];
-    for (k, (s, t)) in src.iter().zip(&m.triangles[..b.faces]).enumerate() {
-        // Kept corners keep their id less `vertex0`; the others are zone
-        // vertices appended after the kept ones, at the bone's positions.
+    let src_labels = &bone.labels[b.src..b.src + b.faces];
+    let (dst, dst_labels) = (&m.triangles[..b.faces], &m.labels[..b.faces]);
+    let kept_face = |s: &[u32; 3], t: &[u32; 3]| {
+        let d = [
+            s[0].wrapping_sub(v0),
+            s[1].wrapping_sub(v0),
+            s[2].wrapping_sub(v0),
+        ];
+        (t[0] == d[0]) & (t[1] == d[1]) & (t[2] == d[2]) & (d[0].max(d[1]).max(d[2]) < kept)
+    };
+    let face_ok = |k: usize| {
+        let (s, t) = (&src[k], &dst[k]);
         let d = s.map(|g| g.wrapping_sub(v0));
-        let same = if d.iter().all(|&x| x < kept) {
-            *t == d
-        } else {
-            (0..3).all(|c| {
+        src_labels[k] == dst_labels[k]
+            && (0..3).all(|c| {
                 if d[c] < kept {
                     t[c] == d[c]
                 } else {
                     t[c] >= kept
                         && (t[c] as usize) < nv
-                        && m.positions[t[c] as usize] == bone.positions[s[c] as usize]
+                        && m.positions[t[c] as usize].to_array().map(f64::to_bits)
+                            == bone.positions[s[c] as usize].to_array().map(f64::to_bits)
                 }
             })
-        };
-        if !same || m.labels[k] != bone.labels[b.src + k] {
+    };
+    const BLOCK: usize = 64;
+    for start in (0..b.faces).step_by(BLOCK) {
+        let end = (start + BLOCK).min(b.faces);
+        let mut all = true;
+        for k in start..end {
+            all &= kept_face(&src[k], &dst[k]) & (src_labels[k] == dst_labels[k]);
+        }
+        if !all && let Some(k) = (start..end).find(|&k| !face_ok(k)) {
             return bad(format!(
                 "bulk-copied face {k} is not the bone's sorted face {}",
                 b.src + k
@@ -224,7 +274,8 @@ fn check_bulk(
         }
     }
     let min_cross2 = 4.0 * (1e-14 * intact.diag2).powi(2);
-    let mut seen: FxHashMap<[u32; 3], usize> = FxHashMap::default();
+    let mut seen: FxHashMap<[u32; 3], usize> =
+        FxHashMap::with_capacity_and_hasher(nf - b.faces, Default::default());
     let mut volume6 = 0.0;
     for f in b.faces..nf {
         let t = m.triangles[f];
