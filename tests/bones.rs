@@ -190,6 +190,24 @@ fn procedural_is_deterministic_and_left_mirrors_right() {
     assert_ne!(param(&a, "length"), param(&c, "length"));
 }
 
+/// The same bone whatever the thread count: the rings, the ends' narrow
+/// band (blocks evaluated in rounds) and the canal run in parallel.
+#[test]
+fn procedural_bones_are_the_same_on_one_and_two_threads() {
+    let build = |threads: usize, kind: BoneKind| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| procedural_bone(&spec(kind, Sex::Male, Side::Left, 4, 30_000)).unwrap())
+    };
+    for kind in [BoneKind::Femur, BoneKind::Ulna] {
+        let (a, b) = (build(1, kind), build(2, kind));
+        assert_eq!(a.mesh, b.mesh, "{kind:?}");
+        assert_eq!(a.meta.params, b.meta.params, "{kind:?}");
+    }
+}
+
 mod props {
     use super::*;
     use proptest::prelude::*;

@@ -253,6 +253,10 @@ pub(crate) struct OuterIndex<'a> {
     /// Cell i holds `faces[start[i]..start[i + 1]]`, in increasing face order.
     start: Vec<u32>,
     faces: Vec<u32>,
+    /// Per face of the mesh: the centre of its corners' box and a radius
+    /// that holds the face (0 for faces out of reach): a face whose sphere
+    /// is farther than the best distance so far is skipped.
+    spheres: Vec<(DVec3, f64)>,
 }
 
 impl<'a> OuterIndex<'a> {
@@ -326,6 +330,18 @@ impl<'a> OuterIndex<'a> {
                 }
             }
         }
+        let spheres = ranges
+            .par_iter()
+            .enumerate()
+            .map(|(f, r)| {
+                if r.is_none() {
+                    return (DVec3::ZERO, 0.0);
+                }
+                let [a, b, c] = mesh.corners(f);
+                let m = 0.5 * (a.min(b).min(c) + a.max(b).max(c));
+                (m, a.distance(m).max(b.distance(m)).max(c.distance(m)))
+            })
+            .collect();
         OuterIndex {
             mesh,
             search,
@@ -334,6 +350,7 @@ impl<'a> OuterIndex<'a> {
             dims,
             start,
             faces,
+            spheres,
         }
     }
 
@@ -372,6 +389,12 @@ impl<'a> OuterIndex<'a> {
                     }
                     let i = ((c[0] * self.dims[1] + c[1]) * self.dims[2] + c[2]) as usize;
                     for &f in &self.faces[self.start[i] as usize..self.start[i + 1] as usize] {
+                        // The face lies in its sphere: skipped only when surely
+                        // farther than `best` (1e-9 mm of slack for rounding).
+                        let (m, r) = self.spheres[f as usize];
+                        if p.distance(m) - r - 1e-9 >= best {
+                            continue;
+                        }
                         let [a, b, c] = self.mesh.corners(f as usize);
                         best = best.min(point_triangle_distance(p, a, b, c));
                     }
@@ -403,45 +426,59 @@ pub(crate) fn enforce_wall(
     target: f64,
 ) -> (f64, DVec3) {
     let (lo, hi) = (0.0, cl.length());
-    let mut active: Vec<usize> = Vec::new();
-    for (i, p) in canal.positions.iter().enumerate() {
-        let d = outer.distance(*p);
-        if d < target {
-            active.push(i);
-        }
-    }
+    // Each vertex moves on its own distance only, so the vertices run in
+    // parallel with the serial loop's results.
+    let mut active: Vec<usize> = canal
+        .positions
+        .par_iter()
+        .enumerate()
+        .filter(|(_, p)| outer.distance(**p) < target)
+        .map(|(i, _)| i)
+        .collect();
     let locator = cl.locator();
     for _round in 0..40 {
         if active.is_empty() {
             break;
         }
-        let mut still = Vec::new();
-        for &i in &active {
-            let p = canal.positions[i];
-            let d = outer.distance(p);
-            if d >= target {
-                continue;
-            }
-            if let Some(ax) = locator.locate(p, lo, hi) {
+        let moved: Vec<(usize, DVec3)> = active
+            .par_iter()
+            .filter_map(|&i| {
+                let p = canal.positions[i];
+                let d = outer.distance(p);
+                if d >= target {
+                    return None;
+                }
+                let ax = locator.locate(p, lo, hi)?;
                 let (c, _, _, _) = cl.frame_at(ax.v);
                 let r = (p - c).length();
                 if r > 1e-9 {
                     let nr = (r - 2.0 * (target - d) - 0.05).max(0.05 * r);
-                    canal.positions[i] = c + (p - c) * (nr / r);
-                    still.push(i);
+                    Some((i, c + (p - c) * (nr / r)))
+                } else {
+                    None
                 }
+            })
+            .collect();
+        for &(i, q) in &moved {
+            canal.positions[i] = q;
+        }
+        active = moved.into_iter().map(|(i, _)| i).collect();
+    }
+    // The thinnest wall and its first vertex (the smallest index among equals).
+    canal
+        .positions
+        .par_iter()
+        .map(|p| (outer.distance(*p), *p))
+        .enumerate()
+        .min_by(|(i, a), (j, b)| a.0.total_cmp(&b.0).then(i.cmp(j)))
+        .map(|(_, (d, p))| {
+            if d < outer.search {
+                (d, p)
+            } else {
+                (outer.search, DVec3::ZERO)
             }
-        }
-        active = still;
-    }
-    let mut best = (outer.search, DVec3::ZERO);
-    for p in &canal.positions {
-        let d = outer.distance(*p);
-        if d < best.0 {
-            best = (d, *p);
-        }
-    }
-    best
+        })
+        .unwrap_or((outer.search, DVec3::ZERO))
 }
 
 /// The thinnest wall: the smallest distance from a vertex of the `Canal`
@@ -464,12 +501,14 @@ pub fn thinnest_wall(mesh: &Mesh, search_mm: f64) -> (f64, DVec3) {
             .map(|(p, _)| *p)
     };
     let idx = OuterIndex::new(mesh, search_mm, points_box(canal_points()));
-    let mut best = (search_mm.max(0.5), DVec3::ZERO);
-    for p in canal_points() {
-        let d = idx.distance(p);
-        if d < best.0 {
-            best = (d, p);
-        }
-    }
-    best
+    let points: Vec<DVec3> = canal_points().collect();
+    // The smallest distance and its first point (in vertex order).
+    points
+        .par_iter()
+        .map(|p| (idx.distance(*p), *p))
+        .enumerate()
+        .min_by(|(i, a), (j, b)| a.0.total_cmp(&b.0).then(i.cmp(j)))
+        .map(|(_, (d, p))| (d, p))
+        .filter(|(d, _)| *d < idx.search)
+        .unwrap_or((idx.search, DVec3::ZERO))
 }

@@ -5,20 +5,30 @@
 //! `(u, x, y)` — `u` arc length from the proximal end, `x` anterior, `y`
 //! lateral — made of a shaft (a bone-specific section scaled to the drawn
 //! midshaft diameters) smoothly united with ellipsoids, spheres, capsules and
-//! rounded cylinders for the ends. The outer shell is swept: in the normal
-//! plane at each `u` a ray from a ring centre (on the centerline in the
-//! shaft, moving into the head or the condyle at the ends) is marched to the
-//! surface, so every section is star-shaped and the mesh is closed and
-//! manifold by construction. The canal is swept from the same solid
-//! ([`super::canal`]). Left bones are the mirror images of right ones.
+//! rounded cylinders for the ends. The outer shell has three parts. Between
+//! two cut planes a little outside the diaphysis it is swept: in the normal
+//! plane at each `u` a ray from the centerline is marched to the surface
+//! (solved exactly where only the shaft reaches the plane), so every
+//! section there is star-shaped and the fracture engine's (φ, v) chart
+//! cannot fold. Beyond the planes each end is the model's iso-surface
+//! (marching tetrahedra in a narrow band, `isosurface`), so the ends keep
+//! what no ray from the centerline sees — the femur's greater trochanter
+//! beside its neck, the ulna's olecranon over the trochlear notch — and
+//! its border loop in the plane is zipped to the first ring (`ends`). The
+//! shell is checked as a closed, outward solid. The canal is swept inside
+//! the diaphysis ([`super::canal`]). Left bones are the mirror images of
+//! right ones.
 //!
 //! The steps, each a function: the model (`shapes::build_model`, the
 //! primitives in `model`), the centerline (`bowed_centerline`), the shell's
-//! ends (`shell_ends`), the meridian for the ring spacing (`meridian`),
-//! the segment count (`segment_count`), the outer shell (`outer_shell`),
+//! ends (`shell_ends`), the meridian's length (`meridian_length`),
+//! the segment count (`segment_count`), the outer shell (`outer_shell`,
+//! with `ends::cut_ends`),
 //! the canal (`add_canal`) and the profile (`profile`);
 //! `procedural_bone` runs them.
 
+mod ends;
+mod isosurface;
 mod model;
 mod shapes;
 
@@ -26,9 +36,9 @@ use super::anthropometry::{self, Dimensions};
 use super::canal::{
     CanalOptions, OuterIndex, WALL_SEARCH_MM, build_canal, enforce_wall, points_box, wall_thickness,
 };
-use super::sweep::{Ring, round_segments, sweep};
+use super::sweep::{Ring, ring_points, round_segments};
 use super::{Bone, BoneKind, BoneMeta, Centerline, ProfileSample, Sex, Side};
-use crate::mesh::{Label, Mesh};
+use crate::mesh::{CheckOptions, Label, Mesh, check_mesh};
 use glam::DVec3;
 use model::Model;
 use rayon::prelude::*;
@@ -227,11 +237,32 @@ impl Placed<'_> {
     }
 
     /// The outer surface's radius about the centerline at arc length `v` and
-    /// angle `phi` (radians), mm ([`Model::ray`] from the centerline).
+    /// angle `phi` (radians), mm ([`Model::axis_ray`]).
     #[inline]
     fn outer_r(&self, v: f64, phi: f64) -> Option<f64> {
-        self.model.ray(self.u_of(v), [0.0, 0.0], phi)
+        self.model.axis_ray(self.u_of(v), phi)
     }
+}
+
+/// The model of `spec` with dimensions `dims` (mm), its thickness
+/// overridden if asked, mirrored for a left bone. The ends' parts reach a
+/// little beyond [0, length] (the tibia's metaphysis above its plateau), so
+/// the model is built once more with the length shortened by that
+/// overshoot ([`ends::u_extent`]): the bone's maximum length is the drawn one.
+fn spec_model(spec: &ProceduralSpec, dims: &Dimensions, thickness: Option<f64>) -> Model {
+    let mut model = build_model(spec.kind, dims);
+    let [u0, u1] = ends::u_extent(&model);
+    let over = (u1 - u0) - dims.length;
+    if over.abs() > 1e-3 * dims.length {
+        let mut shorter = dims.clone();
+        shorter.length -= over;
+        model = build_model(spec.kind, &shorter);
+    }
+    if let Some(t) = thickness {
+        model.thickness = t;
+    }
+    model.mirror = if spec.side == Side::Left { -1.0 } else { 1.0 };
+    model
 }
 
 /// Build a procedural bone.
@@ -242,13 +273,8 @@ impl Placed<'_> {
 /// check of the thinnest wall. Lengths in mm.
 pub fn procedural_bone(spec: &ProceduralSpec) -> Result<Bone, ProceduralError> {
     let (dims, thickness_override) = spec_dimensions(spec)?;
-    let mut model = build_model(spec.kind, &dims);
-    if let Some(t) = thickness_override {
-        model.thickness = t;
-    }
-    let mirror = if spec.side == Side::Left { -1.0 } else { 1.0 };
-    model.mirror = mirror;
-    let model = model;
+    let model = spec_model(spec, &dims, thickness_override);
+    let mirror = model.mirror;
     let cl = bowed_centerline(&model, mirror);
     // Arc length differs from the chord by the bow; map u (model, chord-like) to v (arc) linearly.
     let arc = cl.length();
@@ -262,14 +288,16 @@ pub fn procedural_bone(spec: &ProceduralSpec) -> Result<Bone, ProceduralError> {
     let ends = shell_ends(&model)?;
     // Mean-radius profile for ring spacing.
     let r_mid = 0.25 * (dims.ap + dims.ml);
-    let meridian = meridian(&model, ends, placed.scale);
+    let s_total = meridian_length(&model, ends, placed.scale);
     // Segment count from the resolution.
     let canal_len =
         model.diaphysis_share * arc + 0.04 * arc + 2.0 * (r_mid - model.thickness).max(1.0);
     let r_canal = (r_mid - model.thickness).max(1.0);
-    let n_seg = segment_count(spec.resolution, r_mid, meridian.s_total, canal_len, r_canal)?;
-    let mut mesh = outer_shell(&placed, &meridian, ends, r_mid, n_seg);
-    let canal = add_canal(&placed, &mut mesh, n_seg, r_canal)?;
+    let n_seg = segment_count(spec.resolution, r_mid, s_total, canal_len, r_canal)?;
+    let dia_len = model.diaphysis_share * arc;
+    let diaphysis = [0.5 * arc - 0.5 * dia_len, 0.5 * arc + 0.5 * dia_len];
+    let mut mesh = outer_shell(&placed, diaphysis, r_mid, n_seg)?;
+    let canal = add_canal(&placed, &mut mesh, n_seg, r_canal, diaphysis)?;
     let profile = profile(&placed, &canal);
     let (wall, at) = (canal.wall, canal.at);
     if wall < canal.min_wall_mm {
@@ -339,21 +367,12 @@ fn shell_ends(model: &Model) -> Result<[f64; 2], ProceduralError> {
     Ok([u_top, u_bot])
 }
 
-/// The outer shell's meridian, sampled for the ring spacing.
-struct Meridian {
-    /// 257 samples from end to end: (u, mean radius, ring centre), mm.
-    prof: Vec<(f64, f64, [f64; 2])>,
-    /// Meridian length from the proximal end at each sample, mm.
-    s_acc: Vec<f64>,
-    /// Total meridian length, mm.
-    s_total: f64,
-}
-
-/// Mean-radius profile for ring spacing: between the shell's `ends` (model
-/// u, mm) the mean of 16 rays at 255 inner samples (0 at the ends), and the
-/// meridian length over them (u stretched by `scale`, the radius and the
-/// ring centre's moves added).
-fn meridian(model: &Model, ends: [f64; 2], scale: f64) -> Meridian {
+/// The outer shell's meridian length from end to end (mm), what the
+/// triangle budget is spread over: between the shell's `ends` (model u,
+/// mm) the mean of 16 rays from the ring centre at 255 inner samples (0 at
+/// the ends), u stretched by `scale`, the radius and the ring centre's
+/// moves added.
+fn meridian_length(model: &Model, ends: [f64; 2], scale: f64) -> f64 {
     let [u_top, u_bot] = ends;
     let mirror = model.mirror;
     let coarse = 256;
@@ -375,19 +394,14 @@ fn meridian(model: &Model, ends: [f64; 2], scale: f64) -> Meridian {
         };
         prof.push((u, r, c));
     }
-    let mut s_acc = vec![0.0];
-    for w in prof.windows(2) {
-        let du = (w[1].0 - w[0].0) * scale;
-        let dr = w[1].1 - w[0].1;
-        let dc = ((w[1].2[0] - w[0].2[0]).powi(2) + (w[1].2[1] - w[0].2[1]).powi(2)).sqrt();
-        s_acc.push(s_acc.last().unwrap() + (du * du + dr * dr).sqrt() + dc);
-    }
-    let s_total = *s_acc.last().unwrap();
-    Meridian {
-        prof,
-        s_acc,
-        s_total,
-    }
+    prof.windows(2)
+        .map(|w| {
+            let du = (w[1].0 - w[0].0) * scale;
+            let dr = w[1].1 - w[0].1;
+            let dc = ((w[1].2[0] - w[0].2[0]).powi(2) + (w[1].2[1] - w[0].2[1]).powi(2)).sqrt();
+            (du * du + dr * dr).sqrt() + dc
+        })
+        .sum()
 }
 
 /// Samples per ring from the `resolution`: for a triangle budget, the count
@@ -425,29 +439,55 @@ fn segment_count(
     })
 }
 
-/// Outer rings, uniformly in meridian length (edge about the midshaft
-/// circumference over `n_seg`), each of `n_seg` rays from its ring centre
-/// (a ring with a ray that misses is skipped), swept between the poles at
-/// the shell's `ends`: the outer shell, faces labelled `OuterCortex`.
+/// Grid cell of the ends per ring edge length: marching tetrahedra give
+/// about 3.5 triangles per cell² of surface where the rings give 2 per edge².
+const CELL_PER_EDGE: f64 = 2.0;
+
+/// The outer shell, faces labelled `OuterCortex`: the two ends as
+/// iso-surfaces of the model beyond their cut planes ([`ends::cut_ends`],
+/// a little outside the `diaphysis`, mm of arc length), and between them
+/// rings of `n_seg` rays from the centerline (edge about the midshaft
+/// circumference `2π r_mid` over `n_seg`, rings uniformly in meridian
+/// length), each ring zipped to the border of its end. Checked as a solid.
 fn outer_shell(
     placed: &Placed,
-    meridian: &Meridian,
-    ends: [f64; 2],
+    diaphysis: [f64; 2],
     r_mid: f64,
     n_seg: usize,
-) -> Mesh {
+) -> Result<Mesh, ProceduralError> {
     let (model, cl, scale) = (placed.model, placed.cl, placed.scale);
-    let mirror = model.mirror;
-    let Meridian {
-        prof,
-        s_acc,
-        s_total,
-    } = meridian;
-    let s_total = *s_total;
+    let chk = |d: String| check_error(model.kind, d);
     let h = TAU * r_mid / n_seg as f64;
-    let n_rings = ((s_total / h).round() as usize).max(8);
-    // Each ring's u, then the rings' rays in parallel (a ring with a ray that misses is skipped).
-    let mut us = Vec::with_capacity(n_rings);
+    let (prox, dist) = ends::cut_ends(placed, diaphysis, CELL_PER_EDGE * h).map_err(chk)?;
+    // Ring positions uniformly in meridian length between the cut planes.
+    let (ua, ub) = (prox.u, dist.u);
+    let coarse = 128;
+    let mean_r = |u: f64| -> Result<f64, ProceduralError> {
+        let r = model.axis_rays(u, 16).ok_or_else(|| {
+            chk(format!(
+                "a ray from the centerline at u = {u:.1} mm misses the surface"
+            ))
+        })?;
+        Ok(r.iter().sum::<f64>() / 16.0)
+    };
+    let mut us = Vec::with_capacity(coarse + 1);
+    let mut s_acc = Vec::with_capacity(coarse + 1);
+    let mut last = (ua, mean_r(ua)?);
+    for i in 0..=coarse {
+        let u = ua + (ub - ua) * i as f64 / coarse as f64;
+        let r = mean_r(u)?;
+        let ds = if i == 0 {
+            0.0
+        } else {
+            ((u - last.0) * scale).hypot(r - last.1)
+        };
+        s_acc.push(s_acc.last().copied().unwrap_or(0.0) + ds);
+        us.push(u);
+        last = (u, r);
+    }
+    let s_total = *s_acc.last().unwrap();
+    let n_rings = ((s_total / h).round() as usize).max(4);
+    let mut ring_us = Vec::with_capacity(n_rings);
     let mut seg = 0;
     for k in 1..n_rings {
         let s = s_total * k as f64 / n_rings as f64;
@@ -455,31 +495,87 @@ fn outer_shell(
             seg += 1;
         }
         let t = ((s - s_acc[seg]) / (s_acc[seg + 1] - s_acc[seg]).max(1e-12)).clamp(0.0, 1.0);
-        us.push(prof[seg].0 + t * (prof[seg + 1].0 - prof[seg].0));
+        ring_us.push(us[seg] + t * (us[seg + 1] - us[seg]));
     }
-    let rings: Vec<Ring> = us
+    // The rings' rays in parallel; the first ring with a ray that misses (in order) is the error.
+    let rings: Vec<Ring> = ring_us
         .par_iter()
-        .filter_map(|&u| {
-            let c = model.center(u);
-            let cc = [c[0], mirror * c[1]];
-            let mut r = Vec::with_capacity(n_seg);
-            for j in 0..n_seg {
-                let phi = j as f64 / n_seg as f64 * TAU;
-                r.push(model.ray(u, cc, phi)?.max(1e-3));
-            }
-            Some(Ring {
+        .map(|&u| {
+            let r = model.axis_rays(u, n_seg).ok_or(u)?;
+            Ok(Ring {
                 v: u * scale,
-                center: cc,
+                center: [0.0, 0.0],
                 r,
             })
         })
-        .collect();
-    let pole = |u: f64| {
-        let c = model.center(u);
-        let (p, _, a, b) = cl.frame_at(u * scale);
-        p + a * c[0] + b * (mirror * c[1])
-    };
-    sweep(cl, &rings, pole(ends[0]), pole(ends[1]), Label::OuterCortex)
+        .collect::<Vec<Result<Ring, f64>>>()
+        .into_iter()
+        .collect::<Result<Vec<Ring>, f64>>()
+        .map_err(|u| {
+            chk(format!(
+                "a ray from the centerline at u = {u:.1} mm misses the surface"
+            ))
+        })?;
+    // Proximal end, rings, distal end.
+    let mut positions = prox.positions;
+    let mut tris = prox.tris;
+    let ring_base = positions.len() as u32;
+    for r in &rings {
+        positions.extend(ring_points(cl, r));
+    }
+    let dist_base = positions.len() as u32;
+    positions.extend(dist.positions);
+    tris.extend(dist.tris.iter().map(|t| t.map(|v| v + dist_base)));
+    let nn = n_seg as u32;
+    let rid = |i: usize, j: usize| ring_base + i as u32 * nn + (j as u32 % nn);
+    for i in 0..rings.len() - 1 {
+        for j in 0..n_seg {
+            let (a, b, c, d) = (rid(i, j), rid(i, j + 1), rid(i + 1, j + 1), rid(i + 1, j));
+            // Split each quad along its shorter diagonal.
+            let ac = positions[a as usize].distance_squared(positions[c as usize]);
+            let bd = positions[b as usize].distance_squared(positions[d as usize]);
+            if ac <= bd {
+                tris.push([a, b, c]);
+                tris.push([a, c, d]);
+            } else {
+                tris.push([a, b, d]);
+                tris.push([b, c, d]);
+            }
+        }
+    }
+    let dist_lp: Vec<u32> = dist.lp.iter().map(|v| v + dist_base).collect();
+    let last = rings.len() - 1;
+    ends::stitch(
+        &prox.lp,
+        &prox.angles,
+        n_seg,
+        |k| rid(0, k),
+        true,
+        &mut tris,
+    );
+    ends::stitch(
+        &dist_lp,
+        &dist.angles,
+        n_seg,
+        |k| rid(last, k),
+        false,
+        &mut tris,
+    );
+    let mut outer = Mesh::new(positions, tris, Label::OuterCortex);
+    outer.compact();
+    let check = check_mesh(&outer, &CheckOptions::default());
+    if !check.is_valid() {
+        return Err(chk(format!(
+            "the outer shell is not a valid solid: {}",
+            check
+                .problems
+                .iter()
+                .map(|p| p.to_string())
+                .collect::<Vec<_>>()
+                .join("; ")
+        )));
+    }
+    Ok(outer)
 }
 
 /// The canal of a procedural bone and where it lies.
@@ -509,12 +605,11 @@ fn add_canal(
     mesh: &mut Mesh,
     n_seg: usize,
     r_canal: f64,
+    diaphysis: [f64; 2],
 ) -> Result<CanalPart, ProceduralError> {
     let (model, cl, arc) = (placed.model, placed.cl, placed.arc);
     let mirror = model.mirror;
-    let dia_len = model.diaphysis_share * arc;
     let v_mid = 0.5 * arc;
-    let diaphysis = [v_mid - 0.5 * dia_len, v_mid + 0.5 * dia_len];
     let margin = 0.02 * arc;
     let body = [diaphysis[0] - margin, diaphysis[1] + margin];
     let cap = (2.0 * r_canal).min(0.05 * arc);
@@ -586,5 +681,195 @@ fn bone_id(spec: &ProceduralSpec) -> String {
         format!("{kind}_{sex}_{side}_mean")
     } else {
         format!("{kind}_{sex}_{side}_s{}", spec.seed)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bone::canal::OuterIndex;
+
+    /// The model a spec's bone was built from, on its centerline.
+    fn model_of(spec: &ProceduralSpec) -> (Model, Centerline) {
+        let (dims, t) = spec_dimensions(spec).unwrap();
+        let model = spec_model(spec, &dims, t);
+        let cl = bowed_centerline(&model, model.mirror);
+        (model, cl)
+    }
+
+    /// Points of the model's surface in frame coordinates (u, a, b), mm: a
+    /// 3 mm lattice over its box, each point within 3 mm of the surface
+    /// moved onto it by Newton steps along the field's gradient (kept when
+    /// |field| < 1e-6 mm after eight).
+    fn surface_points(model: &Model) -> Vec<[f64; 3]> {
+        let m = model.mirror;
+        let f = |p: [f64; 3]| model.sdf([p[0], p[1], m * p[2]]);
+        let (lo, hi) = ends::model_box(model);
+        let (b0, b1) = if m < 0.0 {
+            (-hi[2], -lo[2])
+        } else {
+            (lo[2], hi[2])
+        };
+        let step = 3.0;
+        let mut out = Vec::new();
+        let n = |a: f64, b: f64| ((b - a) / step).ceil() as usize;
+        for i in 0..=n(lo[0], hi[0]) {
+            for j in 0..=n(lo[1], hi[1]) {
+                for k in 0..=n(b0, b1) {
+                    // Off the lattice a little, so no point sits on a symmetry plane.
+                    let mut p = [
+                        lo[0] + step * i as f64 + 0.37,
+                        lo[1] + step * j as f64 + 0.21,
+                        b0 + step * k as f64 + 0.13,
+                    ];
+                    if f(p).abs() > 3.0 {
+                        continue;
+                    }
+                    for _ in 0..8 {
+                        let v = f(p);
+                        let e = 1e-5;
+                        let g: [f64; 3] = std::array::from_fn(|a| {
+                            let (mut q0, mut q1) = (p, p);
+                            q0[a] -= e;
+                            q1[a] += e;
+                            (f(q1) - f(q0)) / (2.0 * e)
+                        });
+                        let g2 = g[0] * g[0] + g[1] * g[1] + g[2] * g[2];
+                        if !(g2 > 1e-6) {
+                            break;
+                        }
+                        for a in 0..3 {
+                            p[a] -= v * g[a] / g2;
+                        }
+                    }
+                    if f(p).abs() < 1e-6 {
+                        out.push(p);
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    /// The farthest points of the model's surface from the outer shell
+    /// (and their model u): among the points beyond the cut planes (the
+    /// iso-surface ends, mm), and among those between them (the rings, in
+    /// units of the local ring sample spacing × the cell); the ends' grid
+    /// cell (mm) and how many points were measured.
+    fn farthest_surface_points(spec: &ProceduralSpec) -> ((f64, f64), (f64, f64), f64, usize) {
+        let bone = procedural_bone(spec).unwrap();
+        let (model, cl) = model_of(spec);
+        let arc = cl.length();
+        let placed = Placed {
+            model: &model,
+            cl: &cl,
+            arc,
+            scale: arc / model.length,
+        };
+        let (dims, _) = spec_dimensions(spec).unwrap();
+        let r_mid = 0.25 * (dims.ap + dims.ml);
+        let n_seg = bone
+            .meta
+            .params
+            .iter()
+            .find(|p| p.0 == "segments")
+            .unwrap()
+            .1;
+        let cell = CELL_PER_EDGE * TAU * r_mid / n_seg;
+        let (prox, dist) = ends::cut_ends(&placed, bone.diaphysis, cell).unwrap();
+        let pts = surface_points(&model);
+        let world: Vec<DVec3> = pts.iter().map(|p| ends::to_world(&placed, *p)).collect();
+        let idx = OuterIndex::new(&bone.mesh, 5.0, points_box(world.iter().copied()));
+        let (mut in_ends, mut in_rings) = ((0.0, 0.0), (0.0, 0.0));
+        for (p, w) in pts.iter().zip(&world) {
+            let d = idx.distance(*w);
+            // Ring samples are 2πr/n apart at radius r: measured against that (cells).
+            let (worst, d) = if p[0] < prox.u || p[0] > dist.u {
+                (&mut in_ends, d)
+            } else {
+                let spacing = (TAU * p[1].hypot(p[2]) / n_seg).max(cell / CELL_PER_EDGE);
+                (&mut in_rings, d / spacing * cell)
+            };
+            if d > worst.0 {
+                *worst = (d, p[0]);
+            }
+        }
+        (in_ends, in_rings, cell, pts.len())
+    }
+
+    /// Every point of the model's surface lies near the outer shell: the
+    /// ends keep what no ray from the centerline sees (the femur's greater
+    /// trochanter beside the neck, the ulna's olecranon over its notch)
+    /// within 0.6 of their grid cell; the rings within half their
+    /// sample spacing (the chord error at the sharpest crest, the tibial
+    /// tuberosity, at 60 samples per ring).
+    #[test]
+    fn the_outer_shell_keeps_the_whole_model_surface() {
+        for (kind, side) in [
+            (BoneKind::Femur, Side::Right),
+            (BoneKind::Femur, Side::Left),
+            (BoneKind::Tibia, Side::Right),
+            (BoneKind::Humerus, Side::Left),
+            (BoneKind::Ulna, Side::Right),
+            (BoneKind::Radius, Side::Right),
+            (BoneKind::Fibula, Side::Left),
+        ] {
+            let mut spec = ProceduralSpec::new(kind);
+            spec.side = side;
+            spec.mean = true;
+            spec.resolution = Resolution::Triangles(80_000);
+            let (ends, rings, cell, n) = farthest_surface_points(&spec);
+            eprintln!(
+                "{kind:?} {side:?}: ends {:.3} mm at u = {:.1}, rings {:.3} mm at u = {:.1}, cell {cell:.2} mm ({n} points)",
+                ends.0, ends.1, rings.0, rings.1
+            );
+            assert!(n > 2000, "{kind:?}: {n} surface points");
+            assert!(
+                ends.0 < 0.6 * cell,
+                "{kind:?} {side:?}: a point of the model's surface at u = {:.1} mm is {:.2} mm from the end",
+                ends.1,
+                ends.0
+            );
+            assert!(
+                rings.0 < 0.5 * cell,
+                "{kind:?} {side:?}: a point of the model's surface at u = {:.1} mm is {:.2} ring spacings from the rings",
+                rings.1,
+                rings.0
+            );
+        }
+    }
+
+    #[test]
+    fn the_shaft_section_is_the_marched_one_where_only_the_shaft_reaches() {
+        for kind in BoneKind::ALL {
+            for side in [Side::Right, Side::Left] {
+                let mut spec = ProceduralSpec::new(kind);
+                spec.side = side;
+                spec.seed = 7;
+                let (model, _) = model_of(&spec);
+                let mut tested = 0;
+                for i in 0..=200 {
+                    let u = model.length * i as f64 / 200.0;
+                    if !model.shaft_only(u) {
+                        continue;
+                    }
+                    tested += 1;
+                    for j in 0..37 {
+                        let phi = j as f64 / 37.0 * TAU;
+                        let exact = model.shaft_ray(u, phi);
+                        let marched = model.ray(u, [0.0, 0.0], phi).unwrap();
+                        assert!(
+                            (exact - marched).abs() < 1e-6,
+                            "{kind:?} {side:?} u = {u:.1} φ = {phi:.3}: {exact} vs {marched}"
+                        );
+                    }
+                }
+                // The middle half of every bone is shaft only.
+                assert!(
+                    tested > 100,
+                    "{kind:?}: only {tested} of 201 planes shaft-only"
+                );
+            }
+        }
     }
 }

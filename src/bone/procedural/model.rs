@@ -83,6 +83,33 @@ impl Prim {
     }
 }
 
+impl Prim {
+    /// A lower bound of [`Prim::sdf`] over the whole plane at `u` (mm; −∞
+    /// when the plane meets the primitive): its distance along u, for the
+    /// ellipsoid (|Δu|/r_u − 1) × its smallest radius (its bound grows at least so fast).
+    fn plane_bound(&self, u: f64) -> f64 {
+        match *self {
+            Prim::Sphere { c, r } => (u - c[0]).abs() - r,
+            Prim::Ellipsoid { c, r } => {
+                let q = (u - c[0]).abs() / r[0];
+                if q >= 1.0 {
+                    (q - 1.0) * r[0].min(r[1]).min(r[2])
+                } else {
+                    f64::NEG_INFINITY
+                }
+            }
+            Prim::Capsule { a, b, r } => {
+                let (lo, hi) = (a[0].min(b[0]), a[0].max(b[0]));
+                (lo - u).max(u - hi).max(0.0) - r
+            }
+            Prim::RoundCyl { c, half, round, .. } => {
+                (u - c[0]).abs() - (half - round).max(0.1) - round
+            }
+            Prim::CylY { u: cu, r, .. } => (u - cu).abs() - r,
+        }
+    }
+}
+
 /// Smooth minimum of `a` and `b` with blend width `k` (the plain minimum for k ≤ 0).
 fn smin(a: f64, b: f64, k: f64) -> f64 {
     if k <= 0.0 {
@@ -221,6 +248,59 @@ impl Model {
         keyed(&self.center_keys, u)
     }
 
+    /// Whether the plane at `u` holds only the shaft, as far as the
+    /// solid's surface goes: `u` inside the shaft's range, every end part at
+    /// least the blend width away (so the smooth union leaves the shaft's
+    /// value unchanged wherever the shaft is inside or on its surface), and
+    /// every carved part farther than the shaft's section reaches plus its
+    /// blend width. Then the section is the shaft's own ([`Model::shaft_ray`]).
+    pub(super) fn shaft_only(&self, u: f64) -> bool {
+        if !(u > self.shaft_u[0] && u < self.shaft_u[1]) {
+            return false;
+        }
+        let [ap, ml] = keyed(&self.shaft_keys, u);
+        // Where the shaft is inside, |q| ≤ the section's largest radius (< 1.5 for every kind).
+        let reach = 1.5 / (self.ext.0 / ap).min(self.ext.1 / ml);
+        self.parts.iter().all(|p| p.plane_bound(u) >= self.k)
+            && self
+                .cuts
+                .iter()
+                .all(|c| c.plane_bound(u) >= reach + 0.3 * self.k)
+    }
+
+    /// The shaft's surface along the ray from the centerline at `u` in frame
+    /// direction φ, mm: the ray keeps one angle θ of the scaled section, so
+    /// the radius is the section's at θ over the ray's scale. The solid's
+    /// surface there when [`Model::shaft_only`] holds at `u`.
+    pub(super) fn shaft_ray(&self, u: f64, phi: f64) -> f64 {
+        let [ap, ml] = keyed(&self.shaft_keys, u);
+        let sx = self.ext.0 / ap;
+        let sy = self.ext.1 / ml;
+        let (qx, qy) = (phi.cos() * sx, self.mirror * phi.sin() * sy);
+        section_raw(self.kind, qy.atan2(qx)) / qx.hypot(qy)
+    }
+
+    /// The rays from the centerline at `u` at φ = j/n turns, mm: the
+    /// shaft's section where only the shaft reaches the plane, else marched
+    /// ([`Model::ray`]); `None` when one misses.
+    pub(super) fn axis_rays(&self, u: f64, n: usize) -> Option<Vec<f64>> {
+        let phi = |j: usize| j as f64 / n as f64 * TAU;
+        if self.shaft_only(u) {
+            Some((0..n).map(|j| self.shaft_ray(u, phi(j))).collect())
+        } else {
+            (0..n).map(|j| self.ray(u, [0.0, 0.0], phi(j))).collect()
+        }
+    }
+
+    /// One ray from the centerline at `u` along φ ([`Model::axis_rays`]), mm.
+    pub(super) fn axis_ray(&self, u: f64, phi: f64) -> Option<f64> {
+        if self.shaft_only(u) {
+            Some(self.shaft_ray(u, phi))
+        } else {
+            self.ray(u, [0.0, 0.0], phi)
+        }
+    }
+
     /// March from (u, centre) along frame direction φ (anterior = cos φ,
     /// binormal = sin φ; centre in frame coordinates) to the surface: the
     /// distance, mm, or `None` when the centre is outside or nothing is hit
@@ -234,9 +314,9 @@ impl Model {
             return None;
         }
         let (mut lo, mut r) = (0.0, 0.0);
-        let mut f = f0;
+        let (mut f_lo, mut f) = (f0, f0);
         for _ in 0..400 {
-            lo = r;
+            (lo, f_lo) = (r, f);
             r += (0.8 * -f).max(0.05);
             f = at(r);
             if f >= 0.0 {
@@ -249,16 +329,31 @@ impl Model {
         if f < 0.0 {
             return None;
         }
-        let mut hi = r;
-        for _ in 0..40 {
-            let m = 0.5 * (lo + hi);
-            if at(m) < 0.0 {
-                lo = m;
-            } else {
-                hi = m;
-            }
+        // Regula falsi, Illinois variant (the end kept twice in a row has its
+        // value halved), on the bracket f(lo) < 0 ≤ f(hi), to 1e-7 mm.
+        let (mut hi, mut f_hi) = (r, f);
+        let mut side = 0i8;
+        for _ in 0..60 {
             if hi - lo < 1e-7 {
                 break;
+            }
+            let mut x = hi - f_hi * (hi - lo) / (f_hi - f_lo);
+            if !(x > lo && x < hi) {
+                x = 0.5 * (lo + hi);
+            }
+            let fx = at(x);
+            if fx < 0.0 {
+                (lo, f_lo) = (x, fx);
+                if side == -1 {
+                    f_hi *= 0.5;
+                }
+                side = -1;
+            } else {
+                (hi, f_hi) = (x, fx);
+                if side == 1 {
+                    f_lo *= 0.5;
+                }
+                side = 1;
             }
         }
         Some(0.5 * (lo + hi))
