@@ -7,12 +7,17 @@
 //!   triangles), `edge=MM` (target edge length), and dimension overrides in mm
 //!   `length=`, `ap=`, `ml=`, `breadth=`, `head=`, `thickness=`;
 //! - a mesh file path (`.stl`, `.obj`, `.ply`) with optional fields:
-//!   `bones/x.stl:component=1:unit=cm:kind=tibia:side=left:repair:edge=1.5`;
+//!   `bones/x.stl:component=1:unit=cm:kind=tibia:side=left:repair:edge=1.5:smoothing=0.25`,
+//!   `:proximal=+z:anterior=-y` (directions in the file's coordinates);
 //! - a name listed in the library.
 
-use super::import::{ImportError, ImportOptions, Unit, import_bone, import_bone_bytes};
+use super::import::{
+    ImportError, ImportOptions, Unit, import_mesh, input_surface, parse_direction,
+};
 use super::procedural::{ProceduralError, ProceduralSpec, Resolution, procedural_bone};
 use super::{Bone, BoneKind, Sex, Side};
+use crate::mesh::Mesh;
+use crate::mesh::io::{parse_mesh, read_mesh};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -221,9 +226,22 @@ pub fn parse_spec(spec: &str) -> Result<BoneSpec, BoneError> {
                     }
                     "repair" => o.repair = true,
                     "edge" => o.edge_length_mm = num(val)?,
+                    "smoothing" => o.max_smoothing_mm = num(val)?,
+                    "proximal" | "anterior" => {
+                        let d = val.and_then(parse_direction).ok_or_else(|| {
+                            err(format!(
+                                "{key} must be a direction: +x, -x, +y, -y, +z, -z or a,b,c"
+                            ))
+                        })?;
+                        if key == "proximal" {
+                            o.proximal = Some(d);
+                        } else {
+                            o.anterior = Some(d);
+                        }
+                    }
                     _ => {
                         return Err(err(format!(
-                            "unknown file field '{key}' (expected component=, unit=, kind=, side=, repair, edge=)"
+                            "unknown file field '{key}' (expected component=, unit=, kind=, side=, repair, edge=, smoothing=, proximal=, anterior=)"
                         )));
                     }
                 }
@@ -291,7 +309,7 @@ pub fn parse_spec(spec: &str) -> Result<BoneSpec, BoneError> {
 
 /// Build the bone a BONE string stands for: procedural, imported, or from the library.
 pub fn resolve(spec: &str, library: &Library) -> Result<Bone, BoneError> {
-    resolve_depth(spec, library, 0)
+    Ok(resolve_depth(spec, library, 0, false)?.0)
 }
 
 /// Build the bone a BONE string stands for, with the embedded library: what
@@ -300,18 +318,63 @@ pub fn resolve_embedded(spec: &str) -> Result<Bone, BoneError> {
     resolve(spec, &Library::embedded())
 }
 
-fn resolve_depth(spec: &str, library: &Library, depth: usize) -> Result<Bone, BoneError> {
+/// [`resolve`], and for a bone imported from a mesh file the surface it was
+/// imported from ([`super::input_surface`]: mm, in the bone's coordinates);
+/// `None` for procedural bones.
+pub fn resolve_with_input(
+    spec: &str,
+    library: &Library,
+) -> Result<(Bone, Option<Mesh>), BoneError> {
+    resolve_depth(spec, library, 0, true)
+}
+
+/// Import the mesh `raw` read from `path`, and with `want_input` its input surface.
+fn import_raw(
+    raw: &Mesh,
+    path: &Path,
+    options: &ImportOptions,
+    want_input: bool,
+) -> Result<(Bone, Option<Mesh>), BoneError> {
+    let bone = import_mesh(raw, path, options)?.0;
+    let input = if want_input {
+        let scale = bone
+            .meta
+            .params
+            .iter()
+            .find(|(k, _)| k == "unit_scale")
+            .map_or(1.0, |(_, v)| *v);
+        Some(input_surface(raw, path, options, scale)?)
+    } else {
+        None
+    };
+    Ok((bone, input))
+}
+
+fn resolve_depth(
+    spec: &str,
+    library: &Library,
+    depth: usize,
+    want_input: bool,
+) -> Result<(Bone, Option<Mesh>), BoneError> {
     match parse_spec(spec)? {
-        BoneSpec::Procedural(p) => procedural_bone(&p).map_err(|source| BoneError::Procedural {
-            spec: spec.to_string(),
-            source,
-        }),
+        BoneSpec::Procedural(p) => {
+            procedural_bone(&p)
+                .map(|b| (b, None))
+                .map_err(|source| BoneError::Procedural {
+                    spec: spec.to_string(),
+                    source,
+                })
+        }
         BoneSpec::File { path, options } => {
+            let file = |path: &Path| -> Result<(Bone, Option<Mesh>), BoneError> {
+                let raw = read_mesh(path).map_err(ImportError::from)?;
+                import_raw(&raw, path, &options, want_input)
+            };
             if depth == 0 || path.is_absolute() {
-                return Ok(import_bone(&path, &options)?.0);
+                return file(&path);
             }
             match &library.base {
-                LibraryBase::Folder(base) => Ok(import_bone(&base.join(path), &options)?.0),
+                LibraryBase::Folder(base) => file(&base.join(path)),
                 LibraryBase::Embedded => {
                     let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("");
                     let bytes =
@@ -326,7 +389,8 @@ fn resolve_depth(spec: &str, library: &Library, depth: usize) -> Result<Bone, Bo
                             ),
                         })?;
                     let shown = Path::new("bones").join(name);
-                    Ok(import_bone_bytes(bytes, &shown, &options)?.0)
+                    let raw = parse_mesh(bytes, &shown).map_err(ImportError::from)?;
+                    import_raw(&raw, &shown, &options, want_input)
                 }
             }
         }
@@ -348,9 +412,9 @@ fn resolve_depth(spec: &str, library: &Library, depth: usize) -> Result<Bone, Bo
                     detail: "library entries refer to each other in a loop".into(),
                 });
             }
-            let mut b = resolve_depth(&e.spec, library, depth + 1)?;
+            let (mut b, input) = resolve_depth(&e.spec, library, depth + 1, want_input)?;
             b.meta.id = e.name.clone();
-            Ok(b)
+            Ok((b, input))
         }
     }
 }

@@ -7,6 +7,7 @@ pub mod cache;
 pub mod canal;
 mod centerline;
 mod embedded;
+pub mod fidelity;
 pub mod import;
 pub mod library;
 pub mod picture;
@@ -18,14 +19,21 @@ mod sweep;
 pub use canal::{CanalOptions, thinnest_wall};
 pub use centerline::{AxialCoord, Centerline, Locator};
 pub use embedded::{embedded_mesh, embedded_mesh_names};
+pub use fidelity::{
+    DistanceStats, FIDELITY_SPACING_MM, SurfaceFidelity, surface_distances, surface_fidelity,
+};
 pub use import::{
     ImportError, ImportOptions, ImportReport, Unit, import_all, import_bone, import_bone_bytes,
+    input_surface,
 };
 pub use library::{
     BoneError, BoneSpec, Library, LibraryBase, parse_spec, resolve, resolve_embedded,
+    resolve_with_input,
 };
 pub use procedural::{ProceduralError, ProceduralSpec, Resolution, procedural_bone};
-pub use summary::{BoneSummary, Checks, Midshaft, Triangles, midshaft_diameters, summarize};
+pub use summary::{
+    BoneSummary, Checks, Midshaft, Triangles, midshaft_diameters, summarize, summarize_against,
+};
 
 use crate::mesh::Mesh;
 use serde::{Deserialize, Serialize};

@@ -214,6 +214,31 @@ impl Canvas {
             self.set(p.x.round() as i64, p.y.round() as i64, c);
         }
     }
+    /// A line from `a` to `b` with an arrowhead at `b`.
+    fn arrow(&mut self, a: DVec2, b: DVec2, c: [u8; 3]) {
+        self.line(a, b, c);
+        let d = (b - a).normalize_or(DVec2::X) * 7.0;
+        let n = d.perp() * 0.6;
+        self.line(b, b - d + n, c);
+        self.line(b, b - d - n, c);
+    }
+
+    /// A capital letter of strokes, `size` pixels high, its lower left corner at `at`.
+    fn glyph(&mut self, ch: char, at: DVec2, size: f64, c: [u8; 3]) {
+        let strokes: &[[(f64, f64); 2]] = match ch {
+            'A' => &[
+                [(0.0, 0.0), (0.35, 1.0)],
+                [(0.35, 1.0), (0.7, 0.0)],
+                [(0.15, 0.4), (0.55, 0.4)],
+            ],
+            _ => &[],
+        };
+        for [p, q] in strokes {
+            let map = |(x, y): (f64, f64)| at + DVec2::new(x * size, -y * size);
+            self.line(map(*p), map(*q), c);
+        }
+    }
+
     fn png(&self) -> Vec<u8> {
         use std::io::Write as _;
         let mut raw = Vec::with_capacity((self.w * 3 + 1) * self.h);
@@ -248,8 +273,10 @@ impl Canvas {
 }
 
 /// The picture as a PNG image: anterior and side silhouettes (0.5 mm per
-/// pixel, diaphysis bounds in red) and the midshaft section (8 pixels per mm;
-/// outer shell black, canal red).
+/// pixel, proximal end up, diaphysis bounds in red; the side view with
+/// anterior to the right) and the midshaft section (8 pixels per mm; outer
+/// shell black, canal red, anterior up), the anterior direction (φ = 0)
+/// marked by blue arrows and an A.
 pub fn bone_png(bone: &Bone) -> Vec<u8> {
     let cl = &bone.centerline;
     let vm = 0.5 * (bone.diaphysis[0] + bone.diaphysis[1]);
@@ -324,10 +351,22 @@ pub fn bone_png(bone: &Bone) -> Vec<u8> {
         centre + DVec2::new(4.0, 0.0),
         [0, 0, 200],
     );
-    cv.line(
-        centre - DVec2::new(0.0, 4.0),
-        centre + DVec2::new(0.0, 4.0),
-        [0, 0, 200],
+    // The anterior direction (φ = 0): up in the section, right in the side view.
+    let blue = [0, 0, 200];
+    let reach = (1.35 * rm * sec_scale).min(0.5 * sec as f64 - 4.0);
+    let tip = centre - DVec2::new(0.0, reach);
+    cv.arrow(centre, tip, blue);
+    cv.glyph('A', tip + DVec2::new(6.0, -2.0), 10.0, blue);
+    let (lo, w, _, _) = &panels[1];
+    let side_x0 = (pad + panels[0].1 + pad) as f64;
+    let (ym, _, _, _) = cl.frame_at(0.06 * cl.length());
+    let y = ((ym - c0).dot(axis) - lo.y) / PX + pad as f64;
+    let right_edge = side_x0 + *w as f64;
+    cv.arrow(
+        DVec2::new(right_edge - 40.0, y),
+        DVec2::new(right_edge + 6.0, y),
+        blue,
     );
+    cv.glyph('A', DVec2::new(right_edge - 4.0, y - 16.0), 10.0, blue);
     cv.png()
 }

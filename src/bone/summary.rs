@@ -1,8 +1,10 @@
 //! What `bonefrac bones inspect` reports about a bone: its identity, sizes at
 //! midshaft, triangle counts and the checks, as one serialisable value.
 
+use super::fidelity::{FIDELITY_SPACING_MM, SurfaceFidelity, surface_fidelity};
 use super::picture::plane_section;
 use super::{Bone, BoneKind, Sex, Side, canal, thinnest_wall};
+use crate::mesh::Mesh;
 use crate::mesh::{Label, check_solid};
 use serde::Serialize;
 
@@ -37,6 +39,9 @@ pub struct BoneSummary {
     pub triangles: Triangles,
     /// The checks of the mesh as a solid.
     pub checks: Checks,
+    /// For an imported bone, its outer surface against the input file's
+    /// (null for procedural bones).
+    pub surface: Option<SurfaceFidelity>,
 }
 
 /// Sizes at the middle of the diaphysis.
@@ -107,6 +112,13 @@ pub fn midshaft_diameters(bone: &Bone) -> (f64, f64) {
 
 /// Summarise a bone: sizes, counts and checks.
 pub fn summarize(bone: &Bone) -> BoneSummary {
+    summarize_against(bone, None)
+}
+
+/// Summarise a bone, and with `input` (the surface it was imported from, mm,
+/// in the bone's coordinates: [`super::input_surface`]) how closely its outer
+/// surface follows it ([`surface_fidelity`], points 1 mm apart).
+pub fn summarize_against(bone: &Bone, input: Option<&Mesh>) -> BoneSummary {
     let v = 0.5 * (bone.diaphysis[0] + bone.diaphysis[1]);
     let p = bone.profile_at(v);
     let (ap, ml) = midshaft_diameters(bone);
@@ -148,5 +160,6 @@ pub fn summarize(bone: &Bone) -> BoneSummary {
             components: check.as_ref().map(|r| r.components).unwrap_or(0),
             thinnest_wall_mm: wall,
         },
+        surface: input.and_then(|m| surface_fidelity(bone, m, FIDELITY_SPACING_MM)),
     }
 }

@@ -1,10 +1,10 @@
 //! `bonefrac bones …`: list, inspect, import and export bones.
 
 use anyhow::{Context, Result, bail};
-use bonefrac::bone::import::{ImportOptions, Unit, import_all, import_bone};
-use bonefrac::bone::library::{Library, resolve};
+use bonefrac::bone::import::{ImportOptions, Unit, import_all, import_bone, parse_direction};
+use bonefrac::bone::library::{Library, resolve, resolve_with_input};
 use bonefrac::bone::picture::{bone_png, bone_svg};
-use bonefrac::bone::{Bone, BoneKind, BoneSummary, Side, summarize};
+use bonefrac::bone::{Bone, BoneKind, BoneSummary, Side, summarize_against};
 use bonefrac::fsutil::write_atomic;
 use bonefrac::mesh::check_solid;
 use bonefrac::mesh::io::ply_bytes;
@@ -20,7 +20,8 @@ pub enum BonesCommand {
         #[arg(long)]
         library: Option<PathBuf>,
     },
-    /// Print a bone's dimensions, R and t at midshaft, diaphysis, triangle counts and checks.
+    /// Print a bone's dimensions, R and t at midshaft, diaphysis, triangle counts and checks;
+    /// for an imported bone, how far its outer surface is from the input's (both ways).
     Inspect {
         /// BONE: a library name, a procedural spec (`tibia:female:left:seed=3`) or a mesh file.
         bone: String,
@@ -56,6 +57,12 @@ pub enum BonesCommand {
         /// Target edge length of the remeshed shaft, mm.
         #[arg(long, default_value_t = 1.5)]
         edge: f64,
+        /// The proximal direction in the file's coordinates (+x, -y, +z, … or a,b,c), when the shape does not decide it.
+        #[arg(long, allow_hyphen_values = true)]
+        proximal: Option<String>,
+        /// The anterior direction in the file's coordinates (+x, -y, … or a,b,c), when the shape does not decide it.
+        #[arg(long, allow_hyphen_values = true)]
+        anterior: Option<String>,
         /// Write the hollow bone(s) here as PLY (with --split, `_cN` is added to the stem).
         #[arg(long)]
         out: Option<PathBuf>,
@@ -127,6 +134,20 @@ fn print_inspect(s: &BoneSummary) {
         "  checks: solid {}, {} components, volume {:.0} mm³, thinnest wall {:.2} mm",
         c.solid, c.components, c.volume_mm3, c.thinnest_wall_mm
     );
+    if let Some(f) = &s.surface {
+        let line = |name: &str, d: &bonefrac::bone::DistanceStats| {
+            println!(
+                "    {name}: median {:.3} mm, mean {:.3}, p95 {:.3}, max {:.3} mm at v = {:.1} mm ({} points)",
+                d.median_mm, d.mean_mm, d.p95_mm, d.max_mm, d.max_at_v_mm, d.samples
+            )
+        };
+        println!(
+            "  surface against the input (points {:.1} mm apart):",
+            f.spacing_mm
+        );
+        line("bone → input", &f.built_to_input);
+        line("input → bone", &f.input_to_built);
+    }
 }
 
 fn write_bone(bone: &Bone, out: &Path) -> Result<()> {
@@ -174,8 +195,8 @@ pub fn run(cmd: BonesCommand) -> Result<ExitCode> {
             json,
         } => {
             let lib = library(lib.as_deref())?;
-            let b = resolve(&bone, &lib)?;
-            let summary = summarize(&b);
+            let (b, input) = resolve_with_input(&bone, &lib)?;
+            let summary = summarize_against(&b, input.as_ref());
             if json {
                 println!("{}", serde_json::to_string_pretty(&summary)?);
             } else {
@@ -196,6 +217,8 @@ pub fn run(cmd: BonesCommand) -> Result<ExitCode> {
             split,
             repair,
             edge,
+            proximal,
+            anterior,
             out,
         } => {
             let mut o = ImportOptions::default();
@@ -214,6 +237,16 @@ pub fn run(cmd: BonesCommand) -> Result<ExitCode> {
                     Side::parse(&s).with_context(|| format!("--side {s}: expected left or right"))
                 })
                 .transpose()?;
+            let direction = |flag: &str, v: Option<String>| {
+                v.map(|d| {
+                    parse_direction(&d).with_context(|| {
+                        format!("--{flag} {d}: expected +x, -x, +y, -y, +z, -z or a,b,c")
+                    })
+                })
+                .transpose()
+            };
+            o.proximal = direction("proximal", proximal)?;
+            o.anterior = direction("anterior", anterior)?;
             o.component = component;
             o.repair = repair;
             o.edge_length_mm = edge;
@@ -228,6 +261,12 @@ pub fn run(cmd: BonesCommand) -> Result<ExitCode> {
                 for rep in &r.repairs {
                     eprintln!("{}: repair: {rep}", file.display());
                 }
+                eprintln!(
+                    "{}: proximal end {}; anterior {}",
+                    file.display(),
+                    r.proximal_source,
+                    r.anterior_source
+                );
                 eprintln!(
                     "{}: {} {:?}, {:.1} mm ({}; unit {}), {} → {} faces, thinnest wall {:.2} mm",
                     file.display(),

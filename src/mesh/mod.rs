@@ -7,11 +7,13 @@
 //! (which fragment owns it).
 
 mod check;
+mod distance;
 pub mod io;
 mod measure;
 mod subdivide;
 
 pub use check::{CheckOptions, MeshCheckError, MeshReport, Problem, check_mesh, check_solid};
+pub use distance::{FaceGrid, point_triangle_distance, sample_faces};
 pub use measure::{
     area_by_label, connected_components, signed_volume, triangle_area, volume_and_areas,
 };

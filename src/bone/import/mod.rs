@@ -2,6 +2,8 @@
 //!
 //! Steps: read → weld → pick a component → check (or `repair`) → units →
 //! long axis (PCA) and centerline (smoothed centroids of cross-sections) →
+//! the shape measured (`anatomy`): the kind when the name does not say it,
+//! the anatomical frame (proximal end, anterior = φ = 0) →
 //! the shaft is remeshed as a swept tube (rays from the centerline to the
 //! original surface in each normal plane, smoothed so coarse facets become
 //! round) between two cut planes, and stitched to the original ends → the
@@ -14,6 +16,7 @@
 //! the cut ends) and `hollow` (canal, profile); `import_mesh` runs them
 //! in order.
 
+mod anatomy;
 mod axis;
 mod ends;
 mod hollow;
@@ -30,6 +33,33 @@ use crate::mesh::io::{MeshIoError, parse_mesh, read_mesh};
 use crate::mesh::{Mesh, Problem, connected_components};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
+
+/// A direction in a file's coordinates: `+x`, `-y`, `z` (= `+z`), or three
+/// numbers `a,b,c` (made unit); `None` for anything else or a zero vector.
+pub fn parse_direction(s: &str) -> Option<glam::DVec3> {
+    let t = s.trim().to_ascii_lowercase();
+    let (sign, name) = match t.strip_prefix('-') {
+        Some(r) => (-1.0, r),
+        None => (1.0, t.strip_prefix('+').unwrap_or(&t)),
+    };
+    let d = match name {
+        "x" => glam::DVec3::X,
+        "y" => glam::DVec3::Y,
+        "z" => glam::DVec3::Z,
+        _ => {
+            let v: Vec<f64> = t
+                .split(',')
+                .map(|x| x.trim().parse::<f64>())
+                .collect::<Result<_, _>>()
+                .ok()?;
+            if v.len() != 3 || v.iter().any(|x| !x.is_finite()) {
+                return None;
+            }
+            return glam::DVec3::new(v[0], v[1], v[2]).try_normalize();
+        }
+    };
+    Some(d * sign)
+}
 
 /// Length unit of a mesh file.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -80,10 +110,20 @@ pub struct ImportOptions {
     pub repair: bool,
     /// Target edge length of the remeshed shaft, mm. Default value: 1.5.
     pub edge_length_mm: f64,
+    /// Largest radial move of a shaft sample by the smoothing that rounds
+    /// a coarse mesh's facets, mm: the remeshed surface stays this close to
+    /// the input's. Default value: 0.08.
+    pub max_smoothing_mm: f64,
     /// Vertices closer than this fraction of the bounding-box diagonal are welded. Unitless. Default value: 1e-7.
     pub weld_fraction: f64,
     /// Canal options (minimum wall). Default value: `CanalOptions::default()`.
     pub canal: CanalOptions,
+    /// The proximal direction in the file's coordinates (unit; `:proximal=+z`),
+    /// when the shape does not decide it or is to be overridden. Default value: None.
+    pub proximal: Option<glam::DVec3>,
+    /// The anterior direction in the file's coordinates (unit; `:anterior=+y`),
+    /// when the shape does not decide it or is to be overridden. Default value: None.
+    pub anterior: Option<glam::DVec3>,
 }
 
 impl Default for ImportOptions {
@@ -95,8 +135,11 @@ impl Default for ImportOptions {
             component: None,
             repair: false,
             edge_length_mm: 1.5,
+            max_smoothing_mm: 0.08,
             weld_fraction: 1e-7,
             canal: CanalOptions::default(),
+            proximal: None,
+            anterior: None,
         }
     }
 }
@@ -125,6 +168,12 @@ pub struct ImportReport {
     pub kind_source: String,
     /// Where the side came from.
     pub side_source: String,
+    /// How the proximal end was decided (`shape: …`, `declared`).
+    pub proximal_source: String,
+    /// How the anterior direction (φ = 0) was decided.
+    pub anterior_source: String,
+    /// The shape's measures the kind and the frame were decided from.
+    pub shape: anatomy::ShapeReport,
     /// Repairs done (empty without `repair`).
     pub repairs: Vec<String>,
     /// Length along the long axis, mm.
@@ -203,11 +252,21 @@ pub enum ImportError {
     },
     /// The bone kind could not be detected.
     #[error(
-        "{path}: cannot tell which bone this is from the file name; declare it (kind = femur, tibia, fibula, humerus, radius or ulna)"
+        "{path}: cannot tell which bone this is: the file name names none and the shape does not decide ({detail}); declare it (kind=femur, tibia, fibula, humerus, radius or ulna)"
     )]
     UnknownKind {
         /// The file.
         path: PathBuf,
+        /// What the shape said.
+        detail: String,
+    },
+    /// The anatomical frame could not be decided, or a declared direction is unusable.
+    #[error("{path}: anatomical frame: {detail}")]
+    Frame {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        detail: String,
     },
     /// The shaft is not a tube around the centerline.
     #[error("{path}: the shaft is not a tube around the centerline at v = {v:.1} mm: {detail}")]
@@ -229,40 +288,79 @@ pub enum ImportError {
     },
 }
 
-/// Words of a file stem, lower case, split at non-alphanumerics.
+/// Words of a file stem, lower case: split at non-alphanumerics, between
+/// letters and digits, and where a lower-case letter meets an upper-case one
+/// (`LeftFemur02` → `left`, `femur`, `02`).
 fn name_tokens(path: &Path) -> Vec<String> {
-    path.file_stem()
-        .and_then(|s| s.to_str())
-        .unwrap_or("")
-        .to_ascii_lowercase()
-        .split(|c: char| !c.is_ascii_alphanumeric())
-        .filter(|s| !s.is_empty())
-        .map(String::from)
-        .collect()
+    let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("");
+    let mut out = Vec::new();
+    let mut cur = String::new();
+    let mut prev: Option<char> = None;
+    for c in stem.chars() {
+        let split = match prev {
+            None => false,
+            Some(p) => {
+                !c.is_ascii_alphanumeric()
+                    || (p.is_ascii_alphabetic() != c.is_ascii_alphabetic())
+                    || (p.is_ascii_lowercase() && c.is_ascii_uppercase())
+            }
+        };
+        if split && !cur.is_empty() {
+            out.push(std::mem::take(&mut cur));
+        }
+        if c.is_ascii_alphanumeric() {
+            cur.push(c.to_ascii_lowercase());
+        }
+        prev = Some(c);
+    }
+    if !cur.is_empty() {
+        out.push(cur);
+    }
+    out
+}
+
+/// The bone a word of a file name names: the bone's name, its adjective or
+/// its usual abbreviation (`femur`, `femoral`, `fem`; `tib`, `fib`, `hum`,
+/// `rad`, `uln`, …), or a word that starts or ends with a bone's name
+/// (`rightfemur`, `femurl`).
+pub(crate) fn kind_from_word(w: &str) -> Option<BoneKind> {
+    let k = match w {
+        "femur" | "femora" | "femoral" | "fem" => BoneKind::Femur,
+        "tibia" | "tibiae" | "tibial" | "tib" => BoneKind::Tibia,
+        "fibula" | "fibulae" | "fibular" | "fib" => BoneKind::Fibula,
+        "humerus" | "humeri" | "humeral" | "hum" => BoneKind::Humerus,
+        "radius" | "radii" | "radial" | "rad" => BoneKind::Radius,
+        "ulna" | "ulnae" | "ulnar" | "uln" => BoneKind::Ulna,
+        _ => {
+            return BoneKind::ALL.into_iter().find(|k| {
+                w.len() > k.name().len() && (w.starts_with(k.name()) || w.ends_with(k.name()))
+            });
+        }
+    };
+    Some(k)
 }
 
 /// The bone kind from the file name's words; with several named, the
 /// component's position among them when their count matches the components.
-fn detect_kind(
-    path: &Path,
-    tokens: &[String],
-    component: usize,
-    ncomp: usize,
-) -> Result<(BoneKind, String), ImportError> {
-    let named: Vec<BoneKind> = tokens.iter().filter_map(|t| BoneKind::parse(t)).collect();
+/// `None` when the name names no bone.
+fn kind_from_name(tokens: &[String], component: usize, ncomp: usize) -> Option<(BoneKind, String)> {
+    let mut named: Vec<BoneKind> = Vec::new();
+    for k in tokens.iter().filter_map(|t| kind_from_word(t)) {
+        if !named.contains(&k) {
+            named.push(k);
+        }
+    }
     match named.len() {
-        0 => Err(ImportError::UnknownKind {
-            path: path.to_path_buf(),
-        }),
-        1 => Ok((named[0], "file name".into())),
-        _ if ncomp == named.len() && component < named.len() => Ok((
+        0 => None,
+        1 => Some((named[0], "file name".into())),
+        _ if ncomp == named.len() && component < named.len() => Some((
             named[component],
             format!(
                 "file name, component {component} of {:?} by size",
                 named.iter().map(|k| k.name()).collect::<Vec<_>>()
             ),
         )),
-        _ => Ok((named[0], "file name (first bone named)".into())),
+        _ => Some((named[0], "file name (first bone named)".into())),
     }
 }
 
@@ -281,6 +379,29 @@ pub fn import_bone_bytes(
 ) -> Result<(Bone, ImportReport), ImportError> {
     let raw = parse_mesh(bytes, path)?;
     import_mesh(&raw, path, opts)
+}
+
+/// The surface a bone was imported from: the outer shell of `raw` (the
+/// component `opts` picks, the outer one of a two-layer file), welded as the
+/// import welds it, scaled by `unit_scale` (mm per file unit: the bone's
+/// `unit_scale` parameter) and so in the bone's coordinates.
+pub fn input_surface(
+    raw: &Mesh,
+    path: &Path,
+    opts: &ImportOptions,
+    unit_scale: f64,
+) -> Result<Mesh, ImportError> {
+    let mut repairs = Vec::new();
+    let welded = weld::weld_step(raw, path, opts, &mut repairs)?;
+    let welded = match opts.component {
+        None => layers::split_layers(&welded).map_or(welded, |(outer, _)| outer),
+        Some(_) => welded,
+    };
+    let mut mesh = weld::pick_component(welded, path, opts.component)?.mesh;
+    for p in &mut mesh.positions {
+        *p *= unit_scale;
+    }
+    Ok(mesh)
 }
 
 /// Import every component of a mesh file (largest first) as hollow bones.
@@ -369,17 +490,41 @@ pub fn import_mesh(
     }
     let (s0, s1) = (long.s0 * scale, long.s1 * scale);
 
-    // Kind and side.
+    // Kind and side: declared, else from the file name, else from the shape.
     let tokens = name_tokens(path);
-    let (kind, kind_source) = match opts.kind {
-        Some(k) => (k, "declared".to_string()),
-        None => detect_kind(path, &tokens, index, ncomp)?,
-    };
-    let (side, side_source) = detect_side(opts.side, &tokens);
-
     let slicer = slicer::Slicer::new(&mesh, long.axis);
     let cl = axis::fit_centerline(&slicer, long.axis, [s0, s1], units.length, path)?;
-    let shaft = shaft::remesh_shaft(&slicer, &cl, kind, opts.edge_length_mm, path)?;
+    let shape = anatomy::measure(&mesh, &cl, long.axis, [s0, s1]);
+    let (kind, kind_source) = match opts.kind {
+        Some(k) => (k, "declared".to_string()),
+        None => match kind_from_name(&tokens, index, ncomp) {
+            Some(k) => k,
+            None => anatomy::recognise_kind(&shape).map_err(|detail| ImportError::UnknownKind {
+                path: path.to_path_buf(),
+                detail,
+            })?,
+        },
+    };
+    let (side, side_source) = detect_side(opts.side, &tokens);
+    // The anatomical frame: which end is proximal, which way is anterior.
+    let orientation =
+        anatomy::orient(&shape, kind, side, opts.proximal, opts.anterior).map_err(|detail| {
+            ImportError::Frame {
+                path: path.to_path_buf(),
+                detail,
+            }
+        })?;
+    let cl = orientation
+        .centerline(&cl)
+        .ok_or_else(|| shaft_error(path, 0.0, "degenerate centerline".into()))?;
+    let shaft = shaft::remesh_shaft(
+        &slicer,
+        &cl,
+        kind,
+        opts.edge_length_mm,
+        opts.max_smoothing_mm,
+        path,
+    )?;
     let canal_source = if canal.is_some() {
         "the file's inner shell"
     } else {
@@ -402,6 +547,9 @@ pub fn import_mesh(
         unit_source: units.source,
         kind_source,
         side_source,
+        proximal_source: orientation.proximal_source.clone(),
+        anterior_source: orientation.anterior_source.clone(),
+        shape: shape.report(orientation.flip),
         repairs,
         length_mm: units.length,
         faces: hollow.mesh.face_count(),

@@ -97,12 +97,14 @@ pub(super) struct Shaft {
 /// Remesh the shaft of `mesh` (mm) around `cl` with rings of edge length
 /// about `h` (mm): diaphysis and band from the `kind`, ring count from the
 /// mid-length radius, the ends cut ([`cut_ends`]), the rings sampled
-/// ([`ring_grid`]) and smoothed ([`smooth_grid`]), and stitched ([`stitch`]).
+/// ([`ring_grid`]) and smoothed ([`smooth_grid`], no sample moved more than
+/// `max_smoothing` mm), and stitched ([`stitch`]).
 pub(super) fn remesh_shaft(
     slicer: &Slicer,
     cl: &Centerline,
     kind: BoneKind,
     h: f64,
+    max_smoothing: f64,
     path: &Path,
 ) -> Result<Shaft, ImportError> {
     let arc = cl.length();
@@ -122,15 +124,36 @@ pub(super) fn remesh_shaft(
             format!("edge length {h} mm is outside 0.1..=10 mm"),
         ));
     }
+    if !(max_smoothing.is_finite() && max_smoothing >= 0.0) {
+        return Err(shaft_error(
+            path,
+            v_mid,
+            format!("the largest smoothing move {max_smoothing} mm is not a length ≥ 0"),
+        ));
+    }
     let mesh = slicer.mesh();
     let probe = ring_at(slicer, cl, v_mid, 64, path)?;
     let r_mid = probe.iter().sum::<f64>() / 64.0;
     let n_seg = round_segments(TAU * r_mid / h).max(24);
     let hv = TAU * r_mid / n_seg as f64;
-    let ends = cut_ends(mesh, cl, band, diaphysis, path)?;
+    // Sweep only where every section is star-shaped around the centerline
+    // (a ray from it meets the surface once): beyond, the swept rings would
+    // bridge concavities (a trochanter, the trochlear notch) and leave the
+    // input's surface; the original ends are kept there instead.
+    let room = 0.025 * arc;
+    let star = [
+        star_shaped_from(slicer, cl, band[0], diaphysis[0] - room),
+        star_shaped_from(slicer, cl, band[1], diaphysis[1] + room),
+    ];
+    // (the cut planes' own check is on the cut curve: where it disagrees,
+    // the band the bone kind gives)
+    let ends = match cut_ends(mesh, cl, star, diaphysis, path) {
+        Ok(ends) => ends,
+        Err(_) => cut_ends(mesh, cl, band, diaphysis, path)?,
+    };
     let n_rings = (((ends.vb - ends.va) / hv).round() as usize).max(4);
     let mut rings = ring_grid(slicer, cl, [ends.va, ends.vb], n_rings, n_seg, path)?;
-    smooth_grid(mesh, &mut rings, hv);
+    smooth_grid(mesh, &mut rings, hv, max_smoothing);
     let outer = stitch(cl, ends, &rings, path)?;
     Ok(Shaft {
         outer,
@@ -139,6 +162,48 @@ pub(super) fn remesh_shaft(
         diaphysis,
         v_mid,
     })
+}
+
+/// Whether the section at arc length `v` (mm) is one curve star-shaped
+/// around the centerline: its segments' angles around the centerline add up
+/// to one turn (a curve that turns back, or a second curve, adds more).
+fn star_shaped_at(slicer: &Slicer, cl: &Centerline, v: f64) -> bool {
+    let (c, t, a, b) = cl.frame_at(v);
+    let mut turn = 0.0;
+    for s in slicer.slice(c, t) {
+        let [p, q] = s.map(|p| DVec2::new((p - c).dot(a), (p - c).dot(b)));
+        let step = p.perp_dot(q).atan2(p.dot(q)).abs();
+        if !(step > 1e-9) {
+            return false; // a segment pointing at the centerline
+        }
+        turn += step;
+    }
+    (turn - TAU).abs() < 1e-6
+}
+
+/// Where the sections are star-shaped from on, searched from `from`
+/// towards `limit` (mm of arc length) in steps of 0.5 % of the arc length:
+/// one step past the last section that is not ([`star_shaped_at`]), `from`
+/// when all are, `limit` at the latest.
+fn star_shaped_from(slicer: &Slicer, cl: &Centerline, from: f64, limit: f64) -> f64 {
+    let step = 0.005 * cl.length() * (limit - from).signum();
+    let steps = ((limit - from) / step).floor().max(0.0) as usize;
+    // The last section between `from` and `limit` that is not star-shaped.
+    let bad = (0..=steps)
+        .rev()
+        .map(|k| from + step * k as f64)
+        .find(|&v| !star_shaped_at(slicer, cl, v));
+    match bad {
+        Some(v) => {
+            let next = v + step;
+            if (limit - next) * step.signum() >= 0.0 {
+                next
+            } else {
+                limit
+            }
+        }
+        None => from,
+    }
 }
 
 /// The `n_rings − 1` rings strictly between the cut planes `v` (mm),
@@ -167,9 +232,13 @@ fn ring_grid(
 
 /// Smooth the facets away: the mean edge length of the original `mesh`
 /// over the ring spacing `hv` (mm) sets the number of passes, around each
-/// ring and then along the shaft.
-fn smooth_grid(mesh: &Mesh, rings: &mut Rings, hv: f64) {
+/// ring and then along the shaft; then every radius is brought back to
+/// within `max_move` mm of the surface it was sampled on, so the shaft
+/// keeps the input's surface (facets of a coarse mesh are rounded by at
+/// most that much).
+fn smooth_grid(mesh: &Mesh, rings: &mut Rings, hv: f64, max_move: f64) {
     let (grid, n_seg) = (&mut rings.grid, rings.n_seg);
+    let sampled = grid.clone();
     let mut elen = 0.0;
     let mut ecount = 0;
     for t in &mesh.triangles {
@@ -190,6 +259,11 @@ fn smooth_grid(mesh: &Mesh, rings: &mut Rings, hv: f64) {
             for j in 0..n_seg {
                 grid[i][j] = 0.25 * old[i - 1][j] + 0.5 * old[i][j] + 0.25 * old[i + 1][j];
             }
+        }
+    }
+    for (r, r0) in grid.iter_mut().zip(&sampled) {
+        for (x, x0) in r.iter_mut().zip(r0) {
+            *x = x.clamp(x0 - max_move, x0 + max_move);
         }
     }
 }

@@ -1,0 +1,737 @@
+//! What the shape of an imported bone says about it: its ends and shaft
+//! measured on points spread evenly over the surface, relative to the
+//! fitted centerline. The measures feed the recognition of the bone kind
+//! ([`recognise_kind`]) and the anatomical frame ([`anatomical_frame`]).
+
+use crate::bone::{BoneKind, Centerline, Side};
+use crate::mesh::{Mesh, sample_faces};
+use glam::DVec3;
+use serde::Serialize;
+use std::f64::consts::PI;
+
+/// Share of the length at each end measured as the end (its head, condyles, …).
+const END_SHARE: f64 = 0.15;
+/// Share of the length at each end measured as the tip (the outermost points).
+const TIP_SHARE: f64 = 0.03;
+
+/// One end of the bone (or the shaft), measured in the planes normal to the long axis.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Zone {
+    /// Largest extent across the axis, mm (the breadth).
+    pub breadth: f64,
+    /// Extent across the axis perpendicular to the breadth, mm (the depth).
+    pub depth: f64,
+    /// Unit direction of the breadth, normal to the axis.
+    pub major: DVec3,
+    /// Mean offset of the zone's surface points from the centerline, mm (normal to the axis).
+    pub centroid: DVec3,
+    /// Offset of the zone's point farthest from the centerline, mm.
+    pub far: DVec3,
+    /// Mean offset of the tip's points (the outermost `TIP_SHARE` of the length), mm.
+    pub tip: DVec3,
+    /// The longest edge of the convex hull of the zone's points projected
+    /// along the axis (a flat side: the femur's posterior condylar line):
+    /// its unit outward normal and its length, mm.
+    pub flat: (DVec3, f64),
+}
+
+/// The longest edge of the convex hull of 2D points: (outward unit normal, length).
+fn longest_hull_edge(pts: &[[f64; 2]]) -> ([f64; 2], f64) {
+    let mut p: Vec<[f64; 2]> = pts.to_vec();
+    p.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
+    p.dedup();
+    if p.len() < 3 {
+        return ([1.0, 0.0], 0.0);
+    }
+    let cross = |o: [f64; 2], a: [f64; 2], b: [f64; 2]| {
+        (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+    };
+    // Andrew's monotone chain, counter-clockwise.
+    let mut hull: Vec<[f64; 2]> = Vec::new();
+    for pass in 0..2 {
+        let start = hull.len();
+        let it: Box<dyn Iterator<Item = &[f64; 2]>> = if pass == 0 {
+            Box::new(p.iter())
+        } else {
+            Box::new(p.iter().rev())
+        };
+        for &q in it {
+            while hull.len() >= start + 2
+                && cross(hull[hull.len() - 2], hull[hull.len() - 1], q) <= 0.0
+            {
+                hull.pop();
+            }
+            hull.push(q);
+        }
+        hull.pop();
+    }
+    let n = hull.len();
+    let mut best = ([1.0, 0.0], 0.0);
+    for i in 0..n {
+        let (a, b) = (hull[i], hull[(i + 1) % n]);
+        let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+        let len = (dx * dx + dy * dy).sqrt();
+        if len > best.1 {
+            // Counter-clockwise hull: the outward normal is the edge turned clockwise.
+            best = ([dy / len, -dx / len], len);
+        }
+    }
+    best
+}
+
+/// The measured shape, in the import's frame: `ends[0]` at the long axis's
+/// low end (`s0`), `ends[1]` at its high end.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Shape {
+    /// Length along the long axis, mm.
+    pub length: f64,
+    /// The unit long axis (from `ends[0]` to `ends[1]`).
+    pub axis: DVec3,
+    /// The middle 30 % of the length.
+    pub shaft: Zone,
+    /// The two ends.
+    pub ends: [Zone; 2],
+}
+
+/// Offsets (normal to `axis`) of points at axial positions `s`, with the
+/// extents along 72 directions: the zone's measures.
+fn zone(offsets: &[(DVec3, f64)], axis: DVec3, tip_of: impl Fn(f64) -> bool) -> Zone {
+    let e1 = [DVec3::X, DVec3::Y, DVec3::Z]
+        .into_iter()
+        .min_by(|a, b| a.dot(axis).abs().total_cmp(&b.dot(axis).abs()))
+        .unwrap();
+    let e1 = (e1 - axis * e1.dot(axis)).normalize();
+    let e2 = axis.cross(e1);
+    let dir = |k: usize| {
+        let a = k as f64 / 72.0 * PI;
+        e1 * a.cos() + e2 * a.sin()
+    };
+    let extent = |d: DVec3| {
+        let (lo, hi) = offsets
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(lo, hi), (q, _)| {
+                (lo.min(q.dot(d)), hi.max(q.dot(d)))
+            });
+        hi - lo
+    };
+    let (kmax, breadth) = (0..72)
+        .map(|k| (k, extent(dir(k))))
+        .max_by(|a, b| a.1.total_cmp(&b.1).then(b.0.cmp(&a.0)))
+        .unwrap_or((0, 0.0));
+    let major = dir(kmax);
+    let depth = extent(axis.cross(major));
+    let n = offsets.len().max(1) as f64;
+    let centroid = offsets.iter().map(|(q, _)| *q).sum::<DVec3>() / n;
+    let far = offsets
+        .iter()
+        .map(|(q, _)| *q)
+        .max_by(|a, b| a.length().total_cmp(&b.length()))
+        .unwrap_or(DVec3::ZERO);
+    let tips: Vec<DVec3> = offsets
+        .iter()
+        .filter(|(_, s)| tip_of(*s))
+        .map(|(q, _)| *q)
+        .collect();
+    let tip = tips.iter().copied().sum::<DVec3>() / tips.len().max(1) as f64;
+    let flat2: Vec<[f64; 2]> = offsets
+        .iter()
+        .map(|(q, _)| [q.dot(e1), q.dot(e2)])
+        .collect();
+    let (nrm, len) = longest_hull_edge(&flat2);
+    let flat = (e1 * nrm[0] + e2 * nrm[1], len);
+    Zone {
+        breadth,
+        depth,
+        major,
+        centroid,
+        far,
+        tip,
+        flat,
+    }
+}
+
+/// Measure `mesh` (mm, centred) around the centerline `cl` fitted along the
+/// unit `axis` over `[s0, s1]` (mm): points about length/400 apart over the
+/// surface, each taken relative to the centerline point at its axial position.
+pub(crate) fn measure(mesh: &Mesh, cl: &Centerline, axis: DVec3, s: [f64; 2]) -> Shape {
+    let [s0, s1] = s;
+    let length = s1 - s0;
+    let (pts, _) = sample_faces(mesh, |_| true, length / 400.0);
+    let n = cl.points.len();
+    // The centerline's points are evenly spaced along the axis from s0 to s1.
+    let centre = |x: f64| {
+        let f = ((x - s0) / length * (n - 1) as f64).clamp(0.0, (n - 1) as f64);
+        let i = (f.floor() as usize).min(n - 2);
+        let c = cl.points[i].lerp(cl.points[i + 1], f - i as f64);
+        c - axis * c.dot(axis)
+    };
+    let mut lo_end = Vec::new();
+    let mut hi_end = Vec::new();
+    let mut mid = Vec::new();
+    for p in &pts {
+        let x = p.dot(axis);
+        let q = *p - axis * x - centre(x);
+        let u = (x - s0) / length;
+        if u < END_SHARE {
+            lo_end.push((q, u));
+        } else if u > 1.0 - END_SHARE {
+            hi_end.push((q, u));
+        } else if (0.35..=0.65).contains(&u) {
+            mid.push((q, u));
+        }
+    }
+    Shape {
+        length,
+        axis,
+        shaft: zone(&mid, axis, |_| false),
+        ends: [
+            zone(&lo_end, axis, |u| u < TIP_SHARE),
+            zone(&hi_end, axis, |u| u > 1.0 - TIP_SHARE),
+        ],
+    }
+}
+
+/// The measures of one end, as reported.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct EndReport {
+    /// Largest extent across the long axis, mm.
+    pub breadth_mm: f64,
+    /// Extent perpendicular to it, mm.
+    pub depth_mm: f64,
+    /// Distance of the end's surface centroid from the shaft's axis, mm.
+    pub offset_mm: f64,
+    /// Distance of the end's point farthest from the shaft's axis, mm.
+    pub reach_mm: f64,
+}
+
+/// The shape's measures in `ImportReport`: length, shaft, both ends.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct ShapeReport {
+    /// Length along the long axis, mm.
+    pub length_mm: f64,
+    /// Shaft breadth over the middle 30 % of the length, mm.
+    pub shaft_breadth_mm: f64,
+    /// Shaft depth, mm.
+    pub shaft_depth_mm: f64,
+    /// The proximal end (its outer 15 %).
+    pub proximal: EndReport,
+    /// The distal end.
+    pub distal: EndReport,
+}
+
+impl Shape {
+    /// The report, with the proximal end `ends[1]` when `flip`.
+    pub(crate) fn report(&self, flip: bool) -> ShapeReport {
+        let end = |z: &Zone| EndReport {
+            breadth_mm: z.breadth,
+            depth_mm: z.depth,
+            offset_mm: z.centroid.length(),
+            reach_mm: z.far.length(),
+        };
+        let (p, d) = if flip { (1, 0) } else { (0, 1) };
+        ShapeReport {
+            length_mm: self.length,
+            shaft_breadth_mm: self.shaft.breadth,
+            shaft_depth_mm: self.shaft.depth,
+            proximal: end(&self.ends[p]),
+            distal: end(&self.ends[d]),
+        }
+    }
+
+    /// Mean shaft diameter, mm.
+    fn shaft_diameter(&self) -> f64 {
+        0.5 * (self.shaft.breadth + self.shaft.depth)
+    }
+}
+
+/// Which end is proximal and which way is anterior.
+#[derive(Clone, Debug)]
+pub(crate) struct Orientation {
+    /// The proximal end is `ends[1]` (the long axis's high end).
+    pub flip: bool,
+    /// Unit anterior direction, normal to the long axis.
+    pub anterior: DVec3,
+    /// How the proximal end was decided.
+    pub proximal_source: String,
+    /// How the anterior direction was decided.
+    pub anterior_source: String,
+}
+
+impl Orientation {
+    /// The centerline `cl` (fitted from `ends[0]` to `ends[1]`) from the
+    /// proximal end, with φ = 0 anterior.
+    pub(crate) fn centerline(&self, cl: &Centerline) -> Option<Centerline> {
+        let mut pts = cl.points.clone();
+        if self.flip {
+            pts.reverse();
+        }
+        Centerline::new(pts, self.anterior)
+    }
+}
+/// `v` made normal to `axis` and unit; `None` when it has (almost) no part normal to it.
+fn across(v: DVec3, axis: DVec3) -> Option<DVec3> {
+    let w = v - axis * v.dot(axis);
+    (w.length() > 1e-9 * v.length().max(1e-300)).then(|| w.normalize())
+}
+
+/// "+x", "-0.2,0.9,0.1", … for a direction in a message.
+fn show_dir(d: DVec3) -> String {
+    for (name, e) in [("x", DVec3::X), ("y", DVec3::Y), ("z", DVec3::Z)] {
+        if d.dot(e) > 1.0 - 1e-12 {
+            return format!("+{name}");
+        }
+        if d.dot(e) < -1.0 + 1e-12 {
+            return format!("-{name}");
+        }
+    }
+    format!("{:.3},{:.3},{:.3}", d.x, d.y, d.z)
+}
+
+/// Which end is proximal from the shape of a `kind`: `Ok((index, why))`
+/// when the measure decides, `Err(why not)` otherwise.
+fn proximal_from_shape(shape: &Shape, kind: BoneKind) -> Result<(usize, String), String> {
+    let [a, b] = &shape.ends;
+    let round = |z: &Zone| z.depth / z.breadth.max(1e-9);
+    // (measure at ends[0], at ends[1], proximal has the larger, least ratio, what it is)
+    let (ma, mb, larger, least, what) = match kind {
+        BoneKind::Femur => (
+            a.tip.length(),
+            b.tip.length(),
+            true,
+            2.0,
+            "the proximal tip (the femoral head) lies off the shaft's axis, the distal one (between the condyles) near it; offsets, mm",
+        ),
+        BoneKind::Tibia => (
+            a.breadth,
+            b.breadth,
+            true,
+            1.2,
+            "the tibial plateau is broader than the distal end; breadths, mm",
+        ),
+        BoneKind::Humerus => (
+            round(a),
+            round(b),
+            true,
+            1.3,
+            "the humeral head is round, the distal end broad and flat; depth / breadth",
+        ),
+        BoneKind::Radius => (
+            a.breadth,
+            b.breadth,
+            false,
+            1.15,
+            "the radial head is narrower than the distal end; breadths, mm",
+        ),
+        BoneKind::Ulna => (
+            a.breadth,
+            b.breadth,
+            true,
+            1.3,
+            "the olecranon and coronoid are broader than the ulnar head; breadths, mm",
+        ),
+        BoneKind::Fibula => {
+            return Err(format!(
+                "no measure tells the fibular head from the lateral malleolus reliably (breadths {:.1} and {:.1} mm, depth / breadth {:.2} and {:.2})",
+                a.breadth,
+                b.breadth,
+                round(a),
+                round(b)
+            ));
+        }
+    };
+    let (hi, lo) = (ma.max(mb), ma.min(mb));
+    let ratio = hi / lo.max(1e-9);
+    let big = if ma >= mb { 0 } else { 1 };
+    let idx = if larger { big } else { 1 - big };
+    if ratio >= least {
+        Ok((
+            idx,
+            format!("{what} {hi:.2} vs {lo:.2} (ratio {ratio:.2} ≥ {least})"),
+        ))
+    } else {
+        Err(format!(
+            "{what} {ma:.2} vs {mb:.2}: ratio {ratio:.2} < {least}"
+        ))
+    }
+}
+
+/// The anterior direction from the shape of a `kind` of `side` whose proximal
+/// end is `ends[p]` (unit `up` towards it): `Ok((direction, why))` or `Err(why not)`.
+fn anterior_from_shape(
+    shape: &Shape,
+    kind: BoneKind,
+    side: Side,
+    p: usize,
+    up: DVec3,
+) -> Result<(DVec3, String), String> {
+    let axis = shape.axis;
+    let (prox, dist) = (&shape.ends[p], &shape.ends[1 - p]);
+    let d = shape.shaft_diameter();
+    // With the medial direction m (unit, normal to the axis): the frame's
+    // +x is lateral for a right bone and medial for a left one, y = z × x.
+    let from_medial = |m: DVec3, why: String| -> (DVec3, String) {
+        let x = match side {
+            Side::Right => -m,
+            Side::Left => m,
+        };
+        (
+            up.cross(x).normalize(),
+            format!("{why}, and the side ({side:?})"),
+        )
+    };
+    // A line (unit `line`) signed by a feature `f` (mm): decisive when the
+    // feature's part along the line is at least `least` × the shaft diameter.
+    let signed = |line: DVec3, f: DVec3, least: f64, what: &str| -> Result<DVec3, String> {
+        let along = f.dot(line);
+        if along.abs() >= least * d {
+            Ok(if along > 0.0 { line } else { -line })
+        } else {
+            Err(format!(
+                "{what}: {:.1} mm along the line, less than {least} × the shaft's {d:.1} mm",
+                along.abs()
+            ))
+        }
+    };
+    match kind {
+        BoneKind::Femur => {
+            // The posterior condylar line: the distal end's longest flat
+            // side (the hull's edge across both condyles' backs); anterior
+            // is the other way. (It needs no side: the head is not used.)
+            let (out, len) = dist.flat;
+            if len < 1.2 * d {
+                return Err(format!(
+                    "the distal end's longest flat side is {len:.1} mm, less than 1.2 × the shaft's {d:.1} mm: no posterior condylar line"
+                ));
+            }
+            let a = across(-out, axis).ok_or("no posterior condylar line")?;
+            Ok((
+                a,
+                format!("normal to the posterior condylar line ({len:.1} mm), away from it"),
+            ))
+        }
+        BoneKind::Tibia => {
+            // The plateau's breadth is medio-lateral; the medial malleolus reaches farthest distally.
+            let line = across(prox.major, axis).ok_or("no plateau breadth")?;
+            let m = signed(
+                line,
+                dist.tip,
+                0.1,
+                "the medial malleolus' side of the plateau's line",
+            )?;
+            Ok(from_medial(
+                m,
+                "the plateau's breadth medio-lateral, medial towards the medial malleolus".into(),
+            ))
+        }
+        BoneKind::Humerus => {
+            // The epicondylar line (the distal breadth); the medial epicondyle
+            // reaches farther from the shaft's axis than the lateral one.
+            let line = across(dist.major, axis).ok_or("no distal breadth")?;
+            let m = signed(
+                line,
+                dist.far,
+                1.0,
+                "the medial epicondyle's side of the epicondylar line",
+            )?;
+            Ok(from_medial(m, "the epicondylar line medio-lateral, medial towards the farther-reaching epicondyle".into()))
+        }
+        BoneKind::Radius => Err(
+            "no rule checked on a real radius (the styloid's side and the distal breadth were not confirmed)".into(),
+        ),
+        BoneKind::Ulna => Err(
+            "no measure found that points anteriorly on real ulnae (the olecranon's offset did not)".into(),
+        ),
+        BoneKind::Fibula => Err("no shape rule for the fibula's anterior".into()),
+    }
+}
+
+/// Decide the anatomical frame of a `kind` of `side` with the `shape`: the
+/// declared `proximal` and `anterior` directions (file coordinates, unit)
+/// where given, else the shape's rules, else the file's axes (the old
+/// convention: the proximal end the positive end of the axis's largest
+/// coordinate, φ = 0 along the coordinate axis most normal to it), said so
+/// in the sources. An error when a declared direction is unusable.
+pub(crate) fn orient(
+    shape: &Shape,
+    kind: BoneKind,
+    side: Side,
+    proximal: Option<DVec3>,
+    anterior: Option<DVec3>,
+) -> Result<Orientation, String> {
+    let axis = shape.axis;
+    let (p, proximal_source) = match proximal {
+        Some(dir) => {
+            let c = dir.normalize().dot(axis);
+            if c.abs() < 0.5f64.sqrt() {
+                return Err(format!(
+                    "proximal={} is {:.0}° from the long axis (it must be within 45° of it)",
+                    show_dir(dir),
+                    c.abs().acos().to_degrees()
+                ));
+            }
+            (
+                usize::from(c > 0.0),
+                format!("declared (proximal={})", show_dir(dir)),
+            )
+        }
+        None => match proximal_from_shape(shape, kind) {
+            Ok((i, why)) => (i, format!("shape: {why}")),
+            Err(why) => (
+                0,
+                format!(
+                    "assumed: the end the file's axes put up (the shape does not decide: {why}; declare :proximal=)"
+                ),
+            ),
+        },
+    };
+    // `axis` runs from ends[0] to ends[1].
+    let up = if p == 0 { -axis } else { axis };
+    let (anterior, anterior_source) = match anterior {
+        Some(dir) => {
+            let c = dir.normalize().dot(axis);
+            if c.abs() > 0.5f64.sqrt() {
+                return Err(format!(
+                    "anterior={} is {:.0}° from the long axis (it must be at least 45° from it)",
+                    show_dir(dir),
+                    c.abs().acos().to_degrees()
+                ));
+            }
+            (
+                across(dir, axis).unwrap(),
+                format!("declared (anterior={})", show_dir(dir)),
+            )
+        }
+        None => match anterior_from_shape(shape, kind, side, p, up) {
+            Ok((a, why)) => (a, format!("shape: {why}")),
+            Err(why) => {
+                let e = [DVec3::X, DVec3::Y, DVec3::Z]
+                    .into_iter()
+                    .min_by(|a, b| a.dot(axis).abs().total_cmp(&b.dot(axis).abs()))
+                    .unwrap();
+                (
+                    across(e, axis).unwrap(),
+                    format!(
+                        "assumed: the file's {} (the shape does not decide: {why}; declare :anterior=)",
+                        show_dir(e)
+                    ),
+                )
+            }
+        },
+    };
+    Ok(Orientation {
+        flip: p == 1,
+        anterior,
+        proximal_source,
+        anterior_source,
+    })
+}
+
+/// The bone kind from the shape, when the measures decide it: `Ok((kind, why))`
+/// or `Err(the measures)`. With d the shaft's mean diameter, the ends'
+/// breadth B, depth D and reach (farthest point from the shaft's axis), the
+/// tip offset (of the outermost 3 % of the length) and the length L, each
+/// kind has one rule, and exactly one must hold:
+/// - fibula: slender (L ≥ 21 d) with narrow ends (B ≤ 2.5 d);
+/// - femur: an end whose tip lies off the axis (≥ 1.2 d: the head) and
+///   reaches far (≥ 2 d), L ≥ 300 mm;
+/// - humerus: one end broad and flat (B ≥ 2.3 d, D ≤ 0.6 B: the
+///   epicondyles), the other broad (≥ 2 d) and round (D ≥ 0.65 B: the
+///   head), no tip off the axis (< 1.2 d);
+/// - tibia: one end broad (≥ 2.4 d), the other narrower (≥ 1.6 d, 1.25 × less:
+///   the plateau and the ankle), both round (D ≥ 0.65 B), L ≥ 280 mm, no head;
+/// - ulna: the broader end reaches far (≥ 1.55 d: the olecranon), the
+///   other is narrow (< 1.6 d), L < 330 mm;
+/// - radius: the broader end reaches less (< 1.55 d) and is not flat
+///   (D ≥ 0.62 B), not slender (L < 21 d), L < 330 mm.
+pub(crate) fn recognise_kind(shape: &Shape) -> Result<(BoneKind, String), String> {
+    let d = shape.shaft_diameter().max(1e-9);
+    let l = shape.length;
+    let [a, b] = &shape.ends;
+    let (big, small) = if a.breadth >= b.breadth {
+        (a, b)
+    } else {
+        (b, a)
+    };
+    let round = |z: &Zone| z.depth / z.breadth.max(1e-9);
+    let tip = a.tip.length().max(b.tip.length()) / d;
+    let reach = a.far.length().max(b.far.length()) / d;
+    let (bb, bs) = (big.breadth / d, small.breadth / d);
+    let flat_round = |f: &Zone, r: &Zone| {
+        f.breadth >= 2.3 * d && round(f) <= 0.6 && r.breadth >= 2.0 * d && round(r) >= 0.65
+    };
+    let rules = [
+        (BoneKind::Fibula, l >= 21.0 * d && bb <= 2.5),
+        (BoneKind::Femur, tip >= 1.2 && reach >= 2.0 && l >= 300.0),
+        (
+            BoneKind::Humerus,
+            (flat_round(a, b) || flat_round(b, a)) && tip < 1.2,
+        ),
+        (
+            BoneKind::Tibia,
+            bb >= 2.4
+                && bs >= 1.6
+                && bb >= 1.25 * bs
+                && round(a) >= 0.65
+                && round(b) >= 0.65
+                && l >= 280.0
+                && tip < 1.2,
+        ),
+        (
+            BoneKind::Ulna,
+            big.far.length() >= 1.55 * d && bs < 1.6 && l < 330.0,
+        ),
+        (
+            BoneKind::Radius,
+            big.far.length() < 1.55 * d && round(big) >= 0.62 && l < 21.0 * d && l < 330.0,
+        ),
+    ];
+    let hits: Vec<BoneKind> = rules.iter().filter(|r| r.1).map(|r| r.0).collect();
+    let measures = format!(
+        "L {l:.0} mm = {:.1} d (d {d:.1} mm), ends B {:.1} d / {:.1} d, D/B {:.2} / {:.2}, reach {reach:.2} d, tip {tip:.2} d",
+        l / d,
+        bb,
+        bs,
+        round(big),
+        round(small)
+    );
+    match hits[..] {
+        [k] => Ok((k, format!("shape ({measures})"))),
+        [] => Err(format!("no bone's rule holds: {measures}")),
+        _ => Err(format!(
+            "the rules of {} all hold: {measures}",
+            hits.iter().map(|k| k.name()).collect::<Vec<_>>().join(", ")
+        )),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::{axis, slicer, weld};
+    use super::*;
+    use crate::bone::procedural::{ProceduralSpec, procedural_bone};
+    use crate::bone::{BoneKind, Side};
+    use crate::mesh::Label;
+
+    /// The shape of a mesh in mm as the import measures it.
+    fn shape_of(mesh: &Mesh) -> Shape {
+        let (welded, _, _) = weld::weld(mesh, weld::weld_tolerance(mesh, 1e-7));
+        let mut m = welded;
+        let long = axis::long_axis(&m);
+        for p in &mut m.positions {
+            *p -= long.mean;
+        }
+        let sl = slicer::Slicer::new(&m, long.axis);
+        let cl = axis::fit_centerline(
+            &sl,
+            long.axis,
+            [long.s0, long.s1],
+            long.s1 - long.s0,
+            std::path::Path::new("x"),
+        )
+        .unwrap();
+        measure(&m, &cl, long.axis, [long.s0, long.s1])
+    }
+
+    fn show_frame(name: &str, s: &Shape, kind: BoneKind, side: Side) {
+        let k = recognise_kind(s);
+        let o = orient(s, kind, side, None, None).unwrap();
+        let p = if o.flip { 1 } else { 0 };
+        let up = if p == 0 { -s.axis } else { s.axis };
+        let dist = &s.ends[1 - p];
+        let post = across(dist.centroid, s.axis).unwrap_or(DVec3::ZERO);
+        eprintln!(
+            "   kind {:?}\n   up {:.2} anterior {:.2} (cos to -distal flat {:.2} len {:.1}, -prox flat {:.2} len {:.1}; -distal centroid {:.2}, to -prox tip {:.2})\n   {}\n   {}",
+            k.map(|x| x.0),
+            up,
+            o.anterior,
+            -dist.flat.0.dot(o.anterior),
+            dist.flat.1,
+            -s.ends[p].flat.0.dot(o.anterior),
+            s.ends[p].flat.1,
+            -post.dot(o.anterior),
+            -across(s.ends[p].tip, s.axis)
+                .unwrap_or(DVec3::ZERO)
+                .dot(o.anterior),
+            o.proximal_source,
+            o.anterior_source
+        );
+        let _ = name;
+    }
+
+    fn show(name: &str, s: &Shape) {
+        let z = |z: &Zone| {
+            format!(
+                "B {:5.1} D {:5.1} c {:5.1} far {:5.1} tip {:5.1}",
+                z.breadth,
+                z.depth,
+                z.centroid.length(),
+                z.far.length(),
+                z.tip.length()
+            )
+        };
+        eprintln!(
+            "{name:28} L {:5.1} shaft {:4.1}x{:4.1} | s0 {} | s1 {}",
+            s.length,
+            s.shaft.breadth,
+            s.shaft.depth,
+            z(&s.ends[0]),
+            z(&s.ends[1])
+        );
+    }
+
+    #[test]
+    #[ignore]
+    fn print_shapes() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("bones");
+        for name in [
+            "opensim_femur_r.stl",
+            "opensim_tibia_r.stl",
+            "opensim_fibula_r.stl",
+            "opensim_humerus_r.stl",
+            "opensim_radius_r.stl",
+            "opensim_ulna_r.stl",
+            "llp26_femur_l_mean.ply",
+            "llp26_femur_l_sample1.ply",
+            "llp26_tibia_fibula_l_mean.ply",
+        ] {
+            let raw = crate::mesh::io::read_mesh(&dir.join(name)).unwrap();
+            let (welded, _, _) = weld::weld(&raw, weld::weld_tolerance(&raw, 1e-7));
+            let (comp, n) = crate::mesh::connected_components(&welded);
+            for c in 0..n as u32 {
+                let m = welded.select_faces(|f| comp[f] == c);
+                let sh = shape_of(&m);
+                show(&format!("{name}#{c}"), &sh);
+                let kind = if name.contains("femur") {
+                    BoneKind::Femur
+                } else if name.contains("tibia") {
+                    [BoneKind::Tibia, BoneKind::Fibula][c as usize]
+                } else {
+                    BoneKind::ALL
+                        .into_iter()
+                        .find(|k| name.contains(k.name()))
+                        .unwrap()
+                };
+                let side = if name.contains("_l_") {
+                    Side::Left
+                } else {
+                    Side::Right
+                };
+                show_frame(name, &sh, kind, side);
+            }
+        }
+        for kind in BoneKind::ALL {
+            for seed in 0..3 {
+                let mut sp = ProceduralSpec::new(kind);
+                sp.seed = seed;
+                sp.side = if seed == 1 { Side::Left } else { Side::Right };
+                let b = procedural_bone(&sp).unwrap();
+                let outer = b
+                    .mesh
+                    .select_faces(|f| b.mesh.labels[f] == Label::OuterCortex);
+                let sh = shape_of(&outer);
+                show(&format!("proc {kind:?} {seed}"), &sh);
+                show_frame("", &sh, kind, sp.side);
+            }
+        }
+    }
+}
