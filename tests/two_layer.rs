@@ -395,3 +395,58 @@ fn a_canal_that_opens_through_the_ends_is_a_clear_error() {
         "{e}"
     );
 }
+
+#[test]
+fn the_canal_can_come_from_a_second_file() {
+    // `FILE:canal=OTHER_FILE`: the same two shells as two files give the
+    // same bone as the two-layer file; a canal file that is not one closed
+    // shell, or is missing, is an error naming it.
+    let dir = tempfile::tempdir().unwrap();
+    let both = hollow_mesh(6.5, 115.0);
+    let (comp, _) = bonefrac::mesh::connected_components(&both);
+    let sizes = [0, 1].map(|c| comp.iter().filter(|&&x| x == c).count());
+    let inner = if sizes[0] < sizes[1] { 0 } else { 1 };
+    let mut outer = both.select_faces(|f| comp[f] != inner);
+    let mut canal = both.select_faces(|f| comp[f] == inner);
+    outer.compact();
+    canal.compact();
+    let two = write(dir.path(), "ct_femur_r.ply", &both);
+    write(dir.path(), "ct_femur_r_outer.ply", &outer);
+    write(dir.path(), "ct_femur_r_canal.ply", &canal);
+    let lib = bonefrac::bone::Library::embedded();
+    let a = bonefrac::bone::resolve(&two.display().to_string(), &lib).unwrap();
+    let spec = format!(
+        "{}:canal=ct_femur_r_canal.ply",
+        dir.path().join("ct_femur_r_outer.ply").display()
+    );
+    let b = bonefrac::bone::resolve(&spec, &lib).unwrap_or_else(|e| panic!("{e}"));
+    let canal_faces = |m: &Mesh| m.labels.iter().filter(|l| **l == Label::Canal).count();
+    assert_eq!(canal_faces(&b.mesh), canal.face_count());
+    assert_eq!(canal_faces(&b.mesh), canal_faces(&a.mesh));
+    assert_eq!(b.mesh.face_count(), a.mesh.face_count());
+    let (va, vb) = (
+        volume_of(&a.mesh, Label::Canal),
+        volume_of(&b.mesh, Label::Canal),
+    );
+    assert!(((va - vb) / va).abs() < 1e-9, "{va} vs {vb}");
+    assert_eq!(a.diaphysis, b.diaphysis);
+    // The report says where the canal came from.
+    let mut o = ImportOptions::default();
+    o.canal_file = Some("ct_femur_r_canal.ply".into());
+    let (_, r) = import_bone(&dir.path().join("ct_femur_r_outer.ply"), &o).unwrap();
+    assert!(r.canal.contains("ct_femur_r_canal.ply"), "{}", r.canal);
+    // Missing, or two shells: errors naming the canal file.
+    o.canal_file = Some("no_canal.ply".into());
+    let e = import_bone(&dir.path().join("ct_femur_r_outer.ply"), &o)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("no_canal.ply"), "{e}");
+    o.canal_file = Some("ct_femur_r.ply".into());
+    let e = import_bone(&dir.path().join("ct_femur_r_outer.ply"), &o)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("ct_femur_r.ply") && e.contains("2 separate components"),
+        "{e}"
+    );
+}

@@ -18,6 +18,10 @@ use std::path::{Path, PathBuf};
 /// The first bytes of a cache entry (its layout version).
 const MAGIC: &[u8; 16] = b"BONEFRAC-BONE 1\n";
 
+/// The revision of bone building in the cache key (see [`cache_key`]).
+const BUILD_REVISION: &str =
+    "2026-12-16 import: smoothing bound, star-shaped band, anatomical frame";
+
 /// Where a bone came from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum CacheUse {
@@ -36,6 +40,10 @@ pub fn cache_key(spec: &str, library: &Library) -> String {
     let mut h = blake3::Hasher::new();
     h.update(b"bonefrac bone cache\0");
     h.update(env!("CARGO_PKG_VERSION").as_bytes());
+    // What the build of a bone does, beyond the version: bumped when a
+    // change makes the same spec build a different bone, so that caches
+    // written before are not read as current.
+    h.update(BUILD_REVISION.as_bytes());
     let mut add = |bytes: &[u8]| {
         h.update(&(bytes.len() as u64).to_le_bytes());
         h.update(bytes);
@@ -58,6 +66,19 @@ pub fn cache_key(spec: &str, library: &Library) -> String {
                     }
                 };
                 add(bytes.as_deref().unwrap_or(b""));
+                // The canal file of `:canal=` (beside the bone file on the disk).
+                if let Ok(BoneSpec::File { path, options }) = parse_spec(&spec)
+                    && let Some(file) = &options.canal_file
+                {
+                    let bone_path = match &library.base {
+                        LibraryBase::Folder(base) if depth > 0 && !path.is_absolute() => {
+                            base.join(&path)
+                        }
+                        _ => path.clone(),
+                    };
+                    let canal = super::import::canal_path(&bone_path, file);
+                    add(std::fs::read(canal).ok().as_deref().unwrap_or(b""));
+                }
                 break;
             }
             Ok(BoneSpec::Named(name)) => match library.get(&name) {

@@ -8,7 +8,8 @@
 //!   `length=`, `ap=`, `ml=`, `breadth=`, `head=`, `thickness=`;
 //! - a mesh file path (`.stl`, `.obj`, `.ply`) with optional fields:
 //!   `bones/x.stl:component=1:unit=cm:kind=tibia:side=left:repair:edge=1.5:smoothing=0.25`,
-//!   `:proximal=+z:anterior=-y` (directions in the file's coordinates);
+//!   `:proximal=+z:anterior=-y` (directions in the file's coordinates),
+//!   `:canal=inner.stl` (the canal from a second file, beside the first);
 //! - a name listed in the library.
 
 use super::import::{
@@ -190,7 +191,8 @@ pub fn parse_spec(spec: &str) -> Result<BoneSpec, BoneError> {
     let parts: Vec<&str> = s.split(':').collect();
     for k in (1..=parts.len()).rev() {
         let head = parts[..k].join(":");
-        if is_mesh_path(&head) {
+        // (a last part `canal=x.stl` is a field naming a mesh, not the path's end)
+        if is_mesh_path(&head) && !(k > 1 && parts[k - 1].trim_start().starts_with("canal=")) {
             let mut o = ImportOptions::default();
             for f in &parts[k..] {
                 let (key, val) = f
@@ -227,6 +229,12 @@ pub fn parse_spec(spec: &str) -> Result<BoneSpec, BoneError> {
                     "repair" => o.repair = true,
                     "edge" => o.edge_length_mm = num(val)?,
                     "smoothing" => o.max_smoothing_mm = num(val)?,
+                    "canal" => {
+                        o.canal_file = Some(PathBuf::from(
+                            val.filter(|v| !v.is_empty())
+                                .ok_or_else(|| err("canal needs a mesh file: canal=FILE".into()))?,
+                        ))
+                    }
                     "proximal" | "anterior" => {
                         let d = val.and_then(parse_direction).ok_or_else(|| {
                             err(format!(
@@ -241,7 +249,7 @@ pub fn parse_spec(spec: &str) -> Result<BoneSpec, BoneError> {
                     }
                     _ => {
                         return Err(err(format!(
-                            "unknown file field '{key}' (expected component=, unit=, kind=, side=, repair, edge=, smoothing=, proximal=, anterior=)"
+                            "unknown file field '{key}' (expected component=, unit=, kind=, side=, repair, edge=, smoothing=, proximal=, anterior=, canal=)"
                         )));
                     }
                 }

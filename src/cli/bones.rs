@@ -63,6 +63,9 @@ pub enum BonesCommand {
         /// The anterior direction in the file's coordinates (+x, -y, … or a,b,c), when the shape does not decide it.
         #[arg(long, allow_hyphen_values = true)]
         anterior: Option<String>,
+        /// The canal (endosteal surface) as a closed shell in this second file, same coordinates and unit.
+        #[arg(long)]
+        canal: Option<PathBuf>,
         /// Write the hollow bone(s) here as PLY (with --split, `_cN` is added to the stem).
         #[arg(long)]
         out: Option<PathBuf>,
@@ -219,6 +222,7 @@ pub fn run(cmd: BonesCommand) -> Result<ExitCode> {
             edge,
             proximal,
             anterior,
+            canal,
             out,
         } => {
             let mut o = ImportOptions::default();
@@ -247,6 +251,7 @@ pub fn run(cmd: BonesCommand) -> Result<ExitCode> {
             };
             o.proximal = direction("proximal", proximal)?;
             o.anterior = direction("anterior", anterior)?;
+            o.canal_file = canal;
             o.component = component;
             o.repair = repair;
             o.edge_length_mm = edge;

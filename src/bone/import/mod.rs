@@ -124,6 +124,10 @@ pub struct ImportOptions {
     /// The anterior direction in the file's coordinates (unit; `:anterior=+y`),
     /// when the shape does not decide it or is to be overridden. Default value: None.
     pub anterior: Option<glam::DVec3>,
+    /// The canal (endosteal surface) as a closed shell in a second file, in
+    /// the same coordinates and unit (`:canal=FILE`; relative to the bone
+    /// file's folder). Default value: None.
+    pub canal_file: Option<PathBuf>,
 }
 
 impl Default for ImportOptions {
@@ -140,6 +144,7 @@ impl Default for ImportOptions {
             canal: CanalOptions::default(),
             proximal: None,
             anterior: None,
+            canal_file: None,
         }
     }
 }
@@ -437,13 +442,15 @@ pub fn import_mesh(
 ) -> Result<(Bone, ImportReport), ImportError> {
     let mut repairs = Vec::new();
     let welded = weld::weld_step(raw, path, opts, &mut repairs)?;
-    // Two nested shells: the outer one and its canal (unless a component is chosen).
-    let (welded, canal) = match opts.component {
-        None => match layers::split_layers(&welded) {
+    // Two nested shells: the outer one and its canal (unless a component is
+    // chosen), or the canal from its own file.
+    let (welded, canal) = match (&opts.canal_file, opts.component) {
+        (Some(file), _) => (welded, Some(read_canal(path, file, opts, &mut repairs)?)),
+        (None, None) => match layers::split_layers(&welded) {
             Some((outer, canal)) => (outer, Some(canal)),
             None => (welded, None),
         },
-        Some(_) => (welded, None),
+        (None, Some(_)) => (welded, None),
     };
     let weld::Picked {
         mut mesh,
@@ -525,10 +532,10 @@ pub fn import_mesh(
         opts.max_smoothing_mm,
         path,
     )?;
-    let canal_source = if canal.is_some() {
-        "the file's inner shell"
-    } else {
-        "synthesised"
+    let canal_source = match (&canal, &opts.canal_file) {
+        (Some(_), Some(f)) => format!("the canal file {}", canal_path(path, f).display()),
+        (Some(_), None) => "the file's inner shell".to_string(),
+        (None, _) => "synthesised".to_string(),
     };
     let hollow = match canal {
         Some(c) => layers::keep_canal(shaft, c, &cl, long.axis, &opts.canal, path)?,
@@ -542,7 +549,7 @@ pub fn import_mesh(
         vertices_read: raw.vertex_count(),
         components: file_components,
         component: index,
-        canal: canal_source.into(),
+        canal: canal_source,
         unit: units.unit,
         unit_source: units.source,
         kind_source,
@@ -594,6 +601,29 @@ pub fn import_mesh(
         },
     };
     Ok((bone, report))
+}
+
+/// Where `:canal=FILE` points: `file` itself when absolute, else in the folder of the bone file `path`.
+pub fn canal_path(path: &Path, file: &Path) -> PathBuf {
+    if file.is_absolute() {
+        file.to_path_buf()
+    } else {
+        path.parent().unwrap_or(Path::new("")).join(file)
+    }
+}
+
+/// The canal of the bone file `path` from its own `file` (`:canal=`): read,
+/// welded as the bone is, one closed shell (else an error naming that file).
+fn read_canal(
+    path: &Path,
+    file: &Path,
+    opts: &ImportOptions,
+    repairs: &mut Vec<String>,
+) -> Result<Mesh, ImportError> {
+    let cpath = canal_path(path, file);
+    let raw = read_mesh(&cpath)?;
+    let welded = weld::weld_step(&raw, &cpath, opts, repairs)?;
+    Ok(weld::pick_component(welded, &cpath, None)?.mesh)
 }
 
 /// The genus of a closed, edge-manifold, connected mesh: (2 − χ) / 2 with
