@@ -847,3 +847,58 @@ fn procedural_bones_turned_anyhow_get_their_frame_back() {
         );
     }
 }
+
+#[test]
+fn a_femur_says_its_side() {
+    // With neither the name nor the spec giving the side, a femur's head
+    // (medial) against its condylar anterior gives it: the real femora and
+    // procedural ones of both sides, turned and moved.
+    let work = tempfile::tempdir().unwrap();
+    let mut o = ImportOptions::default();
+    o.edge_length_mm = 3.0;
+    for (i, (name, side)) in [
+        ("opensim_femur_r.stl", Side::Right),
+        ("llp26_femur_l_mean.ply", Side::Left),
+        ("llp26_femur_l_sample1.ply", Side::Left),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let ext = Path::new(name).extension().unwrap().to_str().unwrap();
+        let hidden = work.path().join(format!("specimen_{i:02}.{ext}"));
+        std::fs::copy(repo_bone(name), &hidden).unwrap();
+        let (b, r) = import_bone(&hidden, &o).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert_eq!(b.meta.side, side, "{name}: {}", r.side_source);
+        assert!(
+            r.side_source.starts_with("shape"),
+            "{name}: {}",
+            r.side_source
+        );
+    }
+    for (i, side) in [Side::Right, Side::Left].into_iter().enumerate() {
+        let b = procedural_bone(&spec(
+            BoneKind::Femur,
+            Sex::Male,
+            side,
+            7 + i as u64,
+            20_000,
+        ))
+        .unwrap();
+        let mut m = b
+            .mesh
+            .select_faces(|f| b.mesh.labels[f] == Label::OuterCortex);
+        let q =
+            glam::DQuat::from_axis_angle(DVec3::new(-0.6, 0.2, 0.7).normalize(), 1.3 + i as f64);
+        for p in &mut m.positions {
+            *p = q * *p;
+        }
+        let path = tmp(work.path(), &format!("scan_side_{i}.ply"), &m, Format::Ply);
+        let (c, r) = import_bone(&path, &o).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(c.meta.side, side, "{}", r.side_source);
+    }
+    // A tibia's anterior needs the side: it stays assumed.
+    let hidden = work.path().join("specimen_t.stl");
+    std::fs::copy(repo_bone("opensim_tibia_r.stl"), &hidden).unwrap();
+    let (_, r) = import_bone(&hidden, &o).unwrap();
+    assert!(r.side_source.starts_with("assumed"), "{}", r.side_source);
+}

@@ -526,6 +526,42 @@ pub(crate) fn orient(
     })
 }
 
+/// The body side from the shape, where the anterior does not depend on it:
+/// a femur whose anterior came from its condyles (`o`) is a right femur
+/// when its head (the proximal tip, medial) lies towards −x of the frame
+/// (x = anterior × proximal is lateral on a right bone). `None` when the
+/// kind has no such rule or the head lies within 30° of the sagittal plane.
+pub(crate) fn side_from_shape(
+    shape: &Shape,
+    kind: BoneKind,
+    o: &Orientation,
+) -> Option<(Side, String)> {
+    if kind != BoneKind::Femur || !o.anterior_source.starts_with("shape") {
+        return None;
+    }
+    let p = usize::from(o.flip);
+    let up = if p == 0 { -shape.axis } else { shape.axis };
+    let head = across(shape.ends[p].tip, shape.axis)?;
+    let x = o.anterior.cross(up);
+    let c = head.dot(x);
+    if c.abs() < 0.5 {
+        return None;
+    }
+    let side = if c < 0.0 { Side::Right } else { Side::Left };
+    Some((
+        side,
+        format!(
+            "shape (the femoral head lies {:.0}° towards the {} of the sagittal plane)",
+            c.abs().asin().to_degrees(),
+            if c < 0.0 {
+                "−x (medial of a right femur)"
+            } else {
+                "+x (medial of a left femur)"
+            }
+        ),
+    ))
+}
+
 /// The bone kind from the shape, when the measures decide it: `Ok((kind, why))`
 /// or `Err(the measures)`. With d the shaft's mean diameter, the ends'
 /// breadth B, depth D and reach (farthest point from the shaft's axis), the

@@ -512,7 +512,7 @@ pub fn import_mesh(
             })?,
         },
     };
-    let (side, side_source) = detect_side(opts.side, &tokens);
+    let (mut side, mut side_source) = detect_side(opts.side, &tokens);
     // The anatomical frame: which end is proximal, which way is anterior.
     let orientation =
         anatomy::orient(&shape, kind, side, opts.proximal, opts.anterior).map_err(|detail| {
@@ -521,6 +521,14 @@ pub fn import_mesh(
                 detail,
             }
         })?;
+    // A side the name does not give, from the shape where it can say.
+    if opts.side.is_none()
+        && side_source.starts_with("assumed")
+        && let Some((s, why)) = anatomy::side_from_shape(&shape, kind, &orientation)
+    {
+        side = s;
+        side_source = why;
+    }
     let cl = orientation
         .centerline(&cl)
         .ok_or_else(|| shaft_error(path, 0.0, "degenerate centerline".into()))?;
