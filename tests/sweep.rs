@@ -14,7 +14,9 @@
 //! written there as PLY with `expected.json` (per case: bone, type, intact
 //! volume, each fragment file's volume) for the
 //! independent check `tests/python/check_sweep.py` (trimesh). `cargo test`
-//! runs a small sweep (`sweep_small`).
+//! runs a small sweep (`sweep_small`). `SWEEP_ONLY=I,J` reruns those cases
+//! of the sweep alone (the same draws) and, with `SWEEP_OUT`, writes their
+//! fragments, unchecked, even when a check fails.
 
 use bonefrac::bone::{Library, resolve};
 use bonefrac::fracture::{
@@ -176,8 +178,9 @@ impl Sweep {
             radius: bone.profile_at(v).radius,
         };
         // One case in fifty: 2 % of the cases, whatever they drew.
-        let keep = i % 50 == 0;
-        match prepared.fracture(&pattern, &placement, &opts, rng.random()) {
+        let keep = i % 50 == 0 || only().is_some();
+        let cut_seed: u64 = rng.random();
+        match prepared.fracture(&pattern, &placement, &opts, cut_seed) {
             Ok(f) => {
                 let mut written = None;
                 if let (true, Some(dir)) = (keep, out) {
@@ -196,14 +199,37 @@ impl Sweep {
                 }
             }
             Err(FractureError::Rejected(r)) => Outcome::Rejected(r),
-            Err(FractureError::Invariant(r)) => Outcome::Invariant(r),
+            Err(FractureError::Invariant(r)) => {
+                // Whether the tests' oracle (every edge and face) sees it too.
+                let mut unchecked = opts.clone();
+                unchecked.check = false;
+                let full = match prepared.fracture(&pattern, &placement, &unchecked, cut_seed) {
+                    Ok(f) => {
+                        // Under SWEEP_ONLY, the failing fragments are written for a look.
+                        if let (true, Some(dir), Some(_)) = (keep, out, only()) {
+                            for frag in &f.fragments {
+                                let name = format!("case_{i:06}_fragment_{:02}.ply", frag.region);
+                                bonefrac::mesh::io::write_mesh(&frag.mesh, &dir.join(&name))
+                                    .expect("writing a failing fragment");
+                            }
+                        }
+                        match bonefrac::fracture::check_fractured(&f, opts.volume_tolerance) {
+                            Ok(()) => "the full check passes it",
+                            Err(_) => "the full check agrees",
+                        }
+                    }
+                    Err(_) => "the unchecked cut fails",
+                };
+                Outcome::Invariant(format!("{r} ({full})"))
+            }
             #[allow(unreachable_patterns)]
             Err(e) => Outcome::Invariant(e.to_string()),
         }
     }
 }
 
-fn run_sweep(cases: u64, seed: u64) {
+fn run_sweep(ids: Vec<u64>, seed: u64) {
+    let cases = ids.len();
     let t0 = std::time::Instant::now();
     let out = std::env::var_os("SWEEP_OUT").map(std::path::PathBuf::from);
     if let Some(d) = &out {
@@ -221,7 +247,7 @@ fn run_sweep(cases: u64, seed: u64) {
     let expected: Mutex<BTreeMap<String, serde_json::Value>> = Mutex::default();
     let used: Mutex<BTreeMap<String, u64>> = Mutex::default();
     let fragments = std::sync::atomic::AtomicU64::new(0);
-    (0..cases).into_par_iter().for_each(|i| {
+    ids.into_par_iter().for_each(|i| {
         let (spec, ao, outcome) = sweep.case(seed, i, out.as_deref());
         *used.lock().unwrap().entry(spec.clone()).or_default() += 1;
         let kind = match &outcome {
@@ -262,10 +288,10 @@ fn run_sweep(cases: u64, seed: u64) {
         };
         let mut k = kinds.lock().unwrap();
         *k.entry(kind).or_default() += 1;
-        let done: u64 = k.values().sum();
+        let done = k.values().sum::<u64>() as usize;
         if done % 500 == 0 {
             // Progress on stderr (a long run under `nice` can take hours).
-            let bad = done - k.get("ok").copied().unwrap_or(0);
+            let bad = done - k.get("ok").copied().unwrap_or(0) as usize;
             eprintln!(
                 "sweep: {done}/{cases} cases, {bad} not ok, {:.0} s",
                 t0.elapsed().as_secs_f64()
@@ -311,12 +337,30 @@ fn env_u64(name: &str, default: u64) -> u64 {
 #[test]
 #[ignore = "10,000 cases: cargo test --release --test sweep -- --ignored sweep"]
 fn sweep() {
-    run_sweep(env_u64("SWEEP_CASES", 10_000), env_u64("SWEEP_SEED", 1));
+    let cases = env_u64("SWEEP_CASES", 10_000);
+    let ids = only().unwrap_or_else(|| (0..cases).collect());
+    run_sweep(ids, env_u64("SWEEP_SEED", 1));
 }
 
 #[test]
 fn sweep_small() {
     // A few cases on every run of the suite: the harness itself, and the
     // bones drawn (built on first use).
-    run_sweep(8, 5);
+    run_sweep((0..8).collect(), 5);
+}
+
+/// `SWEEP_ONLY=I,J,…`: only these case indices.
+fn only() -> Option<Vec<u64>> {
+    let v = std::env::var("SWEEP_ONLY").ok()?;
+    Some(v.split(',').filter_map(|x| x.trim().parse().ok()).collect())
+}
+
+/// Cases of the first 10,000-case sweep (seed 1) whose cut left a face of
+/// (nearly) zero area — a cut point nanometres from a mesh vertex — and so
+/// failed the check: procedural tibia, ulna, fibula and humerus, the OpenSim
+/// femur and the LLP26 tibia. The cut now retries such a shell with a 0.1 %
+/// snap, or refuses it with the reason; each is ok or an explained rejection.
+#[test]
+fn cases_that_left_degenerate_faces_stay_fixed() {
+    run_sweep(vec![4708, 6882, 2247, 3014, 7689, 4917], 1);
 }

@@ -46,6 +46,10 @@ pub(crate) struct AxisIndex {
     pub origin: DVec3,
     /// A long mesh edge, mm (see [`super::long_edge`]).
     pub long_edge: f64,
+    /// The smallest face area a cut may leave, mm²: what `check_mesh` calls
+    /// degenerate on a mesh as large as the bone (a fragment's bounding box
+    /// is never larger, so a face above this passes its check).
+    pub min_face_area_mm2: f64,
     /// Volume of the intact bone, mm³, measured on its own mesh (not from the prefix sums).
     pub intact_volume: f64,
     /// Sorted vertices between the diaphysis planes that no normal plane of
@@ -220,6 +224,11 @@ impl AxisIndex {
         // (callers take it from `PreparedBone::long_edge_mm`).
         let long_edge = super::long_edge(&sorted);
         let intact = super::verify::Intact::new(&sorted);
+        let min_face_area_mm2 = crate::mesh::CheckOptions::default().degenerate_area_fraction
+            * sorted
+                .bounding_box()
+                .map(|(lo, hi)| (hi - lo).length_squared())
+                .unwrap_or(0.0);
         Ok(AxisIndex {
             mesh: sorted,
             key: skey,
@@ -231,6 +240,7 @@ impl AxisIndex {
             area: [area_outer, area_canal],
             origin,
             long_edge,
+            min_face_area_mm2,
             intact_volume: crate::mesh::signed_volume(mesh),
             unlocated,
             intact,

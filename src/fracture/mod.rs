@@ -267,7 +267,14 @@ fn fracture_indexed(
     let chart = chart_zone(bone, idx, placement, &range);
     let zone = zone_mesh(idx, &range);
     let mut positions = zone.mesh.positions.clone();
-    let shells = cut_shells(&zone, &chart, pattern, opts, &mut positions)?;
+    let shells = cut_shells(
+        &zone,
+        &chart,
+        pattern,
+        opts,
+        idx.min_face_area_mm2,
+        &mut positions,
+    )?;
 
     let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
     let field = close::Field::new(&opts.perturbation, &mut rng);
@@ -320,12 +327,18 @@ struct Shells {
 
 /// Cut the outer and the canal shell of the `zone` along the pattern's two
 /// layers with the configured strategy; a shell whose snapped cut fails is
-/// cut again by subdivision. New vertices (mm) go to `positions`.
+/// cut again by subdivision (then with a 0.1 % snap, see `TINY_SNAP`). New
+/// vertices (mm) go to `positions`.
+/// The snap threshold (a fraction of the edge length) of the last attempt at
+/// cutting a shell: crossings this close to an edge end land on the vertex.
+const TINY_SNAP: f64 = 1e-3;
+
 fn cut_shells(
     zone: &ZoneMesh,
     chart: &cut::Chart,
     pattern: &Pattern,
     opts: &FractureOptions,
+    min_area_mm2: f64,
     positions: &mut Vec<glam::DVec3>,
 ) -> Result<Shells, FractureError> {
     let mut cuts = Vec::with_capacity(2);
@@ -335,14 +348,33 @@ fn cut_shells(
         let n0 = positions.len();
         let zf = &zone.faces[li];
         let mesh = &zone.mesh;
-        let cut = match cut::cut_layer(mesh, zf, chart, pattern, layer, positions, threshold) {
-            Err(_) if threshold > 0.0 => {
-                // Snapping made the cut invalid here: fall back to exact subdivision.
-                positions.truncate(n0);
-                fallbacks += 1;
-                cut::cut_layer(mesh, zf, chart, pattern, layer, positions, 0.0)?
+        // The configured strategy; where its snapped cut fails, exact
+        // subdivision; where subdivision leaves a face too small to keep
+        // (a cut point nanometres from a vertex), a snap of 0.1 % of the
+        // edge length, which moves such points onto the vertex.
+        let attempts: &[f64] = if threshold > 0.0 {
+            &[threshold, 0.0, TINY_SNAP]
+        } else {
+            &[0.0, TINY_SNAP]
+        };
+        let mut first_exact_error = None;
+        let mut cut = None;
+        for (k, &t) in attempts.iter().enumerate() {
+            positions.truncate(n0);
+            match cut::cut_layer(mesh, zf, chart, pattern, layer, positions, t, min_area_mm2) {
+                Ok(c) => {
+                    fallbacks += u32::from(k > 0);
+                    cut = Some(c);
+                    break;
+                }
+                Err(e) if t == 0.0 => first_exact_error = Some(e),
+                Err(_) => {}
             }
-            other => other?,
+        }
+        let cut = match (cut, first_exact_error) {
+            (Some(c), _) => c,
+            (None, Some(e)) => return Err(e),
+            (None, None) => unreachable!("exact subdivision is always attempted"),
         };
         cuts.push(cut);
     }

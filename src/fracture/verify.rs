@@ -41,8 +41,6 @@ pub(crate) struct Intact {
     pub prefix_reach: Vec<u32>,
     /// `suffix_reach[k]`: the smallest neighbour of faces `k..` (length faces + 1).
     pub suffix_reach: Vec<u32>,
-    /// Squared diagonal of the bone's bounding box, mm² (the degenerate-face scale).
-    pub diag2: f64,
 }
 
 impl Intact {
@@ -101,15 +99,10 @@ impl Intact {
         for f in (0..nf).rev() {
             suffix_reach[f] = suffix_reach[f + 1].min(*neighbours[f].iter().min()?);
         }
-        let diag2 = sorted
-            .bounding_box()
-            .map(|(lo, hi)| (hi - lo).length_squared())
-            .unwrap_or(0.0);
         Some(Intact {
             neighbours,
             prefix_reach,
             suffix_reach,
-            diag2,
         })
     }
 }
@@ -273,7 +266,14 @@ fn check_bulk(
             }
         }
     }
-    let min_cross2 = 4.0 * (1e-14 * intact.diag2).powi(2);
+    // Degenerate as `check_mesh` judges it: area at most 1e-14 of the
+    // squared diagonal of the fragment's own bounding box.
+    let diag2 = m
+        .bounding_box()
+        .map(|(lo, hi)| (hi - lo).length_squared())
+        .unwrap_or(0.0);
+    let min_area = crate::mesh::CheckOptions::default().degenerate_area_fraction * diag2;
+    let min_cross2 = 4.0 * min_area * min_area;
     let mut seen: FxHashMap<[u32; 3], usize> =
         FxHashMap::with_capacity_and_hasher(nf - b.faces, Default::default());
     let mut volume6 = 0.0;

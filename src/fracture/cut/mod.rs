@@ -119,7 +119,7 @@ enum Proto {
 /// vertices (x in turns, y in R), the pattern and which of its layers,
 /// `positions` (the zone's vertices; the cut's new vertices are appended)
 /// and the snapping `threshold` (a fraction of the edge length; 0 =
-/// subdivision). Output: the shell's zone faces with their regions, the cut
+/// subdivision) and the smallest area a new face may have (mm²). Output: the shell's zone faces with their regions, the cut
 /// lines and the cut quality; or the reason the case is rejected.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn cut_layer(
@@ -130,6 +130,7 @@ pub(crate) fn cut_layer(
     layer: Layer,
     positions: &mut Vec<DVec3>,
     threshold: f64,
+    min_area_mm2: f64,
 ) -> Result<LayerCut, FractureError> {
     let shell = Shell(match layer {
         Layer::Outer => "outer",
@@ -184,6 +185,7 @@ pub(crate) fn cut_layer(
         &zone.vertex_faces,
         &points,
         positions,
+        min_area_mm2,
         shell,
     )?;
 

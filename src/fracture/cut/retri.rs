@@ -32,6 +32,7 @@ pub(super) fn split_touched(
     vertex_faces: &VertexFaces,
     points: &CutPoints,
     positions: &[DVec3],
+    min_area_mm2: f64,
     shell: Shell,
 ) -> Result<Split, FractureError> {
     let (crossings, interior, constraints) =
@@ -124,6 +125,20 @@ pub(super) fn split_touched(
             return Err(shell.reject(format!(
                 "re-triangulation of face {f} does not cover it (area {area1} vs {area0})"
             )));
+        }
+        // A cut point a few nanometres from a vertex or from another cut
+        // point leaves a face too small to be a face (the check would call it
+        // degenerate): the cut is refused here, with where, rather than
+        // producing a mesh that fails its check.
+        for st in &tris {
+            let [p, q, r] = st.map(|i| positions[i as usize]);
+            let area = 0.5 * (q - p).cross(r - p).length();
+            if area <= min_area_mm2 {
+                let gap = (q - p).length().min((r - q).length()).min((p - r).length());
+                return Err(shell.reject(format!(
+                    "re-triangulation of face {f} leaves a face of {area:.1e} mm² (cut points {gap:.1e} mm apart): the cut passes too close to a vertex or another cut"
+                )));
+            }
         }
         for st in tris {
             quality_after.push(quality(
