@@ -17,7 +17,7 @@ pub const FIDELITY_SPACING_MM: f64 = 1.0;
 pub struct DistanceStats {
     /// Sample points.
     pub samples: usize,
-    /// Median distance, mm.
+    /// Median distance (per unit of area), mm.
     pub median_mm: f64,
     /// Mean distance, mm.
     pub mean_mm: f64,
@@ -44,7 +44,9 @@ pub struct SurfaceFidelity {
 
 /// Distances from points spread `spacing` mm apart over the faces `from_keep`
 /// of `from` to the nearest of the faces `to_keep` of `to` (exact
-/// point-to-triangle distances); `None` when either has no such face.
+/// point-to-triangle distances); median, mean and p95 per unit of area (each
+/// point weighted by the area it stands for), the maximum over the points.
+/// `None` when either has no such face.
 /// `max_at_v_mm` is NaN (it needs a centerline: [`surface_fidelity`]).
 pub fn surface_distances(
     from: &Mesh,
@@ -54,23 +56,47 @@ pub fn surface_distances(
     spacing: f64,
 ) -> Option<DistanceStats> {
     let grid = FaceGrid::new(to, to_keep)?;
-    let (pts, _) = sample_faces(from, from_keep, spacing);
+    let (pts, from_face) = sample_faces(from, from_keep, spacing);
     if pts.is_empty() {
         return None;
     }
     let d: Vec<f64> = pts.par_iter().map(|p| grid.nearest(*p).0).collect();
+    // Each point stands for its share of its face's area (a face's points
+    // split it into equal parts), so the statistics are per unit of area.
+    let mut count = vec![0u32; from.triangles.len()];
+    for &f in &from_face {
+        count[f as usize] += 1;
+    }
+    let weight: Vec<f64> = from_face
+        .iter()
+        .map(|&f| {
+            let [a, b, c] = from.corners(f as usize);
+            crate::mesh::triangle_area(a, b, c) / count[f as usize] as f64
+        })
+        .collect();
+    let total: f64 = weight.iter().sum();
     let (imax, &max) = d
         .iter()
         .enumerate()
         .max_by(|a, b| a.1.total_cmp(b.1).then(b.0.cmp(&a.0)))
         .unwrap();
-    let mut sorted = d.clone();
-    sorted.sort_unstable_by(f64::total_cmp);
-    let q = |f: f64| sorted[((sorted.len() - 1) as f64 * f).round() as usize];
+    let mut order: Vec<usize> = (0..d.len()).collect();
+    order.sort_unstable_by(|&i, &j| d[i].total_cmp(&d[j]).then(i.cmp(&j)));
+    // The weighted quantile: the first distance whose cumulative area reaches the share.
+    let q = |share: f64| {
+        let mut acc = 0.0;
+        for &i in &order {
+            acc += weight[i];
+            if acc >= share * total {
+                return d[i];
+            }
+        }
+        d[order[order.len() - 1]]
+    };
     Some(DistanceStats {
         samples: d.len(),
         median_mm: q(0.5),
-        mean_mm: d.iter().sum::<f64>() / d.len() as f64,
+        mean_mm: d.iter().zip(&weight).map(|(x, w)| x * w).sum::<f64>() / total.max(1e-300),
         p95_mm: q(0.95),
         max_mm: max,
         max_at_mm: pts[imax].to_array(),
