@@ -896,6 +896,12 @@ fn a_femur_says_its_side() {
         let (c, r) = import_bone(&path, &o).unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(c.meta.side, side, "{}", r.side_source);
     }
+    // A name that the shape contradicts keeps its side, and the report says so.
+    let named = work.path().join("femur_left_99.stl");
+    std::fs::copy(repo_bone("opensim_femur_r.stl"), &named).unwrap();
+    let (b, r) = import_bone(&named, &o).unwrap();
+    assert_eq!(b.meta.side, Side::Left);
+    assert!(r.side_source.contains("says right"), "{}", r.side_source);
     // A tibia's anterior needs the side: it stays assumed.
     let hidden = work.path().join("specimen_t.stl");
     std::fs::copy(repo_bone("opensim_tibia_r.stl"), &hidden).unwrap();

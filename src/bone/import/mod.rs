@@ -521,13 +521,20 @@ pub fn import_mesh(
                 detail,
             }
         })?;
-    // A side the name does not give, from the shape where it can say.
+    // A side the name does not give, from the shape where it can say; a
+    // name the shape contradicts keeps its side, and the report says so.
     if opts.side.is_none()
-        && side_source.starts_with("assumed")
         && let Some((s, why)) = anatomy::side_from_shape(&shape, kind, &orientation)
     {
-        side = s;
-        side_source = why;
+        if side_source.starts_with("assumed") {
+            side = s;
+            side_source = why;
+        } else if s != side {
+            side_source = format!(
+                "{side_source}, but the {why} says {}: check the file or declare :side=",
+                format!("{s:?}").to_lowercase()
+            );
+        }
     }
     let cl = orientation
         .centerline(&cl)
