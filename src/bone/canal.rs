@@ -315,6 +315,13 @@ impl<'a> OuterIndex<'a> {
     /// outer face, capped at the search radius: min(search, exact distance),
     /// whatever the cell size (a cell farther than the best so far is skipped).
     pub(crate) fn distance(&self, p: DVec3) -> f64 {
+        self.distance_capped(p, self.search)
+    }
+
+    /// min(`cap`, the distance from `p` to the nearest outer face), for a
+    /// `cap` at most the search radius: only the cells and faces nearer
+    /// than `cap` are looked at.
+    pub(crate) fn distance_capped(&self, p: DVec3, cap: f64) -> f64 {
         let q = [p.x / self.cell, p.y / self.cell, p.z / self.cell];
         let k = q.map(|x| x.floor() as i64);
         // Distance (in cells) from p to the slab of cell index i along an axis.
@@ -328,7 +335,7 @@ impl<'a> OuterIndex<'a> {
                 0.0
             }
         };
-        let mut best = self.search;
+        let mut best = cap.min(self.search);
         for x in k[0] - 2..=k[0] + 2 {
             let gx = gap(q[0], x);
             for y in k[1] - 2..=k[1] + 2 {
@@ -384,14 +391,19 @@ pub(crate) fn enforce_wall(
 ) -> (f64, DVec3) {
     let (lo, hi) = (0.0, cl.length());
     // Each vertex moves on its own distance only, so the vertices run in
-    // parallel with the serial loop's results.
+    // parallel with the serial loop's results; a distance is only needed
+    // when it is below `target` (queries capped there).
+    let cap = target.min(outer.search);
     let mut active: Vec<usize> = canal
         .positions
         .par_iter()
         .enumerate()
-        .filter(|(_, p)| outer.distance(**p) < target)
+        .filter(|(_, p)| outer.distance_capped(**p, cap) < target)
         .map(|(i, _)| i)
         .collect();
+    // The vertices that start thin are where the thinnest wall will be: the
+    // final search starts from their distances.
+    let thin = active.clone();
     let locator = cl.locator();
     for _round in 0..40 {
         if active.is_empty() {
@@ -401,7 +413,7 @@ pub(crate) fn enforce_wall(
             .par_iter()
             .filter_map(|&i| {
                 let p = canal.positions[i];
-                let d = outer.distance(p);
+                let d = outer.distance_capped(p, cap);
                 if d >= target {
                     return None;
                 }
@@ -421,20 +433,42 @@ pub(crate) fn enforce_wall(
         }
         active = moved.into_iter().map(|(i, _)| i).collect();
     }
-    // The thinnest wall and its first vertex (the smallest index among equals).
-    canal
-        .positions
+    nearest_point(outer, &canal.positions, &thin)
+}
+
+/// The smallest of min(search radius, distance to the outer faces) over
+/// `points` and the first point where it occurs ((search, origin) when
+/// none is nearer than the search radius). In parallel, each query capped
+/// just above the smallest distance found so far (the exact minimum and
+/// every point at it are still found, so the result does not depend on the
+/// order the queries ran in). The points `hint` (indices) and every 61st
+/// give the first bound.
+fn nearest_point(outer: &OuterIndex, points: &[DVec3], hint: &[usize]) -> (f64, DVec3) {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    let seed = points
         .par_iter()
-        .map(|p| (outer.distance(*p), *p))
+        .step_by(61)
+        .map(|p| outer.distance(*p))
+        .chain(hint.par_iter().map(|&i| outer.distance(points[i])))
+        .reduce(|| outer.search, f64::min);
+    // Non-negative f64s order as their bits.
+    let best = AtomicU64::new(seed.to_bits());
+    points
+        .par_iter()
         .enumerate()
-        .min_by(|(i, a), (j, b)| a.0.total_cmp(&b.0).then(i.cmp(j)))
-        .map(|(_, (d, p))| {
-            if d < outer.search {
-                (d, p)
+        .filter_map(|(i, p)| {
+            let cap = (f64::from_bits(best.load(Ordering::Relaxed)) + 1e-9).min(outer.search);
+            let d = outer.distance_capped(*p, cap);
+            if d < cap {
+                best.fetch_min(d.to_bits(), Ordering::Relaxed);
+                Some((d, i))
             } else {
-                (outer.search, DVec3::ZERO)
+                None
             }
         })
+        .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)))
+        .filter(|(d, _)| *d < outer.search)
+        .map(|(d, i)| (d, points[i]))
         .unwrap_or((outer.search, DVec3::ZERO))
 }
 
@@ -459,13 +493,5 @@ pub fn thinnest_wall(mesh: &Mesh, search_mm: f64) -> (f64, DVec3) {
     };
     let idx = OuterIndex::new(mesh, search_mm, points_box(canal_points()));
     let points: Vec<DVec3> = canal_points().collect();
-    // The smallest distance and its first point (in vertex order).
-    points
-        .par_iter()
-        .map(|p| (idx.distance(*p), *p))
-        .enumerate()
-        .min_by(|(i, a), (j, b)| a.0.total_cmp(&b.0).then(i.cmp(j)))
-        .map(|(_, (d, p))| (d, p))
-        .filter(|(d, _)| *d < idx.search)
-        .unwrap_or((idx.search, DVec3::ZERO))
+    nearest_point(&idx, &points, &[])
 }

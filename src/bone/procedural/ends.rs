@@ -325,11 +325,13 @@ pub(super) fn cut_ends(
 }
 
 /// The model's extent along u, mm: the smallest and largest u of its
-/// surface, from a coarse iso-surface (cells of 2 mm or 1/200 of the
-/// length) of the 20 % of its box at each end.
+/// surface, from a coarse iso-surface (cells of 4 mm or 1/100 of the
+/// length; the extreme vertices are refined onto the surface, a sphere of
+/// radius ρ is then short by about cell²/8ρ) of the 20 % of its box at
+/// each end.
 pub(super) fn u_extent(model: &Model) -> [f64; 2] {
     let (lo, hi) = model_box(model);
-    let cell = (model.length / 200.0).max(2.0);
+    let cell = (model.length / 100.0).max(4.0);
     let pad = 2.0 * cell;
     let slab = 0.2 * (hi[0] - lo[0]);
     let span = |u0: f64, u1: f64| -> [f64; 2] {

@@ -12,7 +12,7 @@
 //!
 //! The band: the grid is split into blocks of [`BLOCK`]³ cells; a block is
 //! evaluated when a corner value is within reach of the surface (the field
-//! a distance bound with a slope of at most about 2), and every block that
+//! a distance bound with a slope of at most about 1), and every block that
 //! shares a face with a sign change of an evaluated block is evaluated too,
 //! until none is left, so a surface that enters a block is always followed.
 //! Blocks are independent (rayon) and the output is in block order: the
@@ -21,7 +21,7 @@
 use rayon::prelude::*;
 
 /// Cells per block edge.
-const BLOCK: usize = 8;
+const BLOCK: usize = 4;
 
 /// A regular grid: `origin` + `cell` × (i, j, k) for i in 0..=dims[0] and so on, mm.
 #[derive(Clone, Copy, Debug)]
@@ -260,8 +260,6 @@ fn block(grid: &Grid, b: [usize; 3], f: &(dyn Fn([f64; 3]) -> f64 + Sync)) -> Bl
 
 /// The zero set of `f` over `grid` (negative inside), evaluated near it only.
 ///
-/// `reach(x)`: whether a coarse sample `x` at a block corner could be the
-/// value of a block the surface passes (|x| small against the block size).
 /// The grid's boundary should be outside (positive) except where an open
 /// surface is wanted: its border then lies on the grid's boundary.
 pub(super) fn extract(grid: &Grid, f: &(dyn Fn([f64; 3]) -> f64 + Sync)) -> Surface {
@@ -278,8 +276,9 @@ pub(super) fn extract(grid: &Grid, f: &(dyn Fn([f64; 3]) -> f64 + Sync)) -> Surf
             f(grid.point(v, [0; 3], 0.0))
         })
         .collect();
-    // A block can hold the surface if a corner is within twice its half-diagonal.
-    let reach = 2.0 * 0.5 * 3f64.sqrt() * BLOCK as f64 * grid.cell;
+    // A block can hold the surface if a corner is within its half-diagonal
+    // of it (a field of slope at most 1; the flood fill follows the rest).
+    let reach = 0.5 * 3f64.sqrt() * BLOCK as f64 * grid.cell;
     let mut queued = vec![false; nblocks];
     let mut todo: Vec<usize> = Vec::new();
     for b0 in 0..nb[0] {

@@ -293,10 +293,13 @@ pub fn procedural_bone(spec: &ProceduralSpec) -> Result<Bone, ProceduralError> {
     let canal_len =
         model.diaphysis_share * arc + 0.04 * arc + 2.0 * (r_mid - model.thickness).max(1.0);
     let r_canal = (r_mid - model.thickness).max(1.0);
-    let n_seg = segment_count(spec.resolution, r_mid, s_total, canal_len, r_canal)?;
+    let (n_seg, n_raw) = segment_count(spec.resolution, r_mid, s_total, canal_len, r_canal)?;
+    // The ends' cells follow the resolution asked for, also where the rings
+    // are held at their fewest samples.
+    let h_ends = TAU * r_mid / n_raw.min(n_seg as f64).max(1.0);
     let dia_len = model.diaphysis_share * arc;
     let diaphysis = [0.5 * arc - 0.5 * dia_len, 0.5 * arc + 0.5 * dia_len];
-    let mut mesh = outer_shell(&placed, diaphysis, r_mid, n_seg)?;
+    let mut mesh = outer_shell(&placed, diaphysis, r_mid, n_seg, h_ends)?;
     let canal = add_canal(&placed, &mut mesh, n_seg, r_canal, diaphysis)?;
     let profile = profile(&placed, &canal);
     let (wall, at) = (canal.wall, canal.at);
@@ -404,29 +407,27 @@ fn meridian_length(model: &Model, ends: [f64; 2], scale: f64) -> f64 {
         .sum()
 }
 
-/// Samples per ring from the `resolution`: for a triangle budget, the count
-/// that spreads it over the outer meridian `s_total` and the canal
-/// (`canal_len` long, radius `r_canal`) with near-square quads at the
-/// midshaft radius `r_mid`; for an edge length, the midshaft circumference
-/// over it. At least [`MIN_SEGMENTS`]; out-of-range requests are errors. mm.
+/// Samples per ring from the `resolution`, and the count before rounding
+/// and the floor: for a triangle budget, the count that spreads it over
+/// the outer meridian `s_total` and the canal (`canal_len` long, radius
+/// `r_canal`) with near-square quads at the midshaft radius `r_mid`; for an
+/// edge length, the midshaft circumference over it. At least
+/// [`MIN_SEGMENTS`]; out-of-range requests are errors. mm.
 fn segment_count(
     resolution: Resolution,
     r_mid: f64,
     s_total: f64,
     canal_len: f64,
     r_canal: f64,
-) -> Result<usize, ProceduralError> {
-    Ok(match resolution {
+) -> Result<(usize, f64), ProceduralError> {
+    let raw = match resolution {
         Resolution::Triangles(t) => {
             if !(1_000..=50_000_000).contains(&t) {
                 return Err(ProceduralError::BadParameter(format!(
                     "target triangles must be in 1,000..=50,000,000, got {t}"
                 )));
             }
-            round_segments(
-                (t as f64 * PI * r_mid / (s_total + canal_len * r_mid / r_canal.max(1.0))).sqrt(),
-            )
-            .max(MIN_SEGMENTS)
+            (t as f64 * PI * r_mid / (s_total + canal_len * r_mid / r_canal.max(1.0))).sqrt()
         }
         Resolution::EdgeLength(h) => {
             if !(h.is_finite() && h >= 0.05 && h <= 20.0) {
@@ -434,9 +435,10 @@ fn segment_count(
                     "edge length must be in 0.05..=20 mm, got {h}"
                 )));
             }
-            round_segments(TAU * r_mid / h).max(MIN_SEGMENTS)
+            TAU * r_mid / h
         }
-    })
+    };
+    Ok((round_segments(raw).max(MIN_SEGMENTS), raw))
 }
 
 /// Grid cell of the ends per ring edge length: marching tetrahedra give
@@ -448,17 +450,19 @@ const CELL_PER_EDGE: f64 = 2.0;
 /// a little outside the `diaphysis`, mm of arc length), and between them
 /// rings of `n_seg` rays from the centerline (edge about the midshaft
 /// circumference `2π r_mid` over `n_seg`, rings uniformly in meridian
-/// length), each ring zipped to the border of its end. Checked as a solid.
+/// length), each ring zipped to the border of its end; the ends' cells
+/// `CELL_PER_EDGE × h_ends` (mm). Checked as a solid.
 fn outer_shell(
     placed: &Placed,
     diaphysis: [f64; 2],
     r_mid: f64,
     n_seg: usize,
+    h_ends: f64,
 ) -> Result<Mesh, ProceduralError> {
     let (model, cl, scale) = (placed.model, placed.cl, placed.scale);
     let chk = |d: String| check_error(model.kind, d);
     let h = TAU * r_mid / n_seg as f64;
-    let (prox, dist) = ends::cut_ends(placed, diaphysis, CELL_PER_EDGE * h).map_err(chk)?;
+    let (prox, dist) = ends::cut_ends(placed, diaphysis, CELL_PER_EDGE * h_ends).map_err(chk)?;
     // Ring positions uniformly in meridian length between the cut planes.
     let (ua, ub) = (prox.u, dist.u);
     let coarse = 128;
