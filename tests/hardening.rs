@@ -477,3 +477,48 @@ fn a_bad_face_of_an_ascii_ply_is_reported_on_its_line() {
         "hand.ply:15: face 1 refers to vertex 9, but there are 3 vertices"
     );
 }
+
+#[test]
+fn a_bad_line_of_an_ascii_stl_is_reported_on_its_line() {
+    let facet = "facet normal 0 0 1\n outer loop\n  vertex 0 0 0\n  vertex 1 0 0\n  vertex 0 1 0\n endloop\nendfacet\n";
+    // Line 1 the header, a comment-free blank line 2, the first facet on
+    // lines 3–9; the second facet's second vertex (line 13) is not a number.
+    let text = format!(
+        "solid hand\n\n{facet}{}endsolid hand\n",
+        facet.replace("vertex 1 0 0", "vertex 1 zero 0")
+    );
+    let e = mesh_error(text.as_bytes(), "hand.stl");
+    assert!(e.starts_with("hand.stl:13: not a valid STL file"), "{e}");
+    // `outer loop` missing: the line that should have held it.
+    let text = "solid x\nfacet normal 0 0 1\nvertex 0 0 0\n";
+    let e = mesh_error(text.as_bytes(), "short.stl");
+    assert!(e.starts_with("short.stl:3: "), "{e}");
+    // Cut off inside a facet: the file's last line.
+    let text = format!("solid x\n{}", &facet[..40]);
+    let e = mesh_error(text.as_bytes(), "cut.stl");
+    assert!(e.starts_with("cut.stl:4: "), "{e}");
+}
+
+#[test]
+fn a_binary_stl_whose_header_begins_with_solid_is_read() {
+    // CAD exporters often write "solid <name>" into the 80-byte header of a
+    // binary file: a tetrahedron, 4 facets of 50 bytes.
+    let p = [[0f32, 0., 0.], [1., 0., 0.], [0., 1., 0.], [0., 0., 1.]];
+    let faces = [[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]];
+    let mut b = b"solid exported by a CAD tool".to_vec();
+    b.resize(80, b' ');
+    b.extend_from_slice(&4u32.to_le_bytes());
+    for f in faces {
+        b.extend_from_slice(&[0u8; 12]);
+        for v in f {
+            for c in p[v] {
+                b.extend_from_slice(&c.to_le_bytes());
+            }
+        }
+        b.extend_from_slice(&[0u8; 2]);
+    }
+    let m = bonefrac::mesh::io::parse_mesh(&b, Path::new("cad.stl")).expect("a binary STL");
+    assert_eq!((m.triangles.len(), m.positions.len()), (4, 4));
+    let volume = bonefrac::mesh::signed_volume(&m);
+    assert!((volume - 1.0 / 6.0).abs() < 1e-9, "{volume}");
+}

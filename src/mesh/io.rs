@@ -159,9 +159,30 @@ fn check_stl_size(bytes: &[u8], path: &Path) -> Result<(), MeshIoError> {
 
 fn read_stl(bytes: &[u8], path: &Path) -> Result<Mesh, MeshIoError> {
     check_stl_size(bytes, path)?;
+    // A binary STL whose free-form header begins with `solid` (as some CAD
+    // exporters write it) has a binary file's exact length; stl_io would
+    // take it for ASCII and fail, so it reads a copy with that word blanked.
+    let binary_named_solid = bytes.starts_with(b"solid")
+        && bytes.len() >= 84
+        && 84 + 50 * u32::from_le_bytes([bytes[80], bytes[81], bytes[82], bytes[83]]) as u64
+            == bytes.len() as u64;
+    let renamed;
+    let bytes = if binary_named_solid {
+        let mut copy = bytes.to_vec();
+        copy[..5].copy_from_slice(b"SOLID");
+        renamed = copy;
+        &renamed[..]
+    } else {
+        bytes
+    };
     let mut cur = Cursor::new(bytes);
-    let indexed = stl_io::read_stl(&mut cur)
-        .map_err(|e| parse_err(path, None, format!("not a valid STL file: {e}")))?;
+    let indexed = stl_io::read_stl(&mut cur).map_err(|e| {
+        parse_err(
+            path,
+            stl_ascii_error_line(bytes),
+            format!("not a valid STL file: {e}"),
+        )
+    })?;
     let positions = indexed
         .vertices
         .iter()
@@ -179,6 +200,48 @@ fn read_stl(bytes: &[u8], path: &Path) -> Result<Mesh, MeshIoError> {
         })
         .collect();
     Ok(Mesh::new(positions, triangles, Label::Unlabelled))
+}
+
+/// The line of an ASCII STL at which stl_io 0.11's reader stops, which it
+/// does not report: its grammar is `solid …` on line 1, then per facet the
+/// non-blank lines `facet normal f f f`, `outer loop`, three `vertex f f f`,
+/// `endloop`, `endfacet` (tokens split by white space, numbers finite f32),
+/// up to `endsolid …`; the end of the file before it is an error on the last
+/// line. `None` for a binary file, or when the grammar holds (the error was
+/// something else).
+fn stl_ascii_error_line(bytes: &[u8]) -> Option<usize> {
+    let mut lines = bytes.split(|&b| b == b'\n');
+    let header = lines.next()?;
+    if !header.starts_with(b"solid ") || std::str::from_utf8(header).is_err() {
+        return None;
+    }
+    let numbers = |t: &[&str]| t.iter().all(|x| x.parse::<f32>().is_ok_and(f32::is_finite));
+    // 0: a facet or `endsolid`; 1: `outer loop`; 2–4: a vertex; 5: `endloop`; 6: `endfacet`.
+    let mut state = 0;
+    let mut n = 1;
+    for line in lines {
+        n += 1;
+        let Ok(line) = std::str::from_utf8(line) else {
+            return Some(n);
+        };
+        let t: Vec<&str> = line.split_whitespace().collect();
+        if t.is_empty() {
+            continue;
+        }
+        let ok = match state {
+            0 if t[0] == "endsolid" => return None,
+            0 => t.len() == 5 && t[0] == "facet" && t[1] == "normal" && numbers(&t[2..]),
+            1 => t == ["outer", "loop"],
+            2..=4 => t.len() == 4 && t[0] == "vertex" && numbers(&t[1..]),
+            5 => t == ["endloop"],
+            _ => t == ["endfacet"],
+        };
+        if !ok {
+            return Some(n);
+        }
+        state = (state + 1) % 7;
+    }
+    Some(n)
 }
 
 fn read_obj(bytes: &[u8], path: &Path) -> Result<Mesh, MeshIoError> {
