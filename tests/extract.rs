@@ -153,3 +153,53 @@ fn a_blob_has_no_shaft_axis() {
     let e = ShaftFrame::fit(&[&m]).unwrap_err().to_string();
     assert!(e.contains("no shaft axis"), "{e}");
 }
+
+/// The CT-like round trip on a real library mesh (the OpenSim humerus, a
+/// few thousand triangles, thin-walled): one case of every type is
+/// voxelised at 0.5 mm, re-meshed without labels (surface nets, light
+/// smoothing) and extracted from geometry alone. Every case extracts and
+/// classifies to its sampled type, every case's median line error is under
+/// 0.5 mm on both layers, and the median over the cases of their 95th
+/// percentiles is under 1.5 mm. (Without the fracture surface's
+/// extrapolation to the layers, the A2 case's outer median is 0.54 mm.)
+#[test]
+fn ct_like_fragments_of_every_type_round_trip_on_a_real_bone() {
+    use bonefrac::volume::{ct_like_meshes, grid_around, voxelize};
+    let b = bone::resolve("opensim_humerus_r", &Library::embedded()).unwrap();
+    let frame = ShaftFrame::of_bone(&b);
+    let pb = PreparedBone::new(b).unwrap();
+    let mut p95 = [Vec::new(), Vec::new()];
+    for (k, ao) in AoType::ALL.iter().enumerate() {
+        let seed = 500 + k as u64;
+        let case = make_case(&pb, rules(), *ao, seed, &FractureOptions::default()).unwrap();
+        let meshes: Vec<&bonefrac::mesh::Mesh> =
+            case.fractured.fragments.iter().map(|f| &f.mesh).collect();
+        let grid = grid_around(&meshes, 0.5, 2.0).unwrap();
+        let vol = voxelize(&meshes, grid).unwrap();
+        let ct: Vec<(String, bonefrac::mesh::Mesh)> = ct_like_meshes(&vol, 4)
+            .into_iter()
+            .enumerate()
+            .map(|(i, m)| (format!("ct_{i}"), m))
+            .collect();
+        assert!(
+            ct.iter()
+                .all(|(_, m)| !m.labels.contains(&bonefrac::mesh::Label::Fracture))
+        );
+        let (ex, rt) = roundtrip_case(&case, &frame, ct, &ExtractOptions::default())
+            .unwrap_or_else(|e| panic!("{ao:?} seed {seed}: {e}"));
+        assert_eq!(
+            rt.extracted_type, *ao,
+            "{ao:?} seed {seed}: {}",
+            ex.classification.reason
+        );
+        for (i, e) in [rt.outer, rt.inner].iter().enumerate() {
+            assert!(e.median_mm < 0.5, "{ao:?} seed {seed} layer {i}: {e:?}");
+            p95[i].push(e.p95_mm);
+        }
+    }
+    for (i, v) in p95.iter_mut().enumerate() {
+        v.sort_by(f64::total_cmp);
+        let median = v[v.len() / 2];
+        assert!(median < 1.5, "layer {i}: per-case 95th percentiles {v:?}");
+    }
+}

@@ -135,6 +135,12 @@ pub struct ValidateArgs {
     /// Output folder (cases.csv, summary.csv, summary.md, errors_<type>.svg).
     #[arg(long)]
     pub out: PathBuf,
+    /// Keep each case that misses a target (CT-like extraction failed,
+    /// another type, or a layer's 95th percentile ≥ 1.5 mm) under
+    /// OUT/missed/: case.json, truth.json, extracted.json, overlay.svg
+    /// (true and extracted lines on both layers) and the CT-like meshes.
+    #[arg(long)]
+    pub keep_missed: bool,
 }
 
 fn resolve(spec: &str) -> Result<bonefrac::bone::Bone> {
@@ -338,7 +344,8 @@ pub fn run_validate(a: ValidateArgs) -> Result<ExitCode> {
     let total = cfg.bones.len() * cfg.types.len() * cfg.cases_per_type;
     let done = std::sync::atomic::AtomicUsize::new(0);
     let t0 = std::time::Instant::now();
-    let cases = run_validation(&cfg, &|f| {
+    let keep = a.keep_missed.then(|| a.out.join("missed"));
+    let cases = run_validation(&cfg, keep.as_deref(), &|f| {
         let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
         eprintln!(
             "[{n}/{total}] case {} {} {}: outer {:.3} / inner {:.3} mm, type {} {}",

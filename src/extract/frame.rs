@@ -26,6 +26,9 @@ pub struct ShaftFrame {
     profile: Vec<ProfileSample>,
     /// Outer and canal radius per (v, φ) cell of the intact bone, when known.
     radial: Option<RadialMap>,
+    /// The intact bone's mesh (its outer-cortex and canal faces tell a
+    /// fragment's cortex from its fracture surface), when known.
+    pub(super) intact: Option<std::sync::Arc<Mesh>>,
 }
 
 /// The intact bone's outer and canal radius on a (v, φ) grid: how deep in
@@ -165,6 +168,7 @@ impl ShaftFrame {
             diaphysis: Some(bone.diaphysis),
             profile: bone.profile.clone(),
             radial: RadialMap::new(bone),
+            intact: Some(std::sync::Arc::new(bone.mesh.clone())),
         }
     }
 
@@ -186,6 +190,7 @@ impl ShaftFrame {
             diaphysis: None,
             profile: Vec::new(),
             radial: None,
+            intact: None,
         })
     }
 

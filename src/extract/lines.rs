@@ -29,6 +29,105 @@ pub(super) struct Span {
     pub(super) region: u32,
     pub(super) lo: f64,
     pub(super) hi: f64,
+    /// Distance from the axis at `lo` and at `hi`, mm.
+    pub(super) r_lo: f64,
+    pub(super) r_hi: f64,
+}
+
+/// Where a fragment's fracture surface crosses one column: a segment from
+/// `a` to `b`, each (y in units of R, distance from the axis in mm).
+#[derive(Clone, Copy, Debug)]
+pub(super) struct FractureCut {
+    pub(super) region: u32,
+    pub(super) a: [f64; 2],
+    pub(super) b: [f64; 2],
+}
+
+/// Which cortical layer a set of columns is: where the fracture surface is
+/// extrapolated to (the periosteal layer lies outward of the fracture
+/// surface's samples, the endosteal layer inward).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum Side {
+    Outer,
+    Inner,
+}
+
+/// The fracture surface of two fragments that do not mate (a segmentation:
+/// rounded edges, a gap of about a voxel) extrapolated to the layer: the
+/// height where it meets the layer at `r_layer`, from a straight fit of its
+/// height against depth over the cuts of `below` and `above` near `y_mid`
+/// that lie deeper than the rounded edge. `None` when too few cuts, or a
+/// fit that leaves the neighbourhood of the gap.
+fn extrapolate(
+    cuts: &[FractureCut],
+    below: u32,
+    above: u32,
+    y_mid: f64,
+    gap_r: f64,
+    r_layer: f64,
+    side: Side,
+    radius_mm: f64,
+) -> Option<f64> {
+    let gap_mm = gap_r.abs() * radius_mm;
+    // Out of the rounded edge (about half the gap deep), over 1.5 mm of the wall.
+    let d0 = (0.5 * gap_mm).max(0.25);
+    let d1 = d0 + 1.5;
+    let window = gap_r.abs() + 2.0 * d1 / radius_mm;
+    let (mut sw, mut sd, mut sy, mut sdd, mut sdy) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    let (mut dmin, mut dmax) = (f64::INFINITY, f64::NEG_INFINITY);
+    let mut n = 0usize;
+    for c in cuts {
+        if c.region != below && c.region != above {
+            continue;
+        }
+        let m = [0.5 * (c.a[0] + c.b[0]), 0.5 * (c.a[1] + c.b[1])];
+        if (m[0] - y_mid).abs() > window {
+            continue;
+        }
+        let depth = match side {
+            Side::Outer => r_layer - m[1],
+            Side::Inner => m[1] - r_layer,
+        };
+        if !(depth >= d0 && depth <= d1) {
+            continue;
+        }
+        let w = ((c.b[0] - c.a[0]) * radius_mm)
+            .hypot(c.b[1] - c.a[1])
+            .max(1e-6);
+        sw += w;
+        sd += w * depth;
+        sy += w * m[0];
+        sdd += w * depth * depth;
+        sdy += w * depth * m[0];
+        dmin = dmin.min(depth);
+        dmax = dmax.max(depth);
+        n += 1;
+    }
+    if n < 3 || dmax - dmin < 0.3 {
+        return None;
+    }
+    let (md, my) = (sd / sw, sy / sw);
+    let var = sdd / sw - md * md;
+    if !(var > 1e-9) {
+        return None;
+    }
+    let slope = (sdy / sw - md * my) / var;
+    let y0 = my - slope * md;
+    ((y0 - y_mid).abs() <= gap_r.abs() + 0.5 * d1 / radius_mm).then_some(y0)
+}
+
+impl Span {
+    /// Widen to cover `s` too (same region), keeping the radii of the ends.
+    fn absorb(&mut self, s: &Span) {
+        if s.lo < self.lo {
+            self.lo = s.lo;
+            self.r_lo = s.r_lo;
+        }
+        if s.hi > self.hi {
+            self.hi = s.hi;
+            self.r_hi = s.r_hi;
+        }
+    }
 }
 
 impl Columns {
@@ -41,6 +140,7 @@ impl Columns {
         mut spans: Vec<Vec<Span>>,
         gap: f64,
         virtual_region: Option<u32>,
+        cuts: Option<(&[Vec<FractureCut>], Side, f64)>,
     ) -> Columns {
         let n = spans.len();
         let mut cols = Vec::with_capacity(n);
@@ -49,7 +149,12 @@ impl Columns {
             let mut merged: Vec<Span> = Vec::with_capacity(col.len());
             for s in col.iter() {
                 match merged.last_mut() {
-                    Some(m) if m.region == s.region && s.lo <= m.hi + gap => m.hi = m.hi.max(s.hi),
+                    Some(m) if m.region == s.region && s.lo <= m.hi + gap => {
+                        if s.hi > m.hi {
+                            m.hi = s.hi;
+                            m.r_hi = s.r_hi;
+                        }
+                    }
                     _ => merged.push(*s),
                 }
             }
@@ -57,13 +162,12 @@ impl Columns {
             let mut chain: Vec<Span> = Vec::with_capacity(merged.len());
             for s in merged {
                 match chain.last_mut() {
-                    Some(m) if m.region == s.region => {
-                        m.lo = m.lo.min(s.lo);
-                        m.hi = m.hi.max(s.hi);
-                    }
+                    Some(m) if m.region == s.region => m.absorb(&s),
                     _ => chain.push(s),
                 }
             }
+            one_span_per_region(&mut chain);
+            let ci = cols.len();
             let tr = chain
                 .windows(2)
                 .map(|w| {
@@ -72,7 +176,23 @@ impl Columns {
                     } else if Some(w[0].region) == virtual_region {
                         w[1].lo
                     } else {
-                        0.5 * (w[0].hi + w[1].lo)
+                        let y_mid = 0.5 * (w[0].hi + w[1].lo);
+                        let gap_r = w[1].lo - w[0].hi;
+                        match cuts {
+                            // Fragments that mate exactly meet at the line itself.
+                            Some((cuts, side, radius)) if gap_r.abs() > 1e-6 => extrapolate(
+                                &cuts[ci],
+                                w[0].region,
+                                w[1].region,
+                                y_mid,
+                                gap_r,
+                                0.5 * (w[0].r_hi + w[1].r_lo),
+                                side,
+                                radius,
+                            )
+                            .unwrap_or(y_mid),
+                            _ => y_mid,
+                        }
                     };
                     (w[0].region, w[1].region, y)
                 })
@@ -114,6 +234,37 @@ impl Columns {
     /// The first column's x (turns): column c is centred at (c + ½)/n.
     fn x(&self, unwrapped: usize) -> f64 {
         (unwrapped as f64 + 0.5) / self.n as f64
+    }
+}
+
+/// Make a column's chain of spans (lowest first, neighbours of different
+/// regions) visit each region once, as the pattern model's regions stack:
+/// while a region comes back, the shortest span of a region that comes
+/// back is dropped and equal neighbours merge. A segmentation's staircase
+/// along a nearly vertical stretch of a line (a spiral's steep step)
+/// otherwise reads as the two fragments alternating up the column.
+fn one_span_per_region(chain: &mut Vec<Span>) {
+    loop {
+        let repeated = |r: u32| chain.iter().filter(|s| s.region == r).count() > 1;
+        let Some(k) = (0..chain.len())
+            .filter(|&k| repeated(chain[k].region))
+            .min_by(|&a, &b| {
+                (chain[a].hi - chain[a].lo)
+                    .total_cmp(&(chain[b].hi - chain[b].lo))
+                    .then(a.cmp(&b))
+            })
+        else {
+            return;
+        };
+        chain.remove(k);
+        let mut merged: Vec<Span> = Vec::with_capacity(chain.len());
+        for s in chain.drain(..) {
+            match merged.last_mut() {
+                Some(m) if m.region == s.region => m.absorb(&s),
+                _ => merged.push(s),
+            }
+        }
+        *chain = merged;
     }
 }
 
@@ -457,6 +608,20 @@ pub(super) fn inner_along_outer(
     inner: &Columns,
 ) -> Result<(Vec<Node>, Vec<Edge>), ExtractError> {
     let n = inner.n as f64;
+    if std::env::var_os("BONEFRAC_DEBUG_LINES").is_some() {
+        for l in &outer.lines {
+            eprintln!(
+                "outer line {}→{} start {:?} end {:?} x {:.4}..{:.4} n {}",
+                l.below,
+                l.above,
+                l.start,
+                l.end,
+                l.pts[0][0],
+                l.pts[l.pts.len() - 1][0],
+                l.pts.len()
+            );
+        }
+    }
     let mut inner_lines: Vec<Vec<P2>> = Vec::with_capacity(outer.lines.len());
     for l in &outer.lines {
         let (x0, x1) = (l.pts[0][0], l.pts[l.pts.len() - 1][0]);
@@ -482,18 +647,32 @@ pub(super) fn inner_along_outer(
                 a[1]
             };
             let col = &inner.cols[c.rem_euclid(inner.n as i64) as usize];
-            let best = col
-                .iter()
-                .filter(|t| t.0 == l.below && t.1 == l.above)
-                .min_by(|p, q| (p.2 - y_ref).abs().total_cmp(&(q.2 - y_ref).abs()));
-            if let Some(t) = best {
-                pts.push([x, t.2]);
+            let nearest = |keep: &dyn Fn(&Transition) -> bool| {
+                col.iter()
+                    .filter(|t| keep(t))
+                    .min_by(|p, q| (p.2 - y_ref).abs().total_cmp(&(q.2 - y_ref).abs()))
+                    .map(|t| t.2)
+            };
+            // The same change; else a change out of the same region below or
+            // into the same region above (a fragment that does not reach the
+            // inner layer there: a thin wedge lost to the voxels, its two
+            // lines meeting on the inner layer).
+            let y = nearest(&|t| t.0 == l.below && t.1 == l.above)
+                .or_else(|| nearest(&|t| t.0 == l.below || t.1 == l.above));
+            if let Some(y) = y {
+                pts.push([x, y]);
             }
         }
         if pts.is_empty() {
             return Err(ExtractError::Lines(format!(
-                "the line between regions {} and {} has no counterpart on the inner layer",
-                l.below, l.above
+                "the line between regions {} and {} at x = {:.3} … {:.3} turns, y = {:.2} … {:.2} R \
+                 on the outer layer has no counterpart on the inner layer",
+                l.below,
+                l.above,
+                x0,
+                x1,
+                l.pts.iter().map(|p| p[1]).fold(f64::INFINITY, f64::min),
+                l.pts.iter().map(|p| p[1]).fold(f64::NEG_INFINITY, f64::max),
             )));
         }
         if loop_line {

@@ -22,7 +22,7 @@ pub use surfaces::{FragmentSurfaces, SurfaceSource, find_surfaces, open_edges};
 use crate::fracture::Placement;
 use crate::mesh::Label;
 use crate::pattern::{Classification, Pattern, Region, Role, classify, measure};
-use lines::{Columns, Span, inner_along_outer, layer_graph, pair_layers};
+use lines::{Columns, FractureCut, Side, Span, inner_along_outer, layer_graph, pair_layers};
 use serde::{Deserialize, Serialize};
 
 /// Why a pattern could not be extracted.
@@ -184,8 +184,29 @@ pub fn extract(
     let y_lo = (v_lo - placement.v_center) / r - opts.window_margin_r;
     let y_hi = (v_hi - placement.v_center) / r + opts.window_margin_r;
     let columns = opts.columns.max(16);
+    // The fracture surfaces' cuts per column (segmented fragments only:
+    // labelled ones mate exactly and need no extrapolation).
+    let mut cuts: Vec<Vec<FractureCut>> = vec![Vec::new(); columns];
+    for (fi, f) in frags.iter().enumerate() {
+        if f.source != SurfaceSource::Geometry {
+            continue;
+        }
+        let region = region[fi];
+        column_cuts(
+            f,
+            Label::Fracture,
+            frame,
+            &placement,
+            [y_lo, y_hi],
+            columns,
+            |c, a, b| cuts[c].push(FractureCut { region, a, b }),
+        );
+    }
     let mut layers = Vec::with_capacity(2);
-    for label in [Label::OuterCortex, Label::Canal] {
+    for (label, side) in [
+        (Label::OuterCortex, Side::Outer),
+        (Label::Canal, Side::Inner),
+    ] {
         let mut spans: Vec<Vec<Span>> = vec![Vec::new(); columns];
         for (fi, f) in frags.iter().enumerate() {
             column_spans(
@@ -206,10 +227,17 @@ pub fn extract(
                     region: v,
                     lo: y,
                     hi: y,
+                    r_lo: 0.0,
+                    r_hi: 0.0,
                 });
             }
         }
-        layers.push(Columns::from_spans(spans, 0.02, virtual_region));
+        layers.push(Columns::from_spans(
+            spans,
+            0.02,
+            virtual_region,
+            Some((&cuts, side, r)),
+        ));
     }
     let outer = layer_graph(&layers[0]).map_err(|e| match e {
         ExtractError::Lines(s) => ExtractError::Lines(format!("outer layer: {s}")),
@@ -305,27 +333,35 @@ fn mean_outer_radius(frags: &[FragmentSurfaces], v: f64) -> Option<f64> {
     (n > 0).then(|| s / n as f64)
 }
 
-/// Add the y-spans of the faces labelled `label` of one fragment to the columns.
-fn column_spans(
+/// Where the faces labelled `label` of one fragment cross each column: for
+/// each face and each column centre x within it, the segment of the face
+/// along x = const as (y, r) at its two ends, r the distance from the axis
+/// in mm. `push(column, lo, hi)` gets the ends lowest y first.
+fn column_cuts(
     f: &FragmentSurfaces,
     label: Label,
-    region: u32,
     frame: &ShaftFrame,
     pl: &Placement,
     window: [f64; 2],
-    spans: &mut [Vec<Span>],
+    n: usize,
+    mut push: impl FnMut(usize, [f64; 2], [f64; 2]),
 ) {
-    let n = spans.len();
     let nf = n as f64;
     for (k, t) in f.mesh.triangles.iter().enumerate() {
         if f.labels[k] != label {
             continue;
         }
-        let mut p = [[0.0f64; 2]; 3];
+        let mut p = [[0.0f64; 3]; 3];
         let mut ok = true;
         for (j, &i) in t.iter().enumerate() {
             match f.coords[i as usize] {
-                Some(a) => p[j] = [frame.turns(a.phi, pl.phi0), (a.v - pl.v_center) / pl.radius],
+                Some(a) => {
+                    p[j] = [
+                        frame.turns(a.phi, pl.phi0),
+                        (a.v - pl.v_center) / pl.radius,
+                        a.radius,
+                    ]
+                }
                 None => ok = false,
             }
         }
@@ -347,24 +383,62 @@ fn column_spans(
         let c1 = (xmax * nf - 0.5).floor() as i64;
         for c in c0..=c1 {
             let xc = (c as f64 + 0.5) / nf;
-            let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+            let (mut lo, mut hi) = ([f64::INFINITY, 0.0], [f64::NEG_INFINITY, 0.0]);
             for e in 0..3 {
                 let (a, b) = (p[e], p[(e + 1) % 3]);
                 if (a[0] - xc) * (b[0] - xc) > 0.0 || a[0] == b[0] {
                     continue;
                 }
-                let y = a[1] + (b[1] - a[1]) * (xc - a[0]) / (b[0] - a[0]);
-                lo = lo.min(y);
-                hi = hi.max(y);
+                let s = (xc - a[0]) / (b[0] - a[0]);
+                let y = a[1] + (b[1] - a[1]) * s;
+                let r = a[2] + (b[2] - a[2]) * s;
+                if y < lo[0] {
+                    lo = [y, r];
+                }
+                if y > hi[0] {
+                    hi = [y, r];
+                }
             }
-            if lo > hi {
+            if lo[0] > hi[0] {
                 continue;
             }
-            let (lo, hi) = (lo.max(window[0]), hi.min(window[1]));
-            if lo > hi {
-                continue;
-            }
-            spans[c.rem_euclid(n as i64) as usize].push(Span { region, lo, hi });
+            push(c.rem_euclid(n as i64) as usize, lo, hi);
         }
     }
+}
+
+/// Add the y-spans of the faces labelled `label` of one fragment to the columns.
+fn column_spans(
+    f: &FragmentSurfaces,
+    label: Label,
+    region: u32,
+    frame: &ShaftFrame,
+    pl: &Placement,
+    window: [f64; 2],
+    spans: &mut [Vec<Span>],
+) {
+    let n = spans.len();
+    column_cuts(f, label, frame, pl, window, n, |c, lo, hi| {
+        let (lo, hi) = (
+            if lo[0] < window[0] {
+                [window[0], lo[1]]
+            } else {
+                lo
+            },
+            if hi[0] > window[1] {
+                [window[1], hi[1]]
+            } else {
+                hi
+            },
+        );
+        if lo[0] <= hi[0] {
+            spans[c].push(Span {
+                region,
+                lo: lo[0],
+                hi: hi[0],
+                r_lo: lo[1],
+                r_hi: hi[1],
+            });
+        }
+    });
 }

@@ -7,7 +7,7 @@
 
 use super::{ExtractError, ShaftFrame};
 use crate::bone::AxialCoord;
-use crate::mesh::{Label, Mesh};
+use crate::mesh::{FaceGrid, Label, Mesh};
 use glam::DVec3;
 use rustc_hash::FxHashMap as HashMap;
 
@@ -41,6 +41,14 @@ const RADIAL_COS: f64 = 0.766;
 /// Depth in the cortex (0 outer … 1 canal) beyond which a face cannot be
 /// a cortical surface.
 const DEPTH_MARGIN: f64 = 0.2;
+/// A face whose centroid lies within this distance of the intact bone's
+/// cortex, mm, and whose normal is within 45° of the intact face's there
+/// ([`ON_INTACT_COS`]) is that cortex. A fracture surface meets the cortex
+/// at about a right angle, so only its faces that touch the cortex come
+/// this near, and their normals differ.
+const ON_INTACT_MM: f64 = 1.0;
+/// cos 45°.
+const ON_INTACT_COS: f64 = 0.707;
 
 /// Boundary edges of a mesh (used by one face only): 0 for a closed mesh.
 pub fn open_edges(mesh: &Mesh) -> usize {
@@ -172,6 +180,26 @@ fn classify_geometry(mesh: &Mesh, coords: &[Option<AxialCoord>], frame: &ShaftFr
         (d - t * d.dot(t)).try_normalize()
     };
     let rad: Vec<Option<DVec3>> = (0..nv).map(radial).collect();
+    // The intact bone's cortex, when known: a face that lies on it and
+    // faces the same way is cortex, whatever its angle to the radial
+    // direction (crests, ridges and flat walls of real bones).
+    let intact = frame.intact.as_deref().and_then(|m| {
+        FaceGrid::new(m, |f| {
+            matches!(m.labels[f], Label::OuterCortex | Label::Canal)
+        })
+        .map(|g| (m, g))
+    });
+    let on_intact = |f: usize, n: DVec3| -> Option<Label> {
+        let (m, grid) = intact.as_ref()?;
+        let [a, b, c] = mesh.corners(f);
+        let (d, g) = grid.nearest((a + b + c) / 3.0);
+        if !(d < ON_INTACT_MM) {
+            return None;
+        }
+        let [p, q, r] = m.corners(g as usize);
+        let ng = (q - p).cross(r - p).try_normalize()?;
+        (n.dot(ng) > ON_INTACT_COS).then(|| m.labels[g as usize])
+    };
     let mut labels = vec![Label::Unlabelled; nf];
     for (f, t) in mesh.triangles.iter().enumerate() {
         let (mut n, mut r) = (DVec3::ZERO, DVec3::ZERO);
@@ -208,7 +236,7 @@ fn classify_geometry(mesh: &Mesh, coords: &[Option<AxialCoord>], frame: &ShaftFr
         } else if c < -RADIAL_COS {
             Label::Canal
         } else {
-            Label::Fracture
+            on_intact(f, n).unwrap_or(Label::Fracture)
         };
     }
     // Region growing: a fracture candidate region that does not join the

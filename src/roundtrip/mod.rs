@@ -7,6 +7,8 @@
 //! error and the type; `table4.rs` is `bonefrac compare`, `validate.rs`
 //! `bonefrac validate`.
 
+mod overlay;
+pub use overlay::overlay_svg;
 pub mod table4;
 pub mod validate;
 

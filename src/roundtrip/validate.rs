@@ -5,7 +5,7 @@
 //! the proximal main fragment. The labelled fragments are extracted too
 //! (the near-exact round trip).
 
-use super::{Case, RoundTrip, make_case, roundtrip_case};
+use super::{Case, make_case, roundtrip_case};
 use crate::bone::{self, Library};
 use crate::extract::{ExtractOptions, ShaftFrame, find_surfaces};
 use crate::fracture::{FractureOptions, PreparedBone};
@@ -14,6 +14,7 @@ use crate::pattern::{AoType, Role, Rules};
 use crate::seeds::case_seed;
 use crate::volume::{ct_like_meshes, grid_around, voxelize};
 use serde::{Deserialize, Serialize};
+use std::path::Path;
 
 /// What `bonefrac validate` runs (a TOML file, every key optional).
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -96,15 +97,6 @@ pub struct CaseFigures {
     pub error: String,
 }
 
-fn nan_rt() -> RoundTrip {
-    RoundTrip {
-        outer: Default::default(),
-        inner: Default::default(),
-        extracted_type: AoType::A3,
-        regions: 0,
-    }
-}
-
 /// Run one case: make it, extract it labelled and CT-like, measure.
 fn run_case(
     i: usize,
@@ -115,6 +107,7 @@ fn run_case(
     ao: AoType,
     seed: u64,
     cfg: &ValidateConfig,
+    keep: Option<&Path>,
 ) -> CaseFigures {
     let mut fig = CaseFigures {
         case: i,
@@ -191,13 +184,19 @@ fn run_case(
         fig.heightmap_true_mm = truth.map_or(f64::NAN, |m| m.mean_mm);
         fig.heightmap_ct_mm = ctm.map_or(f64::NAN, |m| m.mean_mm);
     }
-    let rt = match roundtrip_case(&case, frame, named, &cfg.extract) {
-        Ok((_, rt)) => rt,
+    let ct_meshes: Vec<crate::mesh::Mesh> = match keep {
+        Some(_) => named.iter().map(|(_, m)| m.clone()).collect(),
+        None => Vec::new(),
+    };
+    let (ex, rt) = match roundtrip_case(&case, frame, named, &cfg.extract) {
+        Ok(r) => r,
         Err(e) => {
             if fig.error.is_empty() {
                 fig.error = format!("ct-like: {}", crate::errors::chain(&e));
             }
-            let _ = nan_rt();
+            if let Some(dir) = keep {
+                keep_case(dir, &fig, &case, None, &ct_meshes, frame);
+            }
             return fig;
         }
     };
@@ -211,7 +210,95 @@ fn run_case(
     fig.inner_hausdorff_mm = rt.inner.hausdorff_mm;
     fig.extracted_type = rt.extracted_type.code().to_string();
     fig.type_ok = rt.extracted_type == ao;
+    if let Some(dir) = keep
+        && misses_target(&fig)
+    {
+        keep_case(dir, &fig, &case, Some(&ex.pattern), &ct_meshes, frame);
+    }
     fig
+}
+
+/// The case misses a figure the round trip should reach: its CT-like
+/// extraction failed, gave another type, or a layer's 95th percentile is
+/// 1.5 mm or more.
+fn misses_target(f: &CaseFigures) -> bool {
+    !f.error.is_empty() || !f.type_ok || !(f.outer_p95_mm < 1.5 && f.inner_p95_mm < 1.5)
+}
+
+/// Write what a reader needs to see why a case missed: `case.json` (its
+/// figures and placement), the true and extracted patterns, an overlay
+/// picture of their lines on both layers, and the CT-like meshes. A
+/// failure to write is reported and does not stop the run.
+fn keep_case(
+    dir: &Path,
+    fig: &CaseFigures,
+    case: &Case,
+    extracted: Option<&crate::pattern::Pattern>,
+    ct: &[crate::mesh::Mesh],
+    frame: &ShaftFrame,
+) {
+    let d = dir.join(format!("case_{:04}_{}_{}", fig.case, fig.bone, fig.ao_type));
+    let r = case.placement.radius;
+    let t = frame
+        .profile_at(case.placement.v_center)
+        .map(|s| s.thickness)
+        .unwrap_or(0.0);
+    let title = format!(
+        "case {} {} {} seed {}: extracted {} — outer p95 {:.2} mm, inner p95 {:.2} mm{}",
+        fig.case,
+        fig.bone,
+        fig.ao_type,
+        fig.seed,
+        if fig.extracted_type.is_empty() {
+            "nothing"
+        } else {
+            &fig.extracted_type
+        },
+        fig.outer_p95_mm,
+        fig.inner_p95_mm,
+        if fig.error.is_empty() {
+            String::new()
+        } else {
+            format!(" — {}", fig.error)
+        }
+    );
+    let result = (|| -> std::io::Result<()> {
+        std::fs::create_dir_all(&d)?;
+        crate::fsutil::write_atomic(
+            &d.join("case.json"),
+            pretty(&serde_json::json!({
+                "figures": fig,
+                "placement": case.placement,
+            }))
+            .as_bytes(),
+        )?;
+        crate::fsutil::write_atomic(&d.join("truth.json"), pretty(&case.pattern).as_bytes())?;
+        if let Some(e) = extracted {
+            crate::fsutil::write_atomic(&d.join("extracted.json"), pretty(e).as_bytes())?;
+        }
+        let svg =
+            super::overlay::overlay_svg(&case.pattern, extracted, r, (r - t).max(0.1 * r), &title);
+        crate::fsutil::write_atomic(&d.join("overlay.svg"), svg.as_bytes())?;
+        for (k, m) in ct.iter().enumerate() {
+            crate::fsutil::write_atomic(
+                &d.join(format!("ct_{k}.ply")),
+                &crate::mesh::io::ply_bytes(m, &[]),
+            )?;
+        }
+        Ok(())
+    })();
+    if let Err(e) = result {
+        eprintln!(
+            "warning: could not keep case {} in {}: {e}",
+            fig.case,
+            d.display()
+        );
+    }
+}
+
+/// Pretty JSON and a final newline.
+fn pretty<T: Serialize>(v: &T) -> String {
+    serde_json::to_string_pretty(v).unwrap_or_default() + "\n"
 }
 
 /// Why a validation run could not start.
@@ -234,6 +321,7 @@ pub enum ValidateError {
 /// `progress` is called after each case.
 pub fn run_validation(
     cfg: &ValidateConfig,
+    keep: Option<&Path>,
     progress: &(dyn Fn(&CaseFigures) + Sync),
 ) -> Result<Vec<CaseFigures>, ValidateError> {
     use rayon::prelude::*;
@@ -274,6 +362,7 @@ pub fn run_validation(
                 *ao,
                 case_seed(cfg.seed, i as u64),
                 cfg,
+                keep,
             );
             progress(&f);
             f
