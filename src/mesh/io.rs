@@ -159,9 +159,98 @@ fn check_stl_size(bytes: &[u8], path: &Path) -> Result<(), MeshIoError> {
 
 fn read_stl(bytes: &[u8], path: &Path) -> Result<Mesh, MeshIoError> {
     check_stl_size(bytes, path)?;
+    match binary_stl_faces(bytes) {
+        Some(n) => read_binary_stl(bytes, n, path),
+        None => read_stl_with_stl_io(bytes, path),
+    }
+}
+
+/// The face count of a file that is read as binary STL here: at least 84
+/// bytes and 84 + 50 n of them for the n faces its header declares (what
+/// [`check_stl_size`] demands of a binary file), and either not beginning
+/// with `solid`, or beginning with it (as some CAD exporters write into the
+/// free-form header) and of a binary file's exact length. `None` for the
+/// rest: ASCII files and the odd cases stl_io decides (see
+/// [`read_stl_with_stl_io`]).
+fn binary_stl_faces(bytes: &[u8]) -> Option<usize> {
+    let count: [u8; 4] = bytes.get(80..84)?.try_into().ok()?;
+    let n = u32::from_le_bytes(count) as u64;
+    let need = 84 + 50 * n;
+    let binary = match bytes.starts_with(b"solid") {
+        false => need <= bytes.len() as u64,
+        true => need == bytes.len() as u64,
+    };
+    binary.then_some(n as usize)
+}
+
+/// A binary STL of `n` faces (checked against the length by
+/// [`binary_stl_faces`]; bytes after the last face are ignored): the 50-byte
+/// records read in place (normal and attribute word skipped), corners
+/// welded by their exact bits, vertices numbered in the order they first
+/// appear. That is what stl_io 0.11 gives for the same bytes (so -0.0 and
+/// 0.0 stay two vertices, and a NaN's payload is its identity; NaNs are
+/// then refused by [`parse_mesh`]), at a fraction of its cost: a map from
+/// 12 key bytes to a vertex id with a multiplicative hash (FxHash), not
+/// SipHash, behind a small cache of the corners seen last, and no reader in
+/// between.
+fn read_binary_stl(bytes: &[u8], n: usize, path: &Path) -> Result<Mesh, MeshIoError> {
+    let body = &bytes[84..84 + 50 * n];
+    // A closed triangle mesh has about half as many vertices as faces.
+    let mut ids: rustc_hash::FxHashMap<[u32; 3], u32> =
+        rustc_hash::FxHashMap::with_capacity_and_hasher(n / 2 + 4, Default::default());
+    let mut positions: Vec<DVec3> = Vec::with_capacity(n / 2 + 4);
+    let mut triangles: Vec<[u32; 3]> = Vec::with_capacity(n);
+    let word = |b: &[u8], o: usize| u32::from_le_bytes([b[o], b[o + 1], b[o + 2], b[o + 3]]);
+    // The corners seen last, by a hash of their key (direct-mapped, 64 KiB):
+    // a vertex's faces are mostly near each other in the file, and a hit
+    // here saves a lookup in a map far larger than the caches. An entry
+    // (key, id) is only ever a pair the map holds; id u32::MAX is empty.
+    const RECENT_BITS: u32 = 12;
+    let mut recent = vec![([0u32; 3], u32::MAX); 1 << RECENT_BITS];
+    for rec in body.chunks_exact(50) {
+        let mut t = [0u32; 3];
+        for (k, id) in t.iter_mut().enumerate() {
+            let o = 12 + 12 * k;
+            let key = [word(rec, o), word(rec, o + 4), word(rec, o + 8)];
+            let h = (key[0] as u64 ^ (key[1] as u64) << 21 ^ (key[2] as u64) << 42)
+                .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+                >> (64 - RECENT_BITS);
+            let slot = &mut recent[h as usize];
+            if slot.1 != u32::MAX && slot.0 == key {
+                *id = slot.1;
+                continue;
+            }
+            let next = positions.len();
+            *id = match ids.entry(key) {
+                std::collections::hash_map::Entry::Occupied(e) => *e.get(),
+                std::collections::hash_map::Entry::Vacant(e) => {
+                    let Ok(next) = u32::try_from(next) else {
+                        return Err(parse_err(
+                            path,
+                            None,
+                            format!("binary STL of {n} faces has more than 2³² distinct vertices"),
+                        ));
+                    };
+                    positions.push(key.map(|b| f32::from_bits(b) as f64).into());
+                    *e.insert(next)
+                }
+            };
+            *slot = (key, *id);
+        }
+        triangles.push(t);
+    }
+    Ok(Mesh::new(positions, triangles, Label::Unlabelled))
+}
+
+/// An STL read by stl_io: ASCII files, and the files stl_io itself decides
+/// to read as binary although they begin with `solid` (a first line that is
+/// not `solid ` or not UTF-8, with a length no binary file of the declared
+/// count has).
+fn read_stl_with_stl_io(bytes: &[u8], path: &Path) -> Result<Mesh, MeshIoError> {
     // A binary STL whose free-form header begins with `solid` (as some CAD
     // exporters write it) has a binary file's exact length; stl_io would
     // take it for ASCII and fail, so it reads a copy with that word blanked.
+    // (The fast reader takes those; kept for the oracle in the tests.)
     let binary_named_solid = bytes.starts_with(b"solid")
         && bytes.len() >= 84
         && 84 + 50 * u32::from_le_bytes([bytes[80], bytes[81], bytes[82], bytes[83]]) as u64
@@ -776,4 +865,163 @@ pub fn write_mesh(mesh: &Mesh, path: &Path) -> Result<(), MeshIoError> {
         path: path.to_path_buf(),
         source,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+
+    /// A binary STL of `faces` (three corners each, f32 bit patterns), the
+    /// normal of each record filled with `fill` and the attribute word with
+    /// its index, after an 80-byte `header`.
+    fn binary_stl(header: &[u8], faces: &[[[u32; 3]; 3]]) -> Vec<u8> {
+        let mut b = header.to_vec();
+        b.resize(80, b' ');
+        b.extend_from_slice(&(faces.len() as u32).to_le_bytes());
+        for (i, f) in faces.iter().enumerate() {
+            b.extend_from_slice(&[0x5a; 12]);
+            for c in f.iter().flatten() {
+                b.extend_from_slice(&c.to_le_bytes());
+            }
+            b.extend_from_slice(&(i as u16).to_le_bytes());
+        }
+        b
+    }
+
+    /// What the reader gave before the fast binary path (the oracle):
+    /// stl_io for every STL, with the checks of `parse_mesh`.
+    fn via_stl_io(bytes: &[u8], path: &Path) -> Result<Mesh, String> {
+        check_stl_size(bytes, path).map_err(|e| e.to_string())?;
+        let mesh = read_stl_with_stl_io(bytes, path).map_err(|e| e.to_string())?;
+        mesh.validate_buffers()
+            .map_err(|d| parse_err(path, None, d).to_string())?;
+        if mesh.triangles.is_empty() {
+            return Err(parse_err(path, None, "the file holds no faces").to_string());
+        }
+        Ok(mesh)
+    }
+
+    /// Positions by their bits (NaN payloads included) and the faces.
+    fn exact(m: &Mesh) -> (Vec<[u64; 3]>, &[[u32; 3]]) {
+        let p = m.positions.iter().map(|p| p.to_array().map(f64::to_bits)).collect();
+        (p, &m.triangles)
+    }
+
+    fn same_as_stl_io(bytes: &[u8], what: &str) {
+        let path = Path::new("t.stl");
+        let ours = parse_mesh(bytes, path).map_err(|e| e.to_string());
+        let theirs = via_stl_io(bytes, path);
+        match (&ours, &theirs) {
+            (Ok(a), Ok(b)) => assert_eq!(exact(a), exact(b), "{what}"),
+            (Err(a), Err(b)) => assert_eq!(a, b, "{what}"),
+            _ => panic!("{what}: ours {:?}, stl_io {:?}", ours.map(|m| m.triangles.len()), theirs.map(|m| m.triangles.len())),
+        }
+    }
+
+    #[test]
+    fn a_hand_made_binary_stl_reads_with_shared_corners_numbered_in_order() {
+        let b = |x: f32| x.to_bits();
+        let p = [[0., 0., 0.], [1., 0., 0.], [0., 1., 0.], [0., 0., 1.]].map(|q: [f32; 3]| q.map(b));
+        let faces = [[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]].map(|f: [usize; 3]| f.map(|v| p[v]));
+        let m = parse_mesh(&binary_stl(b"", &faces), Path::new("tetra.stl")).unwrap();
+        // First appearance: 0, 2, 1 in face 0, then 3.
+        let want_p = [[0., 0., 0.], [0., 1., 0.], [1., 0., 0.], [0., 0., 1.]];
+        assert_eq!(m.positions, want_p.map(DVec3::from_array).to_vec());
+        assert_eq!(m.triangles, vec![[0, 1, 2], [0, 2, 3], [2, 1, 3], [0, 3, 1]]);
+        assert_eq!(m.labels, vec![Label::Unlabelled; 4]);
+        assert!((crate::mesh::signed_volume(&m) - 1.0 / 6.0).abs() < 1e-12);
+        // -0.0 is not 0.0 by its bits: a fifth vertex, as stl_io reads it.
+        let mut faces2 = faces;
+        faces2[3][1][0] = b(-0.0);
+        let m = parse_mesh(&binary_stl(b"", &faces2), Path::new("tetra.stl")).unwrap();
+        assert_eq!(m.positions.len(), 5);
+        same_as_stl_io(&binary_stl(b"", &faces2), "-0.0");
+    }
+
+    #[test]
+    fn the_fast_binary_reader_gives_what_stl_io_gives() {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(13);
+        let specials = [0f32, -0.0, 1.0, -1.0, f32::MIN_POSITIVE, 1e-40, f32::MAX, 123.456];
+        for case in 0..200 {
+            // A small pool of points so that corners repeat, some of them special.
+            let pool: Vec<[u32; 3]> = (0..rng.random_range(1..40))
+                .map(|_| {
+                    [0; 3].map(|_| match rng.random_range(0..4) {
+                        0 => specials[rng.random_range(0..specials.len())].to_bits(),
+                        _ => rng.random_range(-200.0f32..200.0).to_bits(),
+                    })
+                })
+                .collect();
+            let faces: Vec<[[u32; 3]; 3]> = (0..rng.random_range(0..60))
+                .map(|_| [0; 3].map(|_| pool[rng.random_range(0..pool.len())]))
+                .collect();
+            let header: &[u8] = if case % 3 == 0 { b"solid named by a CAD tool" } else { b"" };
+            let bytes = binary_stl(header, &faces);
+            same_as_stl_io(&bytes, &format!("case {case}"));
+            // Bytes after the declared faces are ignored (not by a 'solid' header: ASCII then).
+            let mut longer = bytes.clone();
+            longer.extend_from_slice(&[7; 23]);
+            same_as_stl_io(&longer, &format!("case {case} + 23 bytes"));
+        }
+        // A real mesh, and one of the library written as binary STL.
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("bones");
+        same_as_stl_io(&std::fs::read(root.join("opensim_femur_r.stl")).unwrap(), "opensim femur");
+        let ply = read_mesh(&root.join("llp26_femur_l_mean.ply")).unwrap();
+        same_as_stl_io(&stl_bytes(&ply), "llp26 femur");
+    }
+
+    #[test]
+    fn malformed_binary_stls_get_the_errors_they_got_before() {
+        let one = |x: f32| [x.to_bits(); 3];
+        let tri = [one(0.0), [0, 1f32.to_bits(), 0], [1f32.to_bits(), 0, 0]];
+        let good = binary_stl(b"", &[tri, tri.map(|c| c.map(|x| x ^ 1))]);
+        let path = Path::new("bad.stl");
+        let err = |b: &[u8]| parse_mesh(b, path).map(|_| ()).unwrap_err().to_string();
+        // Truncated: one byte short of its declared faces.
+        same_as_stl_io(&good[..good.len() - 1], "truncated");
+        assert_eq!(
+            err(&good[..good.len() - 1]),
+            "bad.stl: binary STL declares 2 triangles (84 + 50 × 2 = 184 bytes) but the file has 183 bytes"
+        );
+        // A count larger than the file holds, and one smaller (the first face only).
+        let mut wrong = good.clone();
+        wrong[80..84].copy_from_slice(&3u32.to_le_bytes());
+        same_as_stl_io(&wrong, "count too large");
+        assert!(err(&wrong).starts_with("bad.stl: binary STL declares 3 triangles"));
+        wrong[80..84].copy_from_slice(&1u32.to_le_bytes());
+        same_as_stl_io(&wrong, "count too small");
+        assert_eq!(parse_mesh(&wrong, path).unwrap().triangles.len(), 1);
+        // No faces; a header cut short.
+        same_as_stl_io(&binary_stl(b"", &[]), "no faces");
+        assert_eq!(err(&binary_stl(b"", &[])), "bad.stl: the file holds no faces");
+        same_as_stl_io(&good[..50], "short header");
+        // NaN and infinite corners: refused, naming the vertex (as read, in order).
+        for bad in [f32::NAN, -f32::NAN, f32::INFINITY] {
+            let mut t = tri;
+            t[2][1] = bad.to_bits();
+            let b = binary_stl(b"", &[tri, t]);
+            same_as_stl_io(&b, "non-finite");
+            assert!(err(&b).starts_with("bad.stl: vertex 3 has a non-finite coordinate"), "{}", err(&b));
+        }
+        // 'solid' headers: a binary file's exact length reads as binary; any
+        // other length goes to stl_io as before (which reads this one as
+        // binary too, its first line not being UTF-8, and an ASCII-looking
+        // one as ASCII).
+        let named = binary_stl(b"solid x", &[tri, tri]);
+        assert_eq!(parse_mesh(&named, path).unwrap().triangles.len(), 2);
+        let mut longer = named.clone();
+        longer.push(b'\n');
+        same_as_stl_io(&longer, "solid header, not a binary length");
+        let mut text = b"solid x\n".to_vec();
+        text.resize(84 + 50 * 2, b' ');
+        text[80..84].copy_from_slice(&2u32.to_le_bytes());
+        text.push(b'\n');
+        same_as_stl_io(&text, "solid header, text");
+        assert!(err(&text).contains("not a valid STL file"), "{}", err(&text));
+        // 'solid' without the space stl_io's ASCII probe wants: stl_io reads it as binary.
+        let mut nospace = binary_stl(b"solidx", &[tri, tri]);
+        nospace.extend_from_slice(&[0; 10]);
+        same_as_stl_io(&nospace, "solidx, longer");
+    }
 }
