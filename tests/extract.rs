@@ -203,3 +203,71 @@ fn ct_like_fragments_of_every_type_round_trip_on_a_real_bone() {
         assert!(median < 1.5, "layer {i}: per-case 95th percentiles {v:?}");
     }
 }
+
+/// `bonefrac validate --keep-missed` keeps what a reader needs to see why a
+/// case missed: at 2 mm voxels the CT-like lines of a humerus A2 are far
+/// off, so the case is kept with its figures, both patterns, the overlay
+/// picture and the CT-like meshes (read back by the PLY reader of
+/// `mesh::io`, and their face count against the header).
+#[test]
+fn validate_keeps_the_cases_that_miss() {
+    let dir = std::env::temp_dir().join(format!("bonefrac_keep_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = dir.join("validate.toml");
+    std::fs::write(
+        &cfg,
+        "bones = [\"opensim_humerus_r\"]\ntypes = [\"A2\"]\ncases_per_type = 1\nvoxel_mm = 2.0\n",
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let run = std::process::Command::new(env!("CARGO_BIN_EXE_bonefrac"))
+        .args(["validate", "--keep-missed", "--config"])
+        .arg(&cfg)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let cases = std::fs::read_to_string(out.join("cases.csv")).unwrap();
+    assert_eq!(cases.lines().count(), 2, "{cases}");
+    let kept: Vec<_> = std::fs::read_dir(out.join("missed"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert_eq!(kept.len(), 1, "{kept:?}");
+    let k = &kept[0];
+    let case: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(k.join("case.json")).unwrap()).unwrap();
+    assert_eq!(case["figures"]["ao_type"], "A2");
+    assert!(case["placement"]["radius"].as_f64().unwrap() > 0.0);
+    let truth: bonefrac::pattern::Pattern =
+        serde_json::from_str(&std::fs::read_to_string(k.join("truth.json")).unwrap()).unwrap();
+    assert_eq!(truth.ao_type, AoType::A2);
+    let svg = std::fs::read_to_string(k.join("overlay.svg")).unwrap();
+    assert!(
+        svg.starts_with("<svg") && svg.contains("<polyline"),
+        "{}",
+        &svg[..200]
+    );
+    for i in 0..truth.regions.len() {
+        let p = k.join(format!("ct_{i}.ply"));
+        let bytes = std::fs::read(&p).unwrap();
+        let head = String::from_utf8_lossy(&bytes[..bytes.len().min(400)]).to_string();
+        let faces: usize = head
+            .lines()
+            .find_map(|l| l.strip_prefix("element face "))
+            .unwrap()
+            .trim()
+            .parse()
+            .unwrap();
+        let m = bonefrac::mesh::io::read_mesh(&p).unwrap();
+        assert_eq!(m.triangles.len(), faces);
+        assert!(faces > 1000, "{faces}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

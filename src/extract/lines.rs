@@ -608,20 +608,6 @@ pub(super) fn inner_along_outer(
     inner: &Columns,
 ) -> Result<(Vec<Node>, Vec<Edge>), ExtractError> {
     let n = inner.n as f64;
-    if std::env::var_os("BONEFRAC_DEBUG_LINES").is_some() {
-        for l in &outer.lines {
-            eprintln!(
-                "outer line {}→{} start {:?} end {:?} x {:.4}..{:.4} n {}",
-                l.below,
-                l.above,
-                l.start,
-                l.end,
-                l.pts[0][0],
-                l.pts[l.pts.len() - 1][0],
-                l.pts.len()
-            );
-        }
-    }
     let mut inner_lines: Vec<Vec<P2>> = Vec::with_capacity(outer.lines.len());
     for l in &outer.lines {
         let (x0, x1) = (l.pts[0][0], l.pts[l.pts.len() - 1][0]);

@@ -904,7 +904,11 @@ mod tests {
 
     /// Positions by their bits (NaN payloads included) and the faces.
     fn exact(m: &Mesh) -> (Vec<[u64; 3]>, &[[u32; 3]]) {
-        let p = m.positions.iter().map(|p| p.to_array().map(f64::to_bits)).collect();
+        let p = m
+            .positions
+            .iter()
+            .map(|p| p.to_array().map(f64::to_bits))
+            .collect();
         (p, &m.triangles)
     }
 
@@ -915,20 +919,29 @@ mod tests {
         match (&ours, &theirs) {
             (Ok(a), Ok(b)) => assert_eq!(exact(a), exact(b), "{what}"),
             (Err(a), Err(b)) => assert_eq!(a, b, "{what}"),
-            _ => panic!("{what}: ours {:?}, stl_io {:?}", ours.map(|m| m.triangles.len()), theirs.map(|m| m.triangles.len())),
+            _ => panic!(
+                "{what}: ours {:?}, stl_io {:?}",
+                ours.map(|m| m.triangles.len()),
+                theirs.map(|m| m.triangles.len())
+            ),
         }
     }
 
     #[test]
     fn a_hand_made_binary_stl_reads_with_shared_corners_numbered_in_order() {
         let b = |x: f32| x.to_bits();
-        let p = [[0., 0., 0.], [1., 0., 0.], [0., 1., 0.], [0., 0., 1.]].map(|q: [f32; 3]| q.map(b));
-        let faces = [[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]].map(|f: [usize; 3]| f.map(|v| p[v]));
+        let p =
+            [[0., 0., 0.], [1., 0., 0.], [0., 1., 0.], [0., 0., 1.]].map(|q: [f32; 3]| q.map(b));
+        let faces =
+            [[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]].map(|f: [usize; 3]| f.map(|v| p[v]));
         let m = parse_mesh(&binary_stl(b"", &faces), Path::new("tetra.stl")).unwrap();
         // First appearance: 0, 2, 1 in face 0, then 3.
         let want_p = [[0., 0., 0.], [0., 1., 0.], [1., 0., 0.], [0., 0., 1.]];
         assert_eq!(m.positions, want_p.map(DVec3::from_array).to_vec());
-        assert_eq!(m.triangles, vec![[0, 1, 2], [0, 2, 3], [2, 1, 3], [0, 3, 1]]);
+        assert_eq!(
+            m.triangles,
+            vec![[0, 1, 2], [0, 2, 3], [2, 1, 3], [0, 3, 1]]
+        );
         assert_eq!(m.labels, vec![Label::Unlabelled; 4]);
         assert!((crate::mesh::signed_volume(&m) - 1.0 / 6.0).abs() < 1e-12);
         // -0.0 is not 0.0 by its bits: a fifth vertex, as stl_io reads it.
@@ -942,7 +955,16 @@ mod tests {
     #[test]
     fn the_fast_binary_reader_gives_what_stl_io_gives() {
         let mut rng = rand_pcg::Pcg64::seed_from_u64(13);
-        let specials = [0f32, -0.0, 1.0, -1.0, f32::MIN_POSITIVE, 1e-40, f32::MAX, 123.456];
+        let specials = [
+            0f32,
+            -0.0,
+            1.0,
+            -1.0,
+            f32::MIN_POSITIVE,
+            1e-40,
+            f32::MAX,
+            123.456,
+        ];
         for case in 0..200 {
             // A small pool of points so that corners repeat, some of them special.
             let pool: Vec<[u32; 3]> = (0..rng.random_range(1..40))
@@ -956,7 +978,11 @@ mod tests {
             let faces: Vec<[[u32; 3]; 3]> = (0..rng.random_range(0..60))
                 .map(|_| [0; 3].map(|_| pool[rng.random_range(0..pool.len())]))
                 .collect();
-            let header: &[u8] = if case % 3 == 0 { b"solid named by a CAD tool" } else { b"" };
+            let header: &[u8] = if case % 3 == 0 {
+                b"solid named by a CAD tool"
+            } else {
+                b""
+            };
             let bytes = binary_stl(header, &faces);
             same_as_stl_io(&bytes, &format!("case {case}"));
             // Bytes after the declared faces are ignored (not by a 'solid' header: ASCII then).
@@ -966,7 +992,10 @@ mod tests {
         }
         // A real mesh, and one of the library written as binary STL.
         let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("bones");
-        same_as_stl_io(&std::fs::read(root.join("opensim_femur_r.stl")).unwrap(), "opensim femur");
+        same_as_stl_io(
+            &std::fs::read(root.join("opensim_femur_r.stl")).unwrap(),
+            "opensim femur",
+        );
         let ply = read_mesh(&root.join("llp26_femur_l_mean.ply")).unwrap();
         same_as_stl_io(&stl_bytes(&ply), "llp26 femur");
     }
@@ -994,7 +1023,10 @@ mod tests {
         assert_eq!(parse_mesh(&wrong, path).unwrap().triangles.len(), 1);
         // No faces; a header cut short.
         same_as_stl_io(&binary_stl(b"", &[]), "no faces");
-        assert_eq!(err(&binary_stl(b"", &[])), "bad.stl: the file holds no faces");
+        assert_eq!(
+            err(&binary_stl(b"", &[])),
+            "bad.stl: the file holds no faces"
+        );
         same_as_stl_io(&good[..50], "short header");
         // NaN and infinite corners: refused, naming the vertex (as read, in order).
         for bad in [f32::NAN, -f32::NAN, f32::INFINITY] {
@@ -1002,7 +1034,11 @@ mod tests {
             t[2][1] = bad.to_bits();
             let b = binary_stl(b"", &[tri, t]);
             same_as_stl_io(&b, "non-finite");
-            assert!(err(&b).starts_with("bad.stl: vertex 3 has a non-finite coordinate"), "{}", err(&b));
+            assert!(
+                err(&b).starts_with("bad.stl: vertex 3 has a non-finite coordinate"),
+                "{}",
+                err(&b)
+            );
         }
         // 'solid' headers: a binary file's exact length reads as binary; any
         // other length goes to stl_io as before (which reads this one as
@@ -1018,7 +1054,11 @@ mod tests {
         text[80..84].copy_from_slice(&2u32.to_le_bytes());
         text.push(b'\n');
         same_as_stl_io(&text, "solid header, text");
-        assert!(err(&text).contains("not a valid STL file"), "{}", err(&text));
+        assert!(
+            err(&text).contains("not a valid STL file"),
+            "{}",
+            err(&text)
+        );
         // 'solid' without the space stl_io's ASCII probe wants: stl_io reads it as binary.
         let mut nospace = binary_stl(b"solidx", &[tri, tri]);
         nospace.extend_from_slice(&[0; 10]);
