@@ -95,13 +95,35 @@ pub(crate) fn build_canal(
     thickness: &(dyn Fn(f64, f64) -> f64 + Sync),
     opts: &CanalOptions,
 ) -> Result<Canal, CanalError> {
+    let outer_ring = |v: f64| -> Option<Vec<f64>> {
+        (0..n_seg)
+            .map(|j| outer_r(v, j as f64 / n_seg as f64 * TAU))
+            .collect()
+    };
+    build_canal_spaced(cl, n_seg, 1.0, body, cap, &outer_ring, thickness, opts)
+}
+
+/// [`build_canal`] with the rings `aspect` times the midshaft sample
+/// spacing apart (1: near-square quads; unitless), what a triangle budget
+/// needs when the samples per ring are rounded, and the outer shell's
+/// radii a ring at a time: `outer_ring(v)` the radius at φ = j/n_seg turns
+/// for every j (`None` where a ray leaves the bone).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn build_canal_spaced(
+    cl: &Centerline,
+    n_seg: usize,
+    aspect: f64,
+    body: [f64; 2],
+    cap: f64,
+    outer_ring: &(dyn Fn(f64) -> Option<Vec<f64>> + Sync),
+    thickness: &(dyn Fn(f64, f64) -> f64 + Sync),
+    opts: &CanalOptions,
+) -> Result<Canal, CanalError> {
     let section = |v: f64| -> Result<Vec<f64>, CanalError> {
+        let ro = outer_ring(v).ok_or(CanalError::OutsideBone { v })?;
         let mut r: Vec<f64> = Vec::with_capacity(n_seg);
-        let mut ro = Vec::with_capacity(n_seg);
-        for j in 0..n_seg {
+        for (j, &o) in ro.iter().enumerate() {
             let phi = j as f64 / n_seg as f64 * TAU;
-            let o = outer_r(v, phi).ok_or(CanalError::OutsideBone { v })?;
-            ro.push(o);
             r.push((o - thickness(v, phi)).min(o - 2.0 * opts.min_wall_mm));
         }
         smooth_circular(&mut r, opts.smoothing_passes);
@@ -120,16 +142,15 @@ pub(crate) fn build_canal(
     let r0 = section(body[0])?;
     let rmid = section(0.5 * (body[0] + body[1]))?;
     let mean_mid = rmid.iter().sum::<f64>() / n_seg as f64;
-    let h = (TAU * mean_mid / n_seg as f64).max(0.05);
+    let h = (aspect * TAU * mean_mid / n_seg as f64).max(0.05);
     let mut rings = Vec::new();
     let n_cap = ((FRAC_PI_2 * cap / h).ceil() as usize).max(3);
     let r1 = section(body[1])?;
     // A cap ring: the body end's section scaled down, and kept inside the outer shell there.
     let cap_ring = |v: f64, end: &[f64], scale: f64| -> Result<Ring, CanalError> {
         let mut r: Vec<f64> = end.iter().map(|x| x * scale).collect();
-        for (j, x) in r.iter_mut().enumerate() {
-            let phi = j as f64 / n_seg as f64 * TAU;
-            let o = outer_r(v, phi).ok_or(CanalError::OutsideBone { v })?;
+        let ro = outer_ring(v).ok_or(CanalError::OutsideBone { v })?;
+        for (x, &o) in r.iter_mut().zip(&ro) {
             *x = x
                 .min(o - 2.5 * opts.min_wall_mm)
                 .max(0.02 * scale.max(0.05));
@@ -200,8 +221,12 @@ pub(crate) struct OuterIndex<'a> {
     mesh: &'a Mesh,
     /// The search radius, mm: distances are capped at it.
     search: f64,
-    /// Cell size, mm: half the search radius, so a query visits the cells
-    /// of a 5×5×5 block that come within `search` (and the current best).
+    /// How far a query can look, mm: the search radius plus
+    /// [`GROUP_REACH_MM`], so that a group of points is ruled out from its
+    /// centre ([`PointGroups`]).
+    reach: f64,
+    /// Cell size, mm: half the reach, so a query visits the cells of a
+    /// 5×5×5 block that come within `reach` (and the current best).
     cell: f64,
     /// Smallest cell key of the grid.
     lo: [i64; 3],
@@ -221,7 +246,8 @@ impl<'a> OuterIndex<'a> {
     /// `near` (min, max corners, mm); distances are exact up to `search_mm`.
     pub(crate) fn new(mesh: &'a Mesh, search_mm: f64, near: (DVec3, DVec3)) -> OuterIndex<'a> {
         let search = search_mm.max(0.5);
-        let cell = 0.5 * search;
+        let reach = search + GROUP_REACH_MM;
+        let cell = 0.5 * reach;
         let key = |p: DVec3| {
             [
                 (p.x / cell).floor() as i64,
@@ -302,6 +328,7 @@ impl<'a> OuterIndex<'a> {
         OuterIndex {
             mesh,
             search,
+            reach,
             cell,
             lo,
             dims,
@@ -319,8 +346,8 @@ impl<'a> OuterIndex<'a> {
     }
 
     /// min(`cap`, the distance from `p` to the nearest outer face), for a
-    /// `cap` at most the search radius: only the cells and faces nearer
-    /// than `cap` are looked at.
+    /// `cap` at most the reach: only the cells and faces nearer than `cap`
+    /// are looked at.
     pub(crate) fn distance_capped(&self, p: DVec3, cap: f64) -> f64 {
         let q = [p.x / self.cell, p.y / self.cell, p.z / self.cell];
         let k = q.map(|x| x.floor() as i64);
@@ -335,12 +362,22 @@ impl<'a> OuterIndex<'a> {
                 0.0
             }
         };
-        let mut best = cap.min(self.search);
-        for x in k[0] - 2..=k[0] + 2 {
+        let mut best = cap.min(self.reach);
+        // Only the cells within `best` of p along each axis can hold a
+        // nearer face (at most the 5 × 5 × 5 block around p's cell).
+        let span = |a: usize| {
+            let r = (best + 1e-9) / self.cell;
+            (
+                ((q[a] - r).floor() as i64).max(k[a] - 2),
+                ((q[a] + r).floor() as i64).min(k[a] + 2),
+            )
+        };
+        let (sx, sy, sz) = (span(0), span(1), span(2));
+        for x in sx.0..=sx.1 {
             let gx = gap(q[0], x);
-            for y in k[1] - 2..=k[1] + 2 {
+            for y in sy.0..=sy.1 {
                 let gy = gap(q[1], y);
-                for z in k[2] - 2..=k[2] + 2 {
+                for z in sz.0..=sz.1 {
                     let gz = gap(q[2], z);
                     let box_d = (gx * gx + gy * gy + gz * gz).sqrt() * self.cell;
                     // (1e-9 mm of slack for the rounding of box_d)
@@ -394,13 +431,19 @@ pub(crate) fn enforce_wall(
     // parallel with the serial loop's results; a distance is only needed
     // when it is below `target` (queries capped there).
     let cap = target.min(outer.search);
-    let mut active: Vec<usize> = canal
-        .positions
-        .par_iter()
-        .enumerate()
-        .filter(|(_, p)| outer.distance_capped(**p, cap) < target)
-        .map(|(i, _)| i)
-        .collect();
+    // (in groups that can hold such a vertex; every vertex when the cap is
+    // below the target)
+    let mut active: Vec<usize> = if cap < target {
+        (0..canal.positions.len()).collect()
+    } else {
+        let groups = PointGroups::new(&canal.positions);
+        let mut a: Vec<usize> = groups
+            .near(outer, target)
+            .filter(|&i| outer.distance_capped(canal.positions[i], cap) < target)
+            .collect();
+        a.sort_unstable();
+        a
+    };
     // The vertices that start thin are where the thinnest wall will be: the
     // final search starts from their distances.
     let thin = active.clone();
@@ -436,6 +479,84 @@ pub(crate) fn enforce_wall(
     nearest_point(outer, &canal.positions, &thin)
 }
 
+/// Points grouped by the cube of [`GROUP_MM`] they lie in, so that a query
+/// from the cube's centre can rule out all of them at once: a point lies
+/// within the cube's half-diagonal of the centre, so its distance to the
+/// outer faces is at least the centre's less that.
+struct PointGroups {
+    /// Point indices, grouped (each group in increasing index order).
+    order: Vec<u32>,
+    /// Per group: its cube's centre and `order[start..end]`.
+    groups: Vec<(DVec3, u32, u32)>,
+}
+
+/// Edge of a [`PointGroups`] cube, mm.
+const GROUP_MM: f64 = 1.0;
+
+/// How much farther than the search radius an [`OuterIndex`] can look,
+/// mm: more than a [`PointGroups`] cube's half-diagonal.
+const GROUP_REACH_MM: f64 = 1.0;
+
+impl PointGroups {
+    fn new(points: &[DVec3]) -> PointGroups {
+        let key = |p: DVec3| (p / GROUP_MM).floor().as_i64vec3().to_array();
+        let mut keyed: Vec<([i64; 3], u32)> = points
+            .par_iter()
+            .enumerate()
+            .map(|(i, p)| (key(*p), i as u32))
+            .collect();
+        keyed.par_sort_unstable();
+        let mut groups = Vec::new();
+        let mut start = 0;
+        for i in 1..=keyed.len() {
+            if i == keyed.len() || keyed[i].0 != keyed[start].0 {
+                let k = keyed[start].0;
+                let centre = (DVec3::new(k[0] as f64, k[1] as f64, k[2] as f64) + 0.5) * GROUP_MM;
+                groups.push((centre, start as u32, i as u32));
+                start = i;
+            }
+        }
+        PointGroups {
+            order: keyed.into_iter().map(|k| k.1).collect(),
+            groups,
+        }
+    }
+
+    /// Half the cube's diagonal (with room for rounding), mm.
+    fn rho() -> f64 {
+        0.5 * 3f64.sqrt() * GROUP_MM + 1e-9
+    }
+
+    /// Whether some point of group `g` may lie nearer than `cap` (mm, at
+    /// most the search radius) to the outer faces.
+    fn may_be_near(&self, outer: &OuterIndex, g: usize, cap: f64) -> bool {
+        let rho = Self::rho();
+        let reach = (cap + rho).min(outer.reach);
+        // d = min(reach, the centre's distance): every point of the group
+        // is at least d − rho away.
+        let d = outer.distance_capped(self.groups[g].0, reach);
+        d - rho < cap
+    }
+
+    /// The indices of the points of the groups that may lie nearer than
+    /// `cap` to the outer faces, in parallel (any order).
+    fn near<'s>(
+        &'s self,
+        outer: &'s OuterIndex,
+        cap: f64,
+    ) -> impl ParallelIterator<Item = usize> + 's {
+        (0..self.groups.len())
+            .into_par_iter()
+            .filter(move |&g| self.may_be_near(outer, g, cap))
+            .flat_map_iter(move |g| {
+                let (_, a, b) = self.groups[g];
+                self.order[a as usize..b as usize]
+                    .iter()
+                    .map(|&i| i as usize)
+            })
+    }
+}
+
 /// The smallest of min(search radius, distance to the outer faces) over
 /// `points` and the first point where it occurs ((search, origin) when
 /// none is nearer than the search radius). In parallel, each query capped
@@ -453,12 +574,22 @@ fn nearest_point(outer: &OuterIndex, points: &[DVec3], hint: &[usize]) -> (f64, 
         .reduce(|| outer.search, f64::min);
     // Non-negative f64s order as their bits.
     let best = AtomicU64::new(seed.to_bits());
-    points
-        .par_iter()
-        .enumerate()
-        .filter_map(|(i, p)| {
-            let cap = (f64::from_bits(best.load(Ordering::Relaxed)) + 1e-9).min(outer.search);
-            let d = outer.distance_capped(*p, cap);
+    let cap_now = || (f64::from_bits(best.load(Ordering::Relaxed)) + 1e-9).min(outer.search);
+    // A group whose every point is at least the cap away is passed over
+    // whole (its points would all return the cap).
+    let groups = PointGroups::new(points);
+    (0..groups.groups.len())
+        .into_par_iter()
+        .filter(|&g| groups.may_be_near(outer, g, cap_now()))
+        .flat_map_iter(|g| {
+            let (_, a, b) = groups.groups[g];
+            groups.order[a as usize..b as usize]
+                .iter()
+                .map(|&i| i as usize)
+        })
+        .filter_map(|i| {
+            let cap = cap_now();
+            let d = outer.distance_capped(points[i], cap);
             if d < cap {
                 best.fetch_min(d.to_bits(), Ordering::Relaxed);
                 Some((d, i))

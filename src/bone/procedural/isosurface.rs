@@ -7,12 +7,13 @@
 //! diagonal, so the output is closed and edge-manifold by construction
 //! (marching cubes and surface nets need a rule for ambiguous faces, and
 //! surface nets can join two sheets in one vertex). A crossing is placed on
-//! its grid edge by linear interpolation refined by three steps of regula
-//! falsi, clamped to 1 %..99 % of the edge, so no triangle has zero area.
+//! its grid edge by linear interpolation refined by [`REFINE_STEPS`] of
+//! regula falsi, clamped to 1 %..99 % of the edge, so no triangle has zero area.
 //!
 //! The band: the grid is split into blocks of [`BLOCK`]³ cells; a block is
-//! evaluated when a corner value is within reach of the surface (the field
-//! a distance bound with a slope of at most about 1), and every block that
+//! evaluated when the field at its centre is within the block's
+//! half-diagonal (the field a distance bound with a slope of at most about
+//! 1, so no block the surface passes through is left out), and every block that
 //! shares a face with a sign change of an evaluated block is evaluated too,
 //! until none is left, so a surface that enters a block is always followed.
 //! Blocks are independent (rayon) and the output is in block order: the
@@ -22,6 +23,10 @@ use rayon::prelude::*;
 
 /// Cells per block edge.
 const BLOCK: usize = 4;
+
+/// Regula falsi steps (Illinois) that refine each crossing after the
+/// linear interpolation between its edge's ends.
+const REFINE_STEPS: usize = 1;
 
 /// A regular grid: `origin` + `cell` × (i, j, k) for i in 0..=dims[0] and so on, mm.
 #[derive(Clone, Copy, Debug)]
@@ -214,7 +219,7 @@ fn block(grid: &Grid, b: [usize; 3], f: &(dyn Fn([f64; 3]) -> f64 + Sync)) -> Bl
         }
     }
     // Each crossing once, placed on its edge by linear interpolation and
-    // three steps of regula falsi (Illinois), kept 1 %..99 % along the edge.
+    // REFINE_STEPS of regula falsi (Illinois), kept 1 %..99 % along the edge.
     crossed.sort_unstable_by_key(|c| c.0);
     crossed.dedup_by_key(|c| c.0);
     let mut evaluations = val.len();
@@ -224,7 +229,7 @@ fn block(grid: &Grid, b: [usize; 3], f: &(dyn Fn([f64; 3]) -> f64 + Sync)) -> Bl
             let dir = offset(mask);
             let (mut a, mut fa, mut b, mut fb) = (0.0, v0, 1.0, v1);
             let mut side = 0i8;
-            for _ in 0..3 {
+            for _ in 0..REFINE_STEPS {
                 let t = a - fa * (b - a) / (fb - fa);
                 if !(t > a && t < b) {
                     break;
@@ -263,53 +268,57 @@ fn block(grid: &Grid, b: [usize; 3], f: &(dyn Fn([f64; 3]) -> f64 + Sync)) -> Bl
 /// The grid's boundary should be outside (positive) except where an open
 /// surface is wanted: its border then lies on the grid's boundary.
 pub(super) fn extract(grid: &Grid, f: &(dyn Fn([f64; 3]) -> f64 + Sync)) -> Surface {
+    extract_in(grid, f, true)
+}
+
+/// [`extract`] on every block of the grid: the oracle of the narrow band
+/// (the same surface, bit for bit, when the band finds all of it).
+#[cfg(test)]
+pub(super) fn extract_everywhere(grid: &Grid, f: &(dyn Fn([f64; 3]) -> f64 + Sync)) -> Surface {
+    extract_in(grid, f, false)
+}
+
+/// [`extract`], in the narrow band (`band`) or on every block.
+fn extract_in(grid: &Grid, f: &(dyn Fn([f64; 3]) -> f64 + Sync), band: bool) -> Surface {
     let nb: [usize; 3] = std::array::from_fn(|a| grid.dims[a].div_ceil(BLOCK).max(1));
     let bid = |b: [usize; 3]| (b[0] * nb[1] + b[1]) * nb[2] + b[2];
     let nblocks = nb[0] * nb[1] * nb[2];
-    // Coarse samples at the block corners.
-    let cn = [nb[0] + 1, nb[1] + 1, nb[2] + 1];
-    let coarse: Vec<f64> = (0..cn[0] * cn[1] * cn[2])
+    let block_of = |id: usize| [id / (nb[1] * nb[2]), (id / nb[2]) % nb[1], id % nb[2]];
+    // A block can hold the surface only if its centre is within its
+    // half-diagonal of it (a field of slope at most 1; the flood fill
+    // follows the surface into any block this misses).
+    let near: Vec<bool> = (0..nblocks)
         .into_par_iter()
-        .map(|i| {
-            let c = [i / (cn[1] * cn[2]), (i / cn[2]) % cn[1], i % cn[2]];
-            let v: [usize; 3] = std::array::from_fn(|a| (c[a] * BLOCK).min(grid.dims[a]));
-            f(grid.point(v, [0; 3], 0.0))
+        .map(|id| {
+            if !band {
+                return true;
+            }
+            let b = block_of(id);
+            let lo: [usize; 3] = std::array::from_fn(|a| b[a] * BLOCK);
+            let hi: [usize; 3] = std::array::from_fn(|a| (lo[a] + BLOCK).min(grid.dims[a]));
+            let centre: [f64; 3] =
+                std::array::from_fn(|a| grid.origin[a] + grid.cell * 0.5 * (lo[a] + hi[a]) as f64);
+            let half = 0.5
+                * grid.cell
+                * (0..3)
+                    .map(|a| ((hi[a] - lo[a]) as f64).powi(2))
+                    .sum::<f64>()
+                    .sqrt();
+            f(centre).abs() <= half
         })
         .collect();
-    // A block can hold the surface if a corner is within its half-diagonal
-    // of it (a field of slope at most 1; the flood fill follows the rest).
-    let reach = 0.5 * 3f64.sqrt() * BLOCK as f64 * grid.cell;
-    let mut queued = vec![false; nblocks];
-    let mut todo: Vec<usize> = Vec::new();
-    for b0 in 0..nb[0] {
-        for b1 in 0..nb[1] {
-            for b2 in 0..nb[2] {
-                let near = (0..8u8).any(|m| {
-                    let o = offset(m);
-                    let c = [b0 + o[0], b1 + o[1], b2 + o[2]];
-                    coarse[(c[0] * cn[1] + c[1]) * cn[2] + c[2]].abs() <= reach
-                });
-                if near {
-                    let id = bid([b0, b1, b2]);
-                    queued[id] = true;
-                    todo.push(id);
-                }
-            }
-        }
-    }
+    let mut queued = near.clone();
+    let mut todo: Vec<usize> = (0..nblocks).filter(|&id| near[id]).collect();
     let mut out: Vec<Option<BlockOut>> = (0..nblocks).map(|_| None).collect();
-    let mut evaluations = coarse.len();
+    let mut evaluations = if band { nblocks } else { 0 };
     while !todo.is_empty() {
         let done: Vec<(usize, BlockOut)> = todo
             .par_iter()
-            .map(|&id| {
-                let b = [id / (nb[1] * nb[2]), (id / nb[2]) % nb[1], id % nb[2]];
-                (id, block(grid, b, f))
-            })
+            .map(|&id| (id, block(grid, block_of(id), f)))
             .collect();
         let mut next = Vec::new();
         for (id, o) in done {
-            let b = [id / (nb[1] * nb[2]), (id / nb[2]) % nb[1], id % nb[2]];
+            let b = block_of(id);
             for (fi, &has) in o.faces.iter().enumerate() {
                 let (a, up) = (fi / 2, fi % 2 == 1);
                 if !has || (!up && b[a] == 0) || (up && b[a] + 1 >= nb[a]) {
@@ -409,5 +418,33 @@ mod tests {
         };
         let m = mesh(&extract(&g, &f));
         check_solid(&m).unwrap();
+    }
+
+    /// The narrow band finds the whole surface: the same vertices and
+    /// triangles, bit for bit, as evaluating every block of the grid.
+    #[test]
+    fn the_band_gives_what_the_whole_grid_gives() {
+        let g = Grid {
+            origin: [-20.05, -10.02, -10.03],
+            cell: 0.5,
+            dims: [81, 41, 43],
+        };
+        let f = |p: [f64; 3]| {
+            let a = ((p[0] + 8.0).powi(2) + p[1] * p[1] + p[2] * p[2]).sqrt() - 7.8;
+            let b = ((p[0] - 8.0).powi(2) + 0.3 * p[1] * p[1] + p[2] * p[2]).sqrt() - 6.1;
+            let q = ((p[0] * p[0] + p[1] * p[1]).sqrt() - 5.0).hypot(p[2]) - 1.2;
+            a.min(b).min(q)
+        };
+        let band = extract(&g, &f);
+        let all = extract_everywhere(&g, &f);
+        assert!(band.triangles.len() > 1000);
+        assert_eq!(band.triangles, all.triangles);
+        assert_eq!(band.positions, all.positions);
+        assert!(
+            band.evaluations * 2 < all.evaluations,
+            "{} vs {}",
+            band.evaluations,
+            all.evaluations
+        );
     }
 }

@@ -20,11 +20,11 @@
 //! right ones.
 //!
 //! The steps, each a function: the model (`shapes::build_model`, the
-//! primitives in `model`), the centerline (`bowed_centerline`), the shell's
-//! ends (`shell_ends`), the meridian's length (`meridian_length`),
-//! the segment count (`segment_count`), the outer shell (`outer_shell`,
-//! with `ends::cut_ends`),
-//! the canal (`add_canal`) and the profile (`profile`);
+//! primitives in `model`), the centerline (`bowed_centerline`), the
+//! layout (`shell_layout`: samples per ring, ring spacing and the ends,
+//! `ends::cut_ends`, from the resolution; a triangle budget is spread over
+//! the ends, the rings and the canal part by part), the outer shell
+//! (`outer_shell`), the canal (`add_canal`) and the profile (`profile`);
 //! `procedural_bone` runs them.
 
 mod ends;
@@ -34,7 +34,8 @@ mod shapes;
 
 use super::anthropometry::{self, Dimensions};
 use super::canal::{
-    CanalOptions, OuterIndex, WALL_SEARCH_MM, build_canal, enforce_wall, points_box, wall_thickness,
+    CanalOptions, OuterIndex, WALL_SEARCH_MM, build_canal_spaced, enforce_wall, points_box,
+    wall_thickness,
 };
 use super::sweep::{Ring, ring_points, round_segments};
 use super::{Bone, BoneKind, BoneMeta, Centerline, ProfileSample, Sex, Side};
@@ -285,22 +286,19 @@ pub fn procedural_bone(spec: &ProceduralSpec) -> Result<Bone, ProceduralError> {
         scale: arc / model.length,
     };
 
-    let ends = shell_ends(&model)?;
-    // Mean-radius profile for ring spacing.
     let r_mid = 0.25 * (dims.ap + dims.ml);
-    let s_total = meridian_length(&model, ends, placed.scale);
-    // Segment count from the resolution.
-    let canal_len =
-        model.diaphysis_share * arc + 0.04 * arc + 2.0 * (r_mid - model.thickness).max(1.0);
     let r_canal = (r_mid - model.thickness).max(1.0);
-    let (n_seg, n_raw) = segment_count(spec.resolution, r_mid, s_total, canal_len, r_canal)?;
-    // The ends' cells follow the resolution asked for, also where the rings
-    // are held at their fewest samples.
-    let h_ends = TAU * r_mid / n_raw.min(n_seg as f64).max(1.0);
     let dia_len = model.diaphysis_share * arc;
     let diaphysis = [0.5 * arc - 0.5 * dia_len, 0.5 * arc + 0.5 * dia_len];
-    let mut mesh = outer_shell(&placed, diaphysis, r_mid, n_seg, h_ends)?;
-    let canal = add_canal(&placed, &mut mesh, n_seg, r_canal, diaphysis)?;
+    let Layout {
+        n_seg,
+        aspect,
+        cell: end_cell,
+        prox,
+        dist,
+    } = shell_layout(&placed, spec.resolution, diaphysis, r_mid, r_canal)?;
+    let mut mesh = outer_shell(&placed, r_mid, n_seg, aspect, prox, dist)?;
+    let canal = add_canal(&placed, &mut mesh, n_seg, aspect, r_canal, diaphysis)?;
     let profile = profile(&placed, &canal);
     let (wall, at) = (canal.wall, canal.at);
     if wall < canal.min_wall_mm {
@@ -337,140 +335,161 @@ pub fn procedural_bone(spec: &ProceduralSpec) -> Result<Bone, ProceduralError> {
                 ("thinnest_wall".into(), wall),
                 ("seed".into(), spec.seed as f64),
                 ("segments".into(), n_seg as f64),
+                ("end_cell".into(), end_cell),
             ],
             frame: super::identity_frame(),
         },
     })
 }
 
-/// Ends of the outer shell along the ring-centre path: the model u (mm) of
-/// the proximal and the distal end, each found by bisection between a point
-/// outside the solid (20 % of the length beyond the end) and mid-length.
-fn shell_ends(model: &Model) -> Result<[f64; 2], ProceduralError> {
-    let inside = |u: f64| {
-        let c = model.center(u);
-        model.sdf([u, c[0], c[1]]) < 0.0
-    };
-    let find_end = |from: f64, to: f64| -> Option<f64> {
-        // from: outside, to: inside.
-        let (mut a, mut b) = (from, to);
-        if inside(a) || !inside(b) {
-            return None;
-        }
-        for _ in 0..60 {
-            let m = 0.5 * (a + b);
-            if inside(m) { b = m } else { a = m }
-        }
-        Some(b)
-    };
-    let chk = |detail: &str| check_error(model.kind, detail.into());
-    let l = model.length;
-    let u_top = find_end(-0.2 * l, 0.5 * l).ok_or_else(|| chk("the proximal end was not found"))?;
-    let u_bot = find_end(1.2 * l, 0.5 * l).ok_or_else(|| chk("the distal end was not found"))?;
-    Ok([u_top, u_bot])
+/// Grid cell of the ends per ring edge length: marching tetrahedra give
+/// about 3.5 triangles per cell² of surface where the rings give 2 per edge².
+const CELL_PER_EDGE: f64 = 2.0;
+
+/// The ends' cell of the first, coarse extraction that places the cut
+/// planes and measures the ends' triangle count, per the final cell.
+const COARSE_CELLS: f64 = 3.0;
+
+/// The coarse cell's largest share of the midshaft radius: coarser, the
+/// grid can miss a slender shaft's section at the cut plane.
+const COARSE_SHAFT_SHARE: f64 = 0.25;
+
+/// How the outer shell and the canal are laid out: the samples per ring,
+/// the ring spacing, the ends and their cell.
+struct Layout {
+    /// Samples per ring (shaft and canal).
+    n_seg: usize,
+    /// Ring spacing per sample spacing at the midshaft radius (1 = square
+    /// quads), unitless: what makes up for rounding `n_seg` to a multiple
+    /// of 4 under a triangle budget.
+    aspect: f64,
+    /// The ends' grid cell, mm.
+    cell: f64,
+    /// The proximal end (beyond its cut plane).
+    prox: ends::End,
+    /// The distal end.
+    dist: ends::End,
 }
 
-/// The outer shell's meridian length from end to end (mm), what the
-/// triangle budget is spread over: between the shell's `ends` (model u,
-/// mm) the mean of 16 rays from the ring centre at 255 inner samples (0 at
-/// the ends), u stretched by `scale`, the radius and the ring centre's
-/// moves added.
-fn meridian_length(model: &Model, ends: [f64; 2], scale: f64) -> f64 {
-    let [u_top, u_bot] = ends;
-    let mirror = model.mirror;
-    let coarse = 256;
-    let probe = |u: f64, n: usize| -> Option<(f64, [f64; 2])> {
-        let c = model.center(u);
-        let mut s = 0.0;
-        for j in 0..n {
-            s += model.ray(u, [c[0], mirror * c[1]], j as f64 / n as f64 * TAU)?;
-        }
-        Some((s / n as f64, c))
-    };
-    let mut prof: Vec<(f64, f64, [f64; 2])> = Vec::with_capacity(coarse + 1);
-    for i in 0..=coarse {
-        let u = u_top + (u_bot - u_top) * i as f64 / coarse as f64;
-        let (r, c) = if i == 0 || i == coarse {
-            (0.0, model.center(u))
-        } else {
-            probe(u, 16).unwrap_or((0.0, model.center(u)))
-        };
-        prof.push((u, r, c));
-    }
-    prof.windows(2)
-        .map(|w| {
-            let du = (w[1].0 - w[0].0) * scale;
-            let dr = w[1].1 - w[0].1;
-            let dc = ((w[1].2[0] - w[0].2[0]).powi(2) + (w[1].2[1] - w[0].2[1]).powi(2)).sqrt();
-            (du * du + dr * dr).sqrt() + dc
-        })
-        .sum()
-}
-
-/// Samples per ring from the `resolution`, and the count before rounding
-/// and the floor: for a triangle budget, the count that spreads it over
-/// the outer meridian `s_total` and the canal (`canal_len` long, radius
-/// `r_canal`) with near-square quads at the midshaft radius `r_mid`; for an
-/// edge length, the midshaft circumference over it. At least
-/// [`MIN_SEGMENTS`]; out-of-range requests are errors. mm.
-fn segment_count(
+/// The shell's layout for `resolution` ([`Layout`]), mm. For an edge length
+/// h: `2π r_mid / h` samples per ring (rounded to a multiple of 4, at least
+/// [`MIN_SEGMENTS`]), square quads, ends of cell `CELL_PER_EDGE × h`. For a
+/// triangle budget the count is what the budget comes to, part by part:
+/// the ends are first extracted at [`COARSE_CELLS`] times a first guess of
+/// their cell (which places their cut planes), their triangles scaled as
+/// the inverse square of the cell; the rings run over the meridian between
+/// the planes; the canal over its body and caps (`r_canal` its radius at
+/// the caps, mm). Out-of-range requests are errors.
+fn shell_layout(
+    placed: &Placed,
     resolution: Resolution,
+    diaphysis: [f64; 2],
     r_mid: f64,
-    s_total: f64,
-    canal_len: f64,
     r_canal: f64,
-) -> Result<(usize, f64), ProceduralError> {
-    let raw = match resolution {
-        Resolution::Triangles(t) => {
-            if !(1_000..=50_000_000).contains(&t) {
-                return Err(ProceduralError::BadParameter(format!(
-                    "target triangles must be in 1,000..=50,000,000, got {t}"
-                )));
-            }
-            (t as f64 * PI * r_mid / (s_total + canal_len * r_mid / r_canal.max(1.0))).sqrt()
-        }
+) -> Result<Layout, ProceduralError> {
+    let model = placed.model;
+    let chk = |d: String| check_error(model.kind, d);
+    let cell_of =
+        |n_raw: f64, n_seg: usize| CELL_PER_EDGE * TAU * r_mid / n_raw.min(n_seg as f64).max(1.0);
+    let fine = |cell: f64, n_seg: usize, aspect: f64| -> Result<Layout, ProceduralError> {
+        let (prox, dist) = ends::cut_ends(placed, diaphysis, cell).map_err(chk)?;
+        Ok(Layout {
+            n_seg,
+            aspect,
+            cell,
+            prox,
+            dist,
+        })
+    };
+    match resolution {
         Resolution::EdgeLength(h) => {
             if !(h.is_finite() && h >= 0.05 && h <= 20.0) {
                 return Err(ProceduralError::BadParameter(format!(
                     "edge length must be in 0.05..=20 mm, got {h}"
                 )));
             }
-            TAU * r_mid / h
+            let raw = TAU * r_mid / h;
+            let n_seg = round_segments(raw).max(MIN_SEGMENTS);
+            fine(cell_of(raw, n_seg), n_seg, 1.0)
         }
-    };
-    Ok((round_segments(raw).max(MIN_SEGMENTS), raw))
+        Resolution::Triangles(t) => {
+            if !(1_000..=50_000_000).contains(&t) {
+                return Err(ProceduralError::BadParameter(format!(
+                    "target triangles must be in 1,000..=50,000,000, got {t}"
+                )));
+            }
+            let arc = placed.arc;
+            // The canal's body and caps as `add_canal` makes them, and its
+            // mean radius at midshaft as `build_canal` spaces its rings by.
+            let canal = CanalShape::new(placed, diaphysis, r_canal);
+            let u_mid = placed.u_of(0.5 * arc);
+            let outer_mid = model
+                .axis_rays(u_mid, 64)
+                .map(|r| r.iter().sum::<f64>() / 64.0)
+                .ok_or_else(|| {
+                    chk(format!(
+                        "a ray from the centerline at u = {u_mid:.1} mm misses the surface"
+                    ))
+                })?;
+            let canal_mid = (outer_mid - model.thickness).max(1.0);
+            // A first guess of the count (what the coarse cell is made
+            // from): rings over the whole length and the canal.
+            let canal_len = canal.body[1] - canal.body[0] + PI * canal.cap;
+            let per_n2_canal = canal_len / (PI * canal_mid);
+            let guess = (t as f64 / (arc / (PI * r_mid) + per_n2_canal)).sqrt();
+            let n_guess = MIN_SEGMENTS.max(round_segments(guess));
+            // (fine enough for the shaft's section at the cut planes)
+            let cell_c = (COARSE_CELLS * cell_of(guess, n_guess)).min(COARSE_SHAFT_SHARE * r_mid);
+            let Ok((cp, cd)) = ends::cut_ends(placed, diaphysis, cell_c) else {
+                // No coarse ends: the guess, with the ends searched at its cell.
+                return fine(cell_of(guess, n_guess), n_guess, 1.0);
+            };
+            // Triangles per n² (n samples per ring, unrounded): rings
+            // 2n × meridian / edge, canal likewise at its radius, the ends
+            // the coarse count × (coarse cell / cell)², cell ∝ 1 / n.
+            let (_, s_acc) = ring_meridian(placed, cp.u, cd.u)?;
+            let s_rings = *s_acc.last().unwrap();
+            let t_coarse = (cp.tris.len() + cd.tris.len()) as f64;
+            let per_n2_ends = t_coarse * (cell_c / (CELL_PER_EDGE * TAU * r_mid)).powi(2);
+            let raw = (t as f64 / (s_rings / (PI * r_mid) + per_n2_canal + per_n2_ends)).sqrt();
+            let n_seg = round_segments(raw).max(MIN_SEGMENTS);
+            // Rings spaced so that 2 n_seg / spacing = 2 raw / edge(raw).
+            let aspect = (n_seg as f64 / raw).powi(2).clamp(0.8, 1.25);
+            let cell = cell_of(raw, n_seg);
+            // The fine ends at the planes the coarse ones found (or, should a
+            // fine border not close there, searched again).
+            let at =
+                |end: &ends::End, proximal: bool| ends::end_surface(placed, end.u, proximal, cell);
+            match (at(&cp, true), at(&cd, false)) {
+                (Ok(prox), Ok(dist)) => Ok(Layout {
+                    n_seg,
+                    aspect,
+                    cell,
+                    prox,
+                    dist,
+                }),
+                _ => fine(cell, n_seg, aspect),
+            }
+        }
+    }
 }
 
-/// Grid cell of the ends per ring edge length: marching tetrahedra give
-/// about 3.5 triangles per cell² of surface where the rings give 2 per edge².
-const CELL_PER_EDGE: f64 = 2.0;
-
-/// The outer shell, faces labelled `OuterCortex`: the two ends as
-/// iso-surfaces of the model beyond their cut planes ([`ends::cut_ends`],
-/// a little outside the `diaphysis`, mm of arc length), and between them
-/// rings of `n_seg` rays from the centerline (edge about the midshaft
-/// circumference `2π r_mid` over `n_seg`, rings uniformly in meridian
-/// length), each ring zipped to the border of its end; the ends' cells
-/// `CELL_PER_EDGE × h_ends` (mm). Checked as a solid.
-fn outer_shell(
+/// Model u (mm) and the accumulated meridian length (mm) of the ring
+/// centres' path at 129 planes evenly spaced between the cut planes `ua`
+/// and `ub`: u stretched by the bow, the mean radius of 16 rays added.
+fn ring_meridian(
     placed: &Placed,
-    diaphysis: [f64; 2],
-    r_mid: f64,
-    n_seg: usize,
-    h_ends: f64,
-) -> Result<Mesh, ProceduralError> {
-    let (model, cl, scale) = (placed.model, placed.cl, placed.scale);
-    let chk = |d: String| check_error(model.kind, d);
-    let h = TAU * r_mid / n_seg as f64;
-    let (prox, dist) = ends::cut_ends(placed, diaphysis, CELL_PER_EDGE * h_ends).map_err(chk)?;
-    // Ring positions uniformly in meridian length between the cut planes.
-    let (ua, ub) = (prox.u, dist.u);
+    ua: f64,
+    ub: f64,
+) -> Result<(Vec<f64>, Vec<f64>), ProceduralError> {
+    let (model, scale) = (placed.model, placed.scale);
     let coarse = 128;
     let mean_r = |u: f64| -> Result<f64, ProceduralError> {
         let r = model.axis_rays(u, 16).ok_or_else(|| {
-            chk(format!(
-                "a ray from the centerline at u = {u:.1} mm misses the surface"
-            ))
+            check_error(
+                model.kind,
+                format!("a ray from the centerline at u = {u:.1} mm misses the surface"),
+            )
         })?;
         Ok(r.iter().sum::<f64>() / 16.0)
     };
@@ -489,6 +508,28 @@ fn outer_shell(
         us.push(u);
         last = (u, r);
     }
+    Ok((us, s_acc))
+}
+
+/// The outer shell, faces labelled `OuterCortex`: the two ends `prox`
+/// and `dist` (iso-surfaces of the model beyond their cut planes,
+/// [`shell_layout`]), and between them rings of `n_seg` rays from the
+/// centerline (sample spacing about the midshaft circumference `2π r_mid`
+/// over `n_seg`, rings `aspect` times that apart, uniformly in meridian
+/// length), each ring zipped to the border of its end. Checked as a solid.
+fn outer_shell(
+    placed: &Placed,
+    r_mid: f64,
+    n_seg: usize,
+    aspect: f64,
+    prox: ends::End,
+    dist: ends::End,
+) -> Result<Mesh, ProceduralError> {
+    let (model, cl, scale) = (placed.model, placed.cl, placed.scale);
+    let chk = |d: String| check_error(model.kind, d);
+    let h = aspect * TAU * r_mid / n_seg as f64;
+    // Ring positions uniformly in meridian length between the cut planes.
+    let (us, s_acc) = ring_meridian(placed, prox.u, dist.u)?;
     let s_total = *s_acc.last().unwrap();
     let n_rings = ((s_total / h).round() as usize).max(4);
     let mut ring_us = Vec::with_capacity(n_rings);
@@ -598,6 +639,26 @@ struct CanalPart {
     at: DVec3,
 }
 
+/// Where the canal lies: its body over the diaphysis (mm of arc length)
+/// plus 2 % of the arc length at each end, and the length of its caps
+/// beyond, about twice the canal radius `r_canal` (mm).
+struct CanalShape {
+    /// The body (without its caps), mm of arc length.
+    body: [f64; 2],
+    /// The length of each cap, mm.
+    cap: f64,
+}
+
+impl CanalShape {
+    fn new(placed: &Placed, diaphysis: [f64; 2], r_canal: f64) -> CanalShape {
+        let margin = 0.02 * placed.arc;
+        CanalShape {
+            body: [diaphysis[0] - margin, diaphysis[1] + margin],
+            cap: (2.0 * r_canal).min(0.05 * placed.arc),
+        }
+    }
+}
+
 /// Diaphysis and canal: the canal over the diaphysis (the model's share of
 /// the arc length, centred) plus 2 % of the arc length at each end, with
 /// caps of about twice the canal radius `r_canal` (mm), its wall the
@@ -608,15 +669,14 @@ fn add_canal(
     placed: &Placed,
     mesh: &mut Mesh,
     n_seg: usize,
+    aspect: f64,
     r_canal: f64,
     diaphysis: [f64; 2],
 ) -> Result<CanalPart, ProceduralError> {
     let (model, cl, arc) = (placed.model, placed.cl, placed.arc);
     let mirror = model.mirror;
     let v_mid = 0.5 * arc;
-    let margin = 0.02 * arc;
-    let body = [diaphysis[0] - margin, diaphysis[1] + margin];
-    let cap = (2.0 * r_canal).min(0.05 * arc);
+    let CanalShape { body, cap } = CanalShape::new(placed, diaphysis, r_canal);
     let half_body = 0.5 * (body[1] - body[0]);
     let t_mid = model.thickness;
     let thick_dir = model.thick_dir;
@@ -625,10 +685,19 @@ fn add_canal(
         let theta = if mirror < 0.0 { -phi } else { phi };
         t_mid * (1.0 - 0.3 * s * s) * (1.0 + 0.2 * (theta - thick_dir).cos())
     };
-    let outer_r = |v: f64, phi: f64| placed.outer_r(v, phi);
+    let outer_ring = |v: f64| model.axis_rays(placed.u_of(v), n_seg);
     let copts = CanalOptions::default();
-    let mut canal = build_canal(cl, n_seg, body, cap, &outer_r, &thickness, &copts)
-        .map_err(|e| check_error(model.kind, e.to_string()))?;
+    let mut canal = build_canal_spaced(
+        cl,
+        n_seg,
+        aspect,
+        body,
+        cap,
+        &outer_ring,
+        &thickness,
+        &copts,
+    )
+    .map_err(|e| check_error(model.kind, e.to_string()))?;
     // The thinnest wall left is what `thinnest_wall` of the joined mesh gives.
     let near = points_box(canal.mesh.positions.iter().copied());
     let idx = OuterIndex::new(mesh, WALL_SEARCH_MM, near);
@@ -770,16 +839,9 @@ mod tests {
             arc,
             scale: arc / model.length,
         };
-        let (dims, _) = spec_dimensions(spec).unwrap();
-        let r_mid = 0.25 * (dims.ap + dims.ml);
-        let n_seg = bone
-            .meta
-            .params
-            .iter()
-            .find(|p| p.0 == "segments")
-            .unwrap()
-            .1;
-        let cell = CELL_PER_EDGE * TAU * r_mid / n_seg;
+        let param = |name: &str| bone.meta.params.iter().find(|p| p.0 == name).unwrap().1;
+        let n_seg = param("segments");
+        let cell = param("end_cell");
         let (prox, dist) = ends::cut_ends(&placed, bone.diaphysis, cell).unwrap();
         let pts = surface_points(&model);
         let world: Vec<DVec3> = pts.iter().map(|p| ends::to_world(&placed, *p)).collect();
@@ -840,6 +902,95 @@ mod tests {
                 rings.1,
                 rings.0
             );
+        }
+    }
+
+    /// Skipping the parts that cannot change the field leaves it the same,
+    /// bit for bit, everywhere in and around every bone (a 1.7 mm lattice
+    /// over the model's box, widened by 10 mm).
+    #[test]
+    fn the_field_skips_only_parts_that_change_nothing() {
+        for kind in BoneKind::ALL {
+            let mut spec = ProceduralSpec::new(kind);
+            spec.seed = 5;
+            let (model, _) = model_of(&spec);
+            let (lo, hi) = ends::model_box(&model);
+            let step = 1.7;
+            let n: [usize; 3] = std::array::from_fn(|a| ((hi[a] - lo[a] + 20.0) / step) as usize);
+            let mut skipped_somewhere = false;
+            for i in 0..n[0] {
+                for j in 0..n[1] {
+                    for k in 0..n[2] {
+                        let p = [
+                            lo[0] - 10.0 + step * i as f64 + 0.013,
+                            lo[1] - 10.0 + step * j as f64 + 0.007,
+                            lo[2] - 10.0 + step * k as f64 + 0.011,
+                        ];
+                        let (fast, all) = (model.sdf(p), model.sdf_every_part(p));
+                        assert_eq!(
+                            fast.to_bits(),
+                            all.to_bits(),
+                            "{kind:?} at {p:?}: {fast} vs {all}"
+                        );
+                        skipped_somewhere |= model
+                            .parts
+                            .iter()
+                            .any(|q| q.plane_bound(p[0]) > all + model.k + 1.0);
+                    }
+                }
+            }
+            assert!(skipped_somewhere, "{kind:?}: no part was ever skipped");
+        }
+    }
+
+    /// A triangle budget is what the bone gets: within 4 % for every kind
+    /// from 20 k to 400 k triangles (both shells counted).
+    #[test]
+    fn the_triangle_count_honours_the_budget() {
+        for (kind, tris) in [
+            (BoneKind::Femur, 20_000),
+            (BoneKind::Femur, 100_000),
+            (BoneKind::Femur, 390_000),
+            (BoneKind::Tibia, 60_000),
+            (BoneKind::Humerus, 40_000),
+            (BoneKind::Radius, 30_000),
+            (BoneKind::Ulna, 100_000),
+            (BoneKind::Fibula, 50_000),
+        ] {
+            let mut spec = ProceduralSpec::new(kind);
+            spec.seed = 11;
+            spec.side = Side::Left;
+            spec.resolution = Resolution::Triangles(tris);
+            let got = procedural_bone(&spec).unwrap().mesh.face_count();
+            let off = got as f64 / tris as f64 - 1.0;
+            eprintln!("{kind:?} {tris}: {got} triangles ({:+.1} %)", 100.0 * off);
+            assert!(off.abs() < 0.04, "{kind:?}: asked {tris}, got {got}");
+        }
+    }
+
+    /// The narrow band of the iso-surface finds every bone's whole
+    /// surface: the same mesh, bit for bit, as evaluating the whole grid
+    /// over the model's box.
+    #[test]
+    fn the_iso_surface_band_misses_nothing_of_a_bone() {
+        for kind in BoneKind::ALL {
+            let mut spec = ProceduralSpec::new(kind);
+            spec.side = Side::Left;
+            spec.seed = 3;
+            let (model, _) = model_of(&spec);
+            let (lo, hi) = ends::model_box(&model);
+            let cell = 0.012 * model.length;
+            let grid = isosurface::Grid {
+                origin: [lo[0] - 2.0 * cell, lo[1] - 2.0 * cell, lo[2] - 2.0 * cell],
+                cell,
+                dims: std::array::from_fn(|a| ((hi[a] - lo[a]) / cell).ceil() as usize + 4),
+            };
+            let f = |p: [f64; 3]| model.sdf(p);
+            let band = isosurface::extract(&grid, &f);
+            let all = isosurface::extract_everywhere(&grid, &f);
+            assert!(band.triangles.len() > 2000, "{kind:?}");
+            assert_eq!(band.triangles, all.triangles, "{kind:?}");
+            assert_eq!(band.positions, all.positions, "{kind:?}");
         }
     }
 

@@ -87,7 +87,7 @@ impl Prim {
     /// A lower bound of [`Prim::sdf`] over the whole plane at `u` (mm; −∞
     /// when the plane meets the primitive): its distance along u, for the
     /// ellipsoid (|Δu|/r_u − 1) × its smallest radius (its bound grows at least so fast).
-    fn plane_bound(&self, u: f64) -> f64 {
+    pub(super) fn plane_bound(&self, u: f64) -> f64 {
         match *self {
             Prim::Sphere { c, r } => (u - c[0]).abs() - r,
             Prim::Ellipsoid { c, r } => {
@@ -109,6 +109,10 @@ impl Prim {
         }
     }
 }
+
+/// Room left for rounding when a part is skipped because its lower bound
+/// is farther than its blend width from the value so far, mm.
+const SKIP_MARGIN: f64 = 1e-6;
 
 /// Smooth minimum of `a` and `b` with blend width `k` (the plain minimum for k ≤ 0).
 fn smin(a: f64, b: f64, k: f64) -> f64 {
@@ -201,8 +205,6 @@ pub(super) struct Model {
     pub(super) cuts: Vec<Prim>,
     /// Blend width of the union, mm.
     pub(super) k: f64,
-    /// Ring centre keys (u, [x, y]).
-    pub(super) center_keys: Vec<(f64, [f64; 2])>,
     /// Bow amplitude (anterior, lateral), mm.
     pub(super) bow: [f64; 2],
     /// Length, mm.
@@ -232,7 +234,34 @@ impl Model {
     }
 
     /// Signed distance bound to the whole solid, mm; negative inside.
+    ///
+    /// A part whose lower bound over the plane at `p[0]`
+    /// ([`Prim::plane_bound`]) exceeds the value so far by its blend width
+    /// (and [`SKIP_MARGIN`]) cannot change it (the smooth union is then the
+    /// plain minimum, the value so far) and is not evaluated; likewise a
+    /// carved part. The value is the same, bit for bit, as evaluating every
+    /// part (`sdf_every_part`, tested).
     pub(super) fn sdf(&self, p: P) -> f64 {
+        let u = p[0];
+        let mut f = self.shaft_sdf(p);
+        for prim in &self.parts {
+            if prim.plane_bound(u) >= f + self.k + SKIP_MARGIN {
+                continue;
+            }
+            f = smin(f, prim.sdf(p), self.k);
+        }
+        for c in &self.cuts {
+            if c.plane_bound(u) >= 0.3 * self.k - f + SKIP_MARGIN {
+                continue;
+            }
+            f = smax(f, -c.sdf(p), 0.3 * self.k);
+        }
+        f
+    }
+
+    /// [`Model::sdf`] with every part evaluated: its oracle.
+    #[cfg(test)]
+    pub(super) fn sdf_every_part(&self, p: P) -> f64 {
         let mut f = self.shaft_sdf(p);
         for prim in &self.parts {
             f = smin(f, prim.sdf(p), self.k);
@@ -241,11 +270,6 @@ impl Model {
             f = smax(f, -c.sdf(p), 0.3 * self.k);
         }
         f
-    }
-
-    /// The ring centre at `u` (frame x, y), mm.
-    pub(super) fn center(&self, u: f64) -> [f64; 2] {
-        keyed(&self.center_keys, u)
     }
 
     /// Whether the plane at `u` holds only the shaft, as far as the
