@@ -35,29 +35,40 @@ pub(crate) struct Zone {
     pub flat: (DVec3, f64),
 }
 
-/// The longest edge of the convex hull of 2D points: (outward unit normal, length).
-fn longest_hull_edge(pts: &[[f64; 2]]) -> ([f64; 2], f64) {
-    let mut p: Vec<[f64; 2]> = pts.to_vec();
-    p.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
-    p.dedup();
+/// The convex hull of 2D points, counter-clockwise without collinear
+/// points, as indices into `pts` (of equal points, the first); empty when
+/// fewer than 3 distinct points (Andrew's monotone chain).
+fn convex_hull(pts: &[[f64; 2]]) -> Vec<u32> {
+    let mut p: Vec<u32> = (0..pts.len() as u32).collect();
+    // Unstable but total: equal points are ordered by index.
+    let at = |i: u32| pts[i as usize];
+    p.sort_unstable_by(|&a, &b| {
+        let (pa, pb) = (at(a), at(b));
+        pa[0].total_cmp(&pb[0])
+            .then(pa[1].total_cmp(&pb[1]))
+            .then(a.cmp(&b))
+    });
+    p.dedup_by(|b, a| {
+        let (pa, pb) = (at(*a), at(*b));
+        pa[0].total_cmp(&pb[0]).is_eq() && pa[1].total_cmp(&pb[1]).is_eq()
+    });
     if p.len() < 3 {
-        return ([1.0, 0.0], 0.0);
+        return Vec::new();
     }
     let cross = |o: [f64; 2], a: [f64; 2], b: [f64; 2]| {
         (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
     };
-    // Andrew's monotone chain, counter-clockwise.
-    let mut hull: Vec<[f64; 2]> = Vec::new();
+    let mut hull: Vec<u32> = Vec::new();
     for pass in 0..2 {
         let start = hull.len();
-        let it: Box<dyn Iterator<Item = &[f64; 2]>> = if pass == 0 {
+        let it: Box<dyn Iterator<Item = &u32>> = if pass == 0 {
             Box::new(p.iter())
         } else {
             Box::new(p.iter().rev())
         };
         for &q in it {
             while hull.len() >= start + 2
-                && cross(hull[hull.len() - 2], hull[hull.len() - 1], q) <= 0.0
+                && cross(at(hull[hull.len() - 2]), at(hull[hull.len() - 1]), at(q)) <= 0.0
             {
                 hull.pop();
             }
@@ -65,10 +76,16 @@ fn longest_hull_edge(pts: &[[f64; 2]]) -> ([f64; 2], f64) {
         }
         hull.pop();
     }
+    hull
+}
+
+/// The longest edge of the convex hull `hull` (indices into `pts`, as
+/// [`convex_hull`] gives them): (outward unit normal, length).
+fn longest_hull_edge(pts: &[[f64; 2]], hull: &[u32]) -> ([f64; 2], f64) {
     let n = hull.len();
     let mut best = ([1.0, 0.0], 0.0);
     for i in 0..n {
-        let (a, b) = (hull[i], hull[(i + 1) % n]);
+        let (a, b) = (pts[hull[i] as usize], pts[hull[(i + 1) % n] as usize]);
         let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
         let len = (dx * dx + dy * dy).sqrt();
         if len > best.1 {
@@ -106,10 +123,24 @@ fn zone(offsets: &[(DVec3, f64)], axis: DVec3, tip_of: impl Fn(f64) -> bool) -> 
         let a = k as f64 / 72.0 * PI;
         e1 * a.cos() + e2 * a.sin()
     };
+    // The extents along every direction are those of the points projected
+    // normal to the axis, whose largest and smallest value along a direction
+    // are at the vertices of their convex hull: only those are visited (a
+    // few hundred of the zone's points; all of them when the hull is
+    // degenerate).
+    let flat2: Vec<[f64; 2]> = offsets
+        .iter()
+        .map(|(q, _)| [q.dot(e1), q.dot(e2)])
+        .collect();
+    let hull = convex_hull(&flat2);
+    let extreme: Vec<DVec3> = match hull.is_empty() {
+        false => hull.iter().map(|&i| offsets[i as usize].0).collect(),
+        true => offsets.iter().map(|(q, _)| *q).collect(),
+    };
     let extent = |d: DVec3| {
-        let (lo, hi) = offsets
+        let (lo, hi) = extreme
             .iter()
-            .fold((f64::MAX, f64::MIN), |(lo, hi), (q, _)| {
+            .fold((f64::MAX, f64::MIN), |(lo, hi), q| {
                 (lo.min(q.dot(d)), hi.max(q.dot(d)))
             });
         hi - lo
@@ -133,11 +164,7 @@ fn zone(offsets: &[(DVec3, f64)], axis: DVec3, tip_of: impl Fn(f64) -> bool) -> 
         .map(|(q, _)| *q)
         .collect();
     let tip = tips.iter().copied().sum::<DVec3>() / tips.len().max(1) as f64;
-    let flat2: Vec<[f64; 2]> = offsets
-        .iter()
-        .map(|(q, _)| [q.dot(e1), q.dot(e2)])
-        .collect();
-    let (nrm, len) = longest_hull_edge(&flat2);
+    let (nrm, len) = longest_hull_edge(&flat2, &hull);
     let flat = (e1 * nrm[0] + e2 * nrm[1], len);
     Zone {
         breadth,
@@ -666,6 +693,97 @@ mod tests {
         )
         .unwrap();
         measure(&m, &cl, long.axis, [long.s0, long.s1])
+    }
+
+    /// What `zone` gave before it visited only the hull's vertices: the
+    /// extents over every point, the hull of the sorted, deduplicated points.
+    fn zone_over_every_point(offsets: &[(DVec3, f64)], axis: DVec3) -> (f64, f64, DVec3, (DVec3, f64)) {
+        let e1 = [DVec3::X, DVec3::Y, DVec3::Z]
+            .into_iter()
+            .min_by(|a, b| a.dot(axis).abs().total_cmp(&b.dot(axis).abs()))
+            .unwrap();
+        let e1 = (e1 - axis * e1.dot(axis)).normalize();
+        let e2 = axis.cross(e1);
+        let dir = |k: usize| {
+            let a = k as f64 / 72.0 * PI;
+            e1 * a.cos() + e2 * a.sin()
+        };
+        let extent = |d: DVec3| {
+            let (lo, hi) = offsets.iter().fold((f64::MAX, f64::MIN), |(lo, hi), (q, _)| {
+                (lo.min(q.dot(d)), hi.max(q.dot(d)))
+            });
+            hi - lo
+        };
+        let (kmax, breadth) = (0..72)
+            .map(|k| (k, extent(dir(k))))
+            .max_by(|a, b| a.1.total_cmp(&b.1).then(b.0.cmp(&a.0)))
+            .unwrap();
+        let major = dir(kmax);
+        let depth = extent(axis.cross(major));
+        let mut p: Vec<[f64; 2]> = offsets.iter().map(|(q, _)| [q.dot(e1), q.dot(e2)]).collect();
+        p.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
+        p.dedup();
+        let cross = |o: [f64; 2], a: [f64; 2], b: [f64; 2]| {
+            (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+        };
+        let mut hull: Vec<[f64; 2]> = Vec::new();
+        for pass in 0..2 {
+            let start = hull.len();
+            let order: Vec<[f64; 2]> = if pass == 0 { p.clone() } else { p.iter().rev().copied().collect() };
+            for q in order {
+                while hull.len() >= start + 2 && cross(hull[hull.len() - 2], hull[hull.len() - 1], q) <= 0.0 {
+                    hull.pop();
+                }
+                hull.push(q);
+            }
+            hull.pop();
+        }
+        let mut best = ([1.0, 0.0], 0.0);
+        for i in 0..hull.len() {
+            let (a, b) = (hull[i], hull[(i + 1) % hull.len()]);
+            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+            let len = (dx * dx + dy * dy).sqrt();
+            if len > best.1 {
+                best = ([dy / len, -dx / len], len);
+            }
+        }
+        (breadth, depth, major, (e1 * best.0[0] + e2 * best.0[1], best.1))
+    }
+
+    #[test]
+    fn zones_from_the_hull_vertices_measure_what_every_point_measures() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("bones");
+        let mut meshes: Vec<(String, Mesh)> = ["opensim_femur_r.stl", "opensim_tibia_r.stl", "opensim_ulna_r.stl", "llp26_femur_l_mean.ply"]
+            .iter()
+            .map(|f| (f.to_string(), crate::mesh::io::read_mesh(&dir.join(f)).unwrap()))
+            .collect();
+        let fine = crate::mesh::subdivide(&meshes[3].1, 3);
+        meshes.push(("llp26 femur ×9".into(), fine));
+        let mut spec = ProceduralSpec::new(BoneKind::Humerus);
+        spec.resolution = crate::bone::Resolution::Triangles(30_000);
+        meshes.push(("procedural humerus".into(), procedural_bone(&spec).unwrap().mesh));
+        for (name, mesh) in &meshes {
+            let long = axis::long_axis(mesh);
+            let (pts, _) = crate::mesh::sample_faces(mesh, |_| true, (long.s1 - long.s0) / 400.0);
+            let all: Vec<(DVec3, f64)> = pts
+                .iter()
+                .map(|p| {
+                    let d = *p - long.mean;
+                    let x = d.dot(long.axis);
+                    (d - long.axis * x, (x - long.s0) / (long.s1 - long.s0))
+                })
+                .collect();
+            let low: Vec<_> = all.iter().copied().filter(|o| o.1 < 0.15).collect();
+            let mid: Vec<_> = all.iter().copied().filter(|o| (0.35..=0.65).contains(&o.1)).collect();
+            for (part, offsets) in [("all", &all), ("low end", &low), ("middle", &mid)] {
+                let z = zone(offsets, long.axis, |_| false);
+                let (breadth, depth, major, flat) = zone_over_every_point(offsets, long.axis);
+                let what = format!("{name}, {part}");
+                assert_eq!(z.major, major, "{what}");
+                assert_eq!((z.breadth, z.depth), (breadth, depth), "{what}");
+                assert_eq!(z.flat, flat, "{what}");
+            }
+        }
     }
 
     fn show_frame(name: &str, s: &Shape, kind: BoneKind, side: Side) {
