@@ -18,16 +18,38 @@ use bonefrac::mesh::subdivide;
 use std::path::Path;
 use std::time::Instant;
 
-fn median_ms(runs: usize, mut f: impl FnMut() -> usize) -> (f64, usize) {
-    let mut t = Vec::with_capacity(runs);
+fn median_ms(runs: usize, f: impl FnMut() -> usize) -> (f64, usize) {
+    let (wall, _, n) = median_wall_cpu_ms(runs, f);
+    (wall, n)
+}
+
+/// CPU time of every thread of this process so far, ns (the first field of
+/// each `/proc/self/task/*/schedstat`; 0 where there is no /proc).
+fn cpu_ns() -> u64 {
+    let Ok(tasks) = std::fs::read_dir("/proc/self/task") else {
+        return 0;
+    };
+    tasks
+        .flatten()
+        .filter_map(|t| std::fs::read_to_string(t.path().join("schedstat")).ok())
+        .filter_map(|s| s.split_whitespace().next()?.parse::<u64>().ok())
+        .sum()
+}
+
+/// Medians of the wall time and of the CPU time (all threads; steadier on
+/// a loaded machine) of `runs` runs, ms, and the last run's count.
+fn median_wall_cpu_ms(runs: usize, mut f: impl FnMut() -> usize) -> (f64, f64, usize) {
+    let (mut t, mut c) = (Vec::with_capacity(runs), Vec::with_capacity(runs));
     let mut n = 0;
     for _ in 0..runs {
-        let t0 = Instant::now();
+        let (t0, c0) = (Instant::now(), cpu_ns());
         n = std::hint::black_box(f());
         t.push(t0.elapsed().as_secs_f64() * 1e3);
+        c.push((cpu_ns() - c0) as f64 * 1e-6);
     }
     t.sort_by(f64::total_cmp);
-    (t[t.len() / 2], n)
+    c.sort_by(f64::total_cmp);
+    (t[t.len() / 2], c[c.len() / 2], n)
 }
 
 fn main() {
@@ -73,7 +95,7 @@ fn main() {
         println!("{name:<48} median {ms:>9.1} ms over 5 runs, {n} triangles (edge 1.5 mm)");
     }
     let tmp = tempfile::tempdir().expect("temporary folder");
-    for (k, runs) in [(5u32, 5usize), (10, 3), (20, 3)] {
+    for (k, runs) in [(5u32, 7usize), (10, 5), (20, 3)] {
         let base = dir.join("llp26_femur_l_mean.ply");
         let faces = 6642 * (k * k) as usize;
         let read_name = format!("read/femur_{}k", faces / 1000);
@@ -86,15 +108,18 @@ fn main() {
         write_mesh(&fine, &path).unwrap();
         drop(fine);
         if want(&read_name) {
-            let (ms, n) = median_ms(runs, || read_mesh(&path).unwrap().face_count());
+            let (ms, cpu, n) = median_wall_cpu_ms(runs, || read_mesh(&path).unwrap().face_count());
             println!(
-                "{read_name:<48} median {ms:>9.1} ms over {runs} runs, {n} triangles (binary STL)"
+                "{read_name:<48} median {ms:>9.1} ms (cpu {cpu:>9.1} ms) over {runs} runs, {n} triangles (binary STL)"
             );
         }
         if want(&import_name) {
             let o = ImportOptions::default();
-            let (ms, n) = median_ms(runs, || import_bone(&path, &o).unwrap().0.mesh.face_count());
-            println!("{import_name:<48} median {ms:>9.1} ms over {runs} runs, {n} triangles out");
+            let (ms, cpu, n) =
+                median_wall_cpu_ms(runs, || import_bone(&path, &o).unwrap().0.mesh.face_count());
+            println!(
+                "{import_name:<48} median {ms:>9.1} ms (cpu {cpu:>9.1} ms) over {runs} runs, {n} triangles out"
+            );
         }
     }
 }

@@ -37,38 +37,66 @@ pub(crate) struct Zone {
 
 /// The convex hull of 2D points, counter-clockwise without collinear
 /// points, as indices into `pts` (of equal points, the first); empty when
-/// fewer than 3 distinct points (Andrew's monotone chain).
+/// fewer than 3 distinct points (Andrew's monotone chain). Points deep
+/// inside the octagon of the extreme points along x, y and the diagonals
+/// (farther in than a rounding error from each of its sides) cannot be
+/// vertices and are dropped before the sort (Akl–Toussaint): most of a
+/// densely sampled zone.
 fn convex_hull(pts: &[[f64; 2]]) -> Vec<u32> {
-    let mut p: Vec<u32> = (0..pts.len() as u32).collect();
-    // Unstable but total: equal points are ordered by index.
-    let at = |i: u32| pts[i as usize];
-    p.sort_unstable_by(|&a, &b| {
-        let (pa, pb) = (at(a), at(b));
-        pa[0].total_cmp(&pb[0])
-            .then(pa[1].total_cmp(&pb[1]))
-            .then(a.cmp(&b))
-    });
-    p.dedup_by(|b, a| {
-        let (pa, pb) = (at(*a), at(*b));
-        pa[0].total_cmp(&pb[0]).is_eq() && pa[1].total_cmp(&pb[1]).is_eq()
-    });
-    if p.len() < 3 {
-        return Vec::new();
-    }
     let cross = |o: [f64; 2], a: [f64; 2], b: [f64; 2]| {
         (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
     };
-    let mut hull: Vec<u32> = Vec::new();
+    // The extremes, counter-clockwise: +x, +x+y, +y, −x+y, −x, −x−y, −y, +x−y.
+    let dirs: [[f64; 2]; 8] = [[1., 0.], [1., 1.], [0., 1.], [-1., 1.], [-1., 0.], [-1., -1.], [0., -1.], [1., -1.]];
+    let mut ext = [[0.0f64; 2]; 8];
+    let mut best = [f64::NEG_INFINITY; 8];
+    let mut scale = 0.0f64;
+    for &q in pts {
+        scale = scale.max(q[0].abs()).max(q[1].abs());
+        for k in 0..8 {
+            let v = dirs[k][0] * q[0] + dirs[k][1] * q[1];
+            if v > best[k] {
+                best[k] = v;
+                ext[k] = q;
+            }
+        }
+    }
+    // Sides (a, b, |b − a|) of the octagon that have a length.
+    let sides: Vec<([f64; 2], [f64; 2], f64)> = (0..8)
+        .map(|k| (ext[k], ext[(k + 1) % 8]))
+        .map(|(a, b)| (a, b, ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt()))
+        .filter(|s| s.2 > 0.0)
+        .collect();
+    let margin = 1e-9 * scale.max(1e-300);
+    let deep_inside =
+        |q: [f64; 2]| sides.len() >= 3 && sides.iter().all(|&(a, b, l)| cross(a, b, q) > margin * l);
+    // (x, y, index), sorted by x, then y (total order), then index.
+    let mut p: Vec<([f64; 2], u32)> = pts
+        .iter()
+        .enumerate()
+        .filter(|(_, q)| !deep_inside(**q))
+        .map(|(i, q)| (*q, i as u32))
+        .collect();
+    p.sort_unstable_by(|a, b| {
+        a.0[0].total_cmp(&b.0[0])
+            .then(a.0[1].total_cmp(&b.0[1]))
+            .then(a.1.cmp(&b.1))
+    });
+    p.dedup_by(|b, a| a.0[0].total_cmp(&b.0[0]).is_eq() && a.0[1].total_cmp(&b.0[1]).is_eq());
+    if p.len() < 3 {
+        return Vec::new();
+    }
+    let mut hull: Vec<([f64; 2], u32)> = Vec::new();
     for pass in 0..2 {
         let start = hull.len();
-        let it: Box<dyn Iterator<Item = &u32>> = if pass == 0 {
+        let it: Box<dyn Iterator<Item = &([f64; 2], u32)>> = if pass == 0 {
             Box::new(p.iter())
         } else {
             Box::new(p.iter().rev())
         };
         for &q in it {
             while hull.len() >= start + 2
-                && cross(at(hull[hull.len() - 2]), at(hull[hull.len() - 1]), at(q)) <= 0.0
+                && cross(hull[hull.len() - 2].0, hull[hull.len() - 1].0, q.0) <= 0.0
             {
                 hull.pop();
             }
@@ -76,7 +104,7 @@ fn convex_hull(pts: &[[f64; 2]]) -> Vec<u32> {
         }
         hull.pop();
     }
-    hull
+    hull.into_iter().map(|h| h.1).collect()
 }
 
 /// The longest edge of the convex hull `hull` (indices into `pts`, as

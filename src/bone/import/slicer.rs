@@ -23,6 +23,10 @@ pub(super) struct Slicer<'a> {
     first: Vec<u32>,
     /// Largest distance of a vertex from the axis, mm.
     radius: f64,
+    /// Per bucket, over the corners of its faces: the largest distance from
+    /// the axis, and the smallest and largest position along it, mm (a
+    /// tilted plane meets a bucket only within its own radius's reach).
+    reach: Vec<[f64; 3]>,
 }
 
 impl<'a> Slicer<'a> {
@@ -71,11 +75,18 @@ impl<'a> Slicer<'a> {
         }
         let mut fill = start.clone();
         let mut faces = vec![0u32; start[nb] as usize];
+        let mut reach = vec![[0.0, f64::MAX, f64::MIN]; nb];
         for (f, t) in mesh.triangles.iter().enumerate() {
             let (lo, hi) = span(t);
+            let r = t
+                .iter()
+                .map(|&v| (mesh.positions[v as usize] - axis * s[v as usize]).length())
+                .fold(0.0, f64::max);
             for b in bucket(lo)..=bucket(hi) {
                 faces[fill[b] as usize] = f as u32;
                 fill[b] += 1;
+                let e = &mut reach[b];
+                *e = [e[0].max(r), e[1].min(lo), e[2].max(hi)];
             }
         }
         Slicer {
@@ -87,6 +98,7 @@ impl<'a> Slicer<'a> {
             faces,
             first,
             radius,
+            reach,
         }
     }
 
@@ -104,7 +116,8 @@ impl<'a> Slicer<'a> {
         let sc = c.dot(self.axis);
         let qc = (c - self.axis * sc).length();
         let tilt = (n - self.axis * along).length() / along.abs();
-        let reach = (self.radius + qc) * tilt + 1e-9 * (1.0 + sc.abs());
+        let slack = 1e-9 * (1.0 + sc.abs());
+        let reach = (self.radius + qc) * tilt + slack;
         let (lo, hi) = (sc - reach, sc + reach);
         let b_of = |x: f64| ((x - self.s0) / self.width).floor();
         let (b_lo, b_hi) = (b_of(lo), b_of(hi));
@@ -114,6 +127,14 @@ impl<'a> Slicer<'a> {
         let (b_lo, b_hi) = (b_lo.max(0.0) as usize, (b_hi as usize).min(nb - 1));
         let mut out = Vec::new();
         for b in b_lo..=b_hi {
+            // No face of the bucket within its own reach of the plane: none
+            // meets it (and a face that does is reported from a bucket that
+            // holds it, so skipping loses none).
+            let [r, s_lo, s_hi] = self.reach[b];
+            let own = (r + qc) * tilt + slack;
+            if s_hi < sc - own || s_lo > sc + own {
+                continue;
+            }
             for &f in &self.faces[self.start[b] as usize..self.start[b + 1] as usize] {
                 // Once per face: from the first bucket both it and the range cover.
                 if (self.first[f as usize] as usize).max(b_lo) == b {
