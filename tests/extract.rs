@@ -271,3 +271,37 @@ fn validate_keeps_the_cases_that_miss() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// An open mesh is refused with its boundary counted: one face taken out
+/// of a closed fragment leaves its three edges open; two faces sharing an
+/// edge, four.
+#[test]
+fn an_open_fragment_is_refused_with_its_boundary_counted() {
+    let pb = femur();
+    let frame = ShaftFrame::of_bone(pb.bone());
+    let case = make_case(pb, rules(), AoType::A3, 5, &FractureOptions::default()).unwrap();
+    let whole = case.fractured.fragments[0].mesh.clone();
+    assert_eq!(bonefrac::extract::open_edges(&whole), 0);
+    let mut one = whole.clone();
+    one.triangles.remove(10);
+    one.labels.remove(10);
+    assert_eq!(bonefrac::extract::open_edges(&one), 3);
+    let e = find_surfaces(one, &frame, "holed.ply")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("holed.ply") && e.contains("open (3 boundary edges)"),
+        "{e}"
+    );
+    // A neighbour of face 10 as well: the shared edge is gone, four remain open.
+    let t = whole.triangles[10];
+    let g = (0..whole.triangles.len())
+        .find(|&g| g != 10 && whole.triangles[g].iter().filter(|v| t.contains(v)).count() == 2)
+        .unwrap();
+    let mut two = whole.clone();
+    for k in [g.max(10), g.min(10)] {
+        two.triangles.remove(k);
+        two.labels.remove(k);
+    }
+    assert_eq!(bonefrac::extract::open_edges(&two), 4);
+}

@@ -9,7 +9,6 @@ use super::{ExtractError, ShaftFrame};
 use crate::bone::AxialCoord;
 use crate::mesh::{FaceGrid, Label, Mesh};
 use glam::DVec3;
-use rustc_hash::FxHashMap as HashMap;
 
 /// How a fragment's surfaces were found.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
@@ -50,35 +49,41 @@ const ON_INTACT_MM: f64 = 1.0;
 /// cos 45°.
 const ON_INTACT_COS: f64 = 0.707;
 
-/// Boundary edges of a mesh (used by one face only): 0 for a closed mesh.
-pub fn open_edges(mesh: &Mesh) -> usize {
-    let mut count: HashMap<(u32, u32), i32> = HashMap::default();
-    for t in &mesh.triangles {
+/// Every face's three edges as (undirected edge key, face), sorted: the
+/// faces of one edge are consecutive. A sort rather than a map of edges to
+/// face lists: no allocation per edge, and several times faster on the
+/// hundreds of thousands of faces of a segmentation.
+fn sorted_edges(mesh: &Mesh) -> Vec<(u64, u32)> {
+    let mut e: Vec<(u64, u32)> = Vec::with_capacity(3 * mesh.triangles.len());
+    for (f, t) in mesh.triangles.iter().enumerate() {
         for k in 0..3 {
             let (a, b) = (t[k], t[(k + 1) % 3]);
-            *count.entry((a.min(b), a.max(b))).or_default() += 1;
+            e.push(((a.min(b) as u64) << 32 | a.max(b) as u64, f as u32));
         }
     }
-    count.values().filter(|&&c| c == 1).count()
+    e.sort_unstable();
+    e
+}
+
+/// Runs of equal edge keys in [`sorted_edges`]: the faces of each edge.
+fn edge_runs(e: &[(u64, u32)]) -> impl Iterator<Item = &[(u64, u32)]> {
+    e.chunk_by(|a, b| a.0 == b.0)
+}
+
+/// Boundary edges of a mesh (used by one face only): 0 for a closed mesh.
+pub fn open_edges(mesh: &Mesh) -> usize {
+    edge_runs(&sorted_edges(mesh))
+        .filter(|r| r.len() == 1)
+        .count()
 }
 
 /// Face adjacency across edges shared by exactly two faces.
 fn face_neighbours(mesh: &Mesh) -> Vec<Vec<u32>> {
-    let mut by_edge: HashMap<(u32, u32), Vec<u32>> = HashMap::default();
-    for (f, t) in mesh.triangles.iter().enumerate() {
-        for k in 0..3 {
-            let (a, b) = (t[k], t[(k + 1) % 3]);
-            by_edge
-                .entry((a.min(b), a.max(b)))
-                .or_default()
-                .push(f as u32);
-        }
-    }
     let mut nb = vec![Vec::with_capacity(3); mesh.triangles.len()];
-    for fs in by_edge.values() {
-        if fs.len() == 2 {
-            nb[fs[0] as usize].push(fs[1]);
-            nb[fs[1] as usize].push(fs[0]);
+    for r in edge_runs(&sorted_edges(mesh)) {
+        if let [(_, f), (_, g)] = r {
+            nb[*f as usize].push(*g);
+            nb[*g as usize].push(*f);
         }
     }
     nb
@@ -192,16 +197,13 @@ fn classify_geometry(mesh: &Mesh, coords: &[Option<AxialCoord>], frame: &ShaftFr
     let on_intact = |f: usize, n: DVec3| -> Option<Label> {
         let (m, grid) = intact.as_ref()?;
         let [a, b, c] = mesh.corners(f);
-        let (d, g) = grid.nearest((a + b + c) / 3.0);
-        if !(d < ON_INTACT_MM) {
-            return None;
-        }
+        let (_, g) = grid.nearest_within((a + b + c) / 3.0, ON_INTACT_MM)?;
         let [p, q, r] = m.corners(g as usize);
         let ng = (q - p).cross(r - p).try_normalize()?;
         (n.dot(ng) > ON_INTACT_COS).then(|| m.labels[g as usize])
     };
-    let mut labels = vec![Label::Unlabelled; nf];
-    for (f, t) in mesh.triangles.iter().enumerate() {
+    let label_of = |f: usize| -> Label {
+        let t = &mesh.triangles[f];
         let (mut n, mut r) = (DVec3::ZERO, DVec3::ZERO);
         let mut ok = true;
         let mut depth = 0.0;
@@ -219,17 +221,17 @@ fn classify_geometry(mesh: &Mesh, coords: &[Option<AxialCoord>], frame: &ShaftFr
             }
         }
         if !ok {
-            continue;
+            return Label::Unlabelled;
         }
         let (Some(n), Some(r)) = (n.try_normalize(), r.try_normalize()) else {
-            continue;
+            return Label::Unlabelled;
         };
         let c = n.dot(r);
         let deep = depth_n == 3 && {
             let d = depth / 3.0;
             d > DEPTH_MARGIN && d < 1.0 - DEPTH_MARGIN
         };
-        labels[f] = if deep {
+        if deep {
             Label::Fracture
         } else if c > RADIAL_COS {
             Label::OuterCortex
@@ -237,8 +239,12 @@ fn classify_geometry(mesh: &Mesh, coords: &[Option<AxialCoord>], frame: &ShaftFr
             Label::Canal
         } else {
             on_intact(f, n).unwrap_or(Label::Fracture)
-        };
-    }
+        }
+    };
+    let labels: Vec<Label> = {
+        use rayon::prelude::*;
+        (0..nf).into_par_iter().map(label_of).collect()
+    };
     // Region growing: a fracture candidate region that does not join the
     // canal to the outer surface is not a fracture (bone ends, the caps of
     // the canal, ridges such as the linea aspera); a small cortical island

@@ -183,6 +183,35 @@ impl<'a> FaceGrid<'a> {
         best
     }
 
+    /// The nearest indexed face to `p` if one lies closer than `max_mm`
+    /// (the lowest face index among equally near ones): like
+    /// [`FaceGrid::nearest`], but the search stops at that distance, so a
+    /// point far from every face costs no more than one near them.
+    pub fn nearest_within(&self, p: DVec3, max_mm: f64) -> Option<(f64, u32)> {
+        let hi = self.lo
+            + DVec3::new(
+                self.dims[0] as f64,
+                self.dims[1] as f64,
+                self.dims[2] as f64,
+            ) * self.cell;
+        let q = p.clamp(self.lo, hi);
+        if p.distance(q) >= max_mm {
+            return None;
+        }
+        let rel = (q - self.lo) / self.cell;
+        let k0 = [0, 1, 2].map(|i| (rel[i].floor().max(0.0) as usize).min(self.dims[i] - 1));
+        let mut best = (f64::INFINITY, u32::MAX);
+        let max_r = *self.dims.iter().max().unwrap();
+        for r in 0..=max_r {
+            self.visit_shell(p, k0, r, &mut best);
+            // Cells beyond this shell are at least r cells away.
+            if best.0 <= r as f64 * self.cell || r as f64 * self.cell >= max_mm {
+                break;
+            }
+        }
+        (best.0 < max_mm).then_some(best)
+    }
+
     /// Test the faces of the cells at Chebyshev distance exactly `r` from `k0`.
     fn visit_shell(&self, p: DVec3, k0: [usize; 3], r: usize, best: &mut (f64, u32)) {
         let r = r as i64;
@@ -315,6 +344,37 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn grid_nearest_within_is_the_brute_force_answer_or_none_beyond() {
+        let mesh = octahedron(6);
+        let grid = FaceGrid::new(&mesh, |_| true).unwrap();
+        let mut found = [0usize; 2];
+        for i in 0..13 {
+            for j in 0..13 {
+                for k in 0..13 {
+                    let p = DVec3::new(
+                        -30.0 + 5.1 * i as f64,
+                        -20.0 + 3.7 * j as f64,
+                        -40.0 + 7.3 * k as f64,
+                    );
+                    let (bd, bf) = brute(&mesh, p);
+                    for max in [0.5, 2.0, 7.5] {
+                        let got = grid.nearest_within(p, max);
+                        if bd < max {
+                            assert_eq!(got, Some((bd, bf)), "{p} within {max}");
+                            found[0] += 1;
+                        } else {
+                            assert_eq!(got, None, "{p} within {max}: nearest {bd}");
+                            found[1] += 1;
+                        }
+                    }
+                }
+            }
+        }
+        // Both answers were exercised.
+        assert!(found[0] > 50 && found[1] > 50, "{found:?}");
     }
 
     #[test]

@@ -47,7 +47,16 @@ fn convex_hull(pts: &[[f64; 2]]) -> Vec<u32> {
         (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
     };
     // The extremes, counter-clockwise: +x, +x+y, +y, −x+y, −x, −x−y, −y, +x−y.
-    let dirs: [[f64; 2]; 8] = [[1., 0.], [1., 1.], [0., 1.], [-1., 1.], [-1., 0.], [-1., -1.], [0., -1.], [1., -1.]];
+    let dirs: [[f64; 2]; 8] = [
+        [1., 0.],
+        [1., 1.],
+        [0., 1.],
+        [-1., 1.],
+        [-1., 0.],
+        [-1., -1.],
+        [0., -1.],
+        [1., -1.],
+    ];
     let mut ext = [[0.0f64; 2]; 8];
     let mut best = [f64::NEG_INFINITY; 8];
     let mut scale = 0.0f64;
@@ -68,8 +77,9 @@ fn convex_hull(pts: &[[f64; 2]]) -> Vec<u32> {
         .filter(|s| s.2 > 0.0)
         .collect();
     let margin = 1e-9 * scale.max(1e-300);
-    let deep_inside =
-        |q: [f64; 2]| sides.len() >= 3 && sides.iter().all(|&(a, b, l)| cross(a, b, q) > margin * l);
+    let deep_inside = |q: [f64; 2]| {
+        sides.len() >= 3 && sides.iter().all(|&(a, b, l)| cross(a, b, q) > margin * l)
+    };
     // (x, y, index), sorted by x, then y (total order), then index.
     let mut p: Vec<([f64; 2], u32)> = pts
         .iter()
@@ -78,7 +88,8 @@ fn convex_hull(pts: &[[f64; 2]]) -> Vec<u32> {
         .map(|(i, q)| (*q, i as u32))
         .collect();
     p.sort_unstable_by(|a, b| {
-        a.0[0].total_cmp(&b.0[0])
+        a.0[0]
+            .total_cmp(&b.0[0])
             .then(a.0[1].total_cmp(&b.0[1]))
             .then(a.1.cmp(&b.1))
     });
@@ -166,11 +177,9 @@ fn zone(offsets: &[(DVec3, f64)], axis: DVec3, tip_of: impl Fn(f64) -> bool) -> 
         true => offsets.iter().map(|(q, _)| *q).collect(),
     };
     let extent = |d: DVec3| {
-        let (lo, hi) = extreme
-            .iter()
-            .fold((f64::MAX, f64::MIN), |(lo, hi), q| {
-                (lo.min(q.dot(d)), hi.max(q.dot(d)))
-            });
+        let (lo, hi) = extreme.iter().fold((f64::MAX, f64::MIN), |(lo, hi), q| {
+            (lo.min(q.dot(d)), hi.max(q.dot(d)))
+        });
         hi - lo
     };
     let (kmax, breadth) = (0..72)
@@ -725,7 +734,10 @@ mod tests {
 
     /// What `zone` gave before it visited only the hull's vertices: the
     /// extents over every point, the hull of the sorted, deduplicated points.
-    fn zone_over_every_point(offsets: &[(DVec3, f64)], axis: DVec3) -> (f64, f64, DVec3, (DVec3, f64)) {
+    fn zone_over_every_point(
+        offsets: &[(DVec3, f64)],
+        axis: DVec3,
+    ) -> (f64, f64, DVec3, (DVec3, f64)) {
         let e1 = [DVec3::X, DVec3::Y, DVec3::Z]
             .into_iter()
             .min_by(|a, b| a.dot(axis).abs().total_cmp(&b.dot(axis).abs()))
@@ -737,9 +749,11 @@ mod tests {
             e1 * a.cos() + e2 * a.sin()
         };
         let extent = |d: DVec3| {
-            let (lo, hi) = offsets.iter().fold((f64::MAX, f64::MIN), |(lo, hi), (q, _)| {
-                (lo.min(q.dot(d)), hi.max(q.dot(d)))
-            });
+            let (lo, hi) = offsets
+                .iter()
+                .fold((f64::MAX, f64::MIN), |(lo, hi), (q, _)| {
+                    (lo.min(q.dot(d)), hi.max(q.dot(d)))
+                });
             hi - lo
         };
         let (kmax, breadth) = (0..72)
@@ -748,7 +762,10 @@ mod tests {
             .unwrap();
         let major = dir(kmax);
         let depth = extent(axis.cross(major));
-        let mut p: Vec<[f64; 2]> = offsets.iter().map(|(q, _)| [q.dot(e1), q.dot(e2)]).collect();
+        let mut p: Vec<[f64; 2]> = offsets
+            .iter()
+            .map(|(q, _)| [q.dot(e1), q.dot(e2)])
+            .collect();
         p.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
         p.dedup();
         let cross = |o: [f64; 2], a: [f64; 2], b: [f64; 2]| {
@@ -757,9 +774,15 @@ mod tests {
         let mut hull: Vec<[f64; 2]> = Vec::new();
         for pass in 0..2 {
             let start = hull.len();
-            let order: Vec<[f64; 2]> = if pass == 0 { p.clone() } else { p.iter().rev().copied().collect() };
+            let order: Vec<[f64; 2]> = if pass == 0 {
+                p.clone()
+            } else {
+                p.iter().rev().copied().collect()
+            };
             for q in order {
-                while hull.len() >= start + 2 && cross(hull[hull.len() - 2], hull[hull.len() - 1], q) <= 0.0 {
+                while hull.len() >= start + 2
+                    && cross(hull[hull.len() - 2], hull[hull.len() - 1], q) <= 0.0
+                {
                     hull.pop();
                 }
                 hull.push(q);
@@ -775,21 +798,39 @@ mod tests {
                 best = ([dy / len, -dx / len], len);
             }
         }
-        (breadth, depth, major, (e1 * best.0[0] + e2 * best.0[1], best.1))
+        (
+            breadth,
+            depth,
+            major,
+            (e1 * best.0[0] + e2 * best.0[1], best.1),
+        )
     }
 
     #[test]
     fn zones_from_the_hull_vertices_measure_what_every_point_measures() {
         let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("bones");
-        let mut meshes: Vec<(String, Mesh)> = ["opensim_femur_r.stl", "opensim_tibia_r.stl", "opensim_ulna_r.stl", "llp26_femur_l_mean.ply"]
-            .iter()
-            .map(|f| (f.to_string(), crate::mesh::io::read_mesh(&dir.join(f)).unwrap()))
-            .collect();
+        let mut meshes: Vec<(String, Mesh)> = [
+            "opensim_femur_r.stl",
+            "opensim_tibia_r.stl",
+            "opensim_ulna_r.stl",
+            "llp26_femur_l_mean.ply",
+        ]
+        .iter()
+        .map(|f| {
+            (
+                f.to_string(),
+                crate::mesh::io::read_mesh(&dir.join(f)).unwrap(),
+            )
+        })
+        .collect();
         let fine = crate::mesh::subdivide(&meshes[3].1, 3);
         meshes.push(("llp26 femur ×9".into(), fine));
         let mut spec = ProceduralSpec::new(BoneKind::Humerus);
         spec.resolution = crate::bone::Resolution::Triangles(30_000);
-        meshes.push(("procedural humerus".into(), procedural_bone(&spec).unwrap().mesh));
+        meshes.push((
+            "procedural humerus".into(),
+            procedural_bone(&spec).unwrap().mesh,
+        ));
         for (name, mesh) in &meshes {
             let long = axis::long_axis(mesh);
             let (pts, _) = crate::mesh::sample_faces(mesh, |_| true, (long.s1 - long.s0) / 400.0);
@@ -802,7 +843,11 @@ mod tests {
                 })
                 .collect();
             let low: Vec<_> = all.iter().copied().filter(|o| o.1 < 0.15).collect();
-            let mid: Vec<_> = all.iter().copied().filter(|o| (0.35..=0.65).contains(&o.1)).collect();
+            let mid: Vec<_> = all
+                .iter()
+                .copied()
+                .filter(|o| (0.35..=0.65).contains(&o.1))
+                .collect();
             for (part, offsets) in [("all", &all), ("low end", &low), ("middle", &mid)] {
                 let z = zone(offsets, long.axis, |_| false);
                 let (breadth, depth, major, flat) = zone_over_every_point(offsets, long.axis);
