@@ -655,15 +655,20 @@ fn imports_keep_the_input_surface() {
     // point-to-triangle distances from points 1 mm apart).
     //
     // The maximum is met on the shape model's mean bones; on the coarse
-    // OpenSim meshes (240–908 triangles, sharp crests between facets that
-    // the rings' 1.5 mm sampling cuts across) and the LLP26 sample's lesser
-    // trochanter it is not yet: their bound here is what the import gives
-    // today (0.59–2.5 mm) with some room, so that it cannot get much worse unseen.
+    // OpenSim meshes (240–908 triangles; the ring samples follow the
+    // sections' crests, but where a section is not star-shaped, and between
+    // rings where the surface bends at a vertex, the chords still cut
+    // across) and the LLP26 sample's lesser trochanter it is not yet:
+    // their bound here is what the import gives today (0.53–2.5 mm) with
+    // some room, so that it cannot get much worse unseen.
     let lib = Library::embedded();
     for (name, comp, _) in REAL_BONES {
         let max_bound = match name {
             "llp26_femur_l_mean.ply" | "llp26_tibia_fibula_l_mean.ply" => 0.5,
-            "llp26_femur_l_sample1.ply" => 0.8,
+            "llp26_femur_l_sample1.ply" => 0.7,
+            "opensim_tibia_r.stl" | "opensim_radius_r.stl" => 0.9,
+            "opensim_humerus_r.stl" => 1.2,
+            "opensim_femur_r.stl" | "opensim_fibula_r.stl" => 1.8,
             _ => 3.0,
         };
         let (b, input) = bonefrac::bone::resolve_with_input(&real_spec(name, comp), &lib)
