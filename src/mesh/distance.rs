@@ -158,29 +158,9 @@ impl<'a> FaceGrid<'a> {
     /// The nearest indexed face to `p` and its distance, mm (the lowest face
     /// index among equally near ones).
     pub fn nearest(&self, p: DVec3) -> (f64, u32) {
-        let hi = self.lo
-            + DVec3::new(
-                self.dims[0] as f64,
-                self.dims[1] as f64,
-                self.dims[2] as f64,
-            ) * self.cell;
-        // A point outside the grid: every cell is at least as far from p as
-        // from its projection q onto the grid's box (projection onto a convex
-        // set does not increase distances to points of the set).
-        let q = p.clamp(self.lo, hi);
-        let rel = (q - self.lo) / self.cell;
-        let k0 = [0, 1, 2].map(|i| (rel[i].floor().max(0.0) as usize).min(self.dims[i] - 1));
-        let mut best = (f64::INFINITY, u32::MAX);
-        let max_r = *self.dims.iter().max().unwrap();
-        for r in 0..=max_r {
-            // Cells at Chebyshev distance ≥ r + 1 from k0 are at least r
-            // cells from q.
-            self.visit_shell(p, k0, r, &mut best);
-            if best.0 <= r as f64 * self.cell {
-                break;
-            }
-        }
-        best
+        // (∞, u32::MAX) only when no distance is below ∞ (NaN coordinates).
+        self.nearest_within(p, f64::INFINITY)
+            .unwrap_or((f64::INFINITY, u32::MAX))
     }
 
     /// The nearest indexed face to `p` if one lies closer than `max_mm`
@@ -194,6 +174,9 @@ impl<'a> FaceGrid<'a> {
                 self.dims[1] as f64,
                 self.dims[2] as f64,
             ) * self.cell;
+        // A point outside the grid: every cell is at least as far from p as
+        // from its projection q onto the grid's box (projection onto a convex
+        // set does not increase distances to points of the set).
         let q = p.clamp(self.lo, hi);
         if p.distance(q) >= max_mm {
             return None;
@@ -204,7 +187,8 @@ impl<'a> FaceGrid<'a> {
         let max_r = *self.dims.iter().max().unwrap();
         for r in 0..=max_r {
             self.visit_shell(p, k0, r, &mut best);
-            // Cells beyond this shell are at least r cells away.
+            // Cells at Chebyshev distance ≥ r + 1 from k0 are at least r
+            // cells from q.
             if best.0 <= r as f64 * self.cell || r as f64 * self.cell >= max_mm {
                 break;
             }

@@ -73,14 +73,16 @@ pub fn connected_components(mesh: &Mesh) -> (Vec<u32>, usize) {
         x
     }
     for t in &mesh.triangles {
-        let a = find(&mut parent, t[0]);
+        let mut a = find(&mut parent, t[0]);
         for &v in &t[1..] {
             let b = find(&mut parent, v);
             if a != b {
                 let (lo, hi) = if a < b { (a, b) } else { (b, a) };
                 parent[hi as usize] = lo;
+                // The union's root: `a` may no longer be one, and linking it
+                // again would cut it from what it was just joined to.
+                a = lo;
             }
-            let _ = find(&mut parent, a);
         }
     }
     let mut comp_of_root = vec![u32::MAX; nv];
@@ -128,4 +130,72 @@ pub(crate) fn point_inside(mesh: &Mesh, faces: &[usize], p: DVec3) -> bool {
         }
     }
     crossings % 2 == 1
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::Label;
+
+    fn mesh(nv: usize, triangles: Vec<[u32; 3]>) -> Mesh {
+        let positions = (0..nv).map(|i| DVec3::new(i as f64, 0.0, 0.0)).collect();
+        Mesh::new(positions, triangles, Label::OuterCortex)
+    }
+
+    /// Components by breadth-first search over faces that share a vertex:
+    /// an oracle independent of the union–find.
+    fn by_search(m: &Mesh) -> usize {
+        let nf = m.triangles.len();
+        let mut seen = vec![false; nf];
+        let mut count = 0;
+        for s in 0..nf {
+            if seen[s] {
+                continue;
+            }
+            count += 1;
+            seen[s] = true;
+            let mut stack = vec![s];
+            while let Some(f) = stack.pop() {
+                for g in 0..nf {
+                    if !seen[g] && m.triangles[g].iter().any(|v| m.triangles[f].contains(v)) {
+                        seen[g] = true;
+                        stack.push(g);
+                    }
+                }
+            }
+        }
+        count
+    }
+
+    #[test]
+    fn a_triangle_whose_first_corner_has_the_largest_root_stays_whole() {
+        // [5, 3, 1]: 5 is linked under 3, then (before the fix) again under 1,
+        // which cut 3 off; [3, 6, 7] then made a second component.
+        let m = mesh(8, vec![[5, 3, 1], [3, 6, 7]]);
+        assert_eq!(connected_components(&m), (vec![0, 0], 1));
+    }
+
+    #[test]
+    fn components_match_a_search_on_random_meshes() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+        for _ in 0..300 {
+            let nv = rng.random_range(3..40usize);
+            let nf = rng.random_range(1..30usize);
+            let tris: Vec<[u32; 3]> = (0..nf)
+                .map(|_| [0; 3].map(|_| rng.random_range(0..nv as u32)))
+                .collect();
+            let m = mesh(nv, tris);
+            let (comp, n) = connected_components(&m);
+            assert_eq!(n, by_search(&m), "{:?}", m.triangles);
+            // Faces sharing a vertex share a component.
+            for f in 0..nf {
+                for g in 0..nf {
+                    if m.triangles[g].iter().any(|v| m.triangles[f].contains(v)) {
+                        assert_eq!(comp[f], comp[g], "{:?}", m.triangles);
+                    }
+                }
+            }
+        }
+    }
 }
