@@ -113,7 +113,14 @@ fn extrapolate(
     }
     let slope = (sdy / sw - md * my) / var;
     let y0 = my - slope * md;
-    ((y0 - y_mid).abs() <= gap_r.abs() + 0.5 * d1 / radius_mm).then_some(y0)
+    if !((y0 - y_mid).abs() <= gap_r.abs() + 0.5 * d1 / radius_mm) {
+        return None;
+    }
+    // The line lies between the two fragments' cortex: kept within the gap,
+    // so that column-to-column noise of the fit stays as small as the gap's
+    // own (a line that zig-zags by more makes cuts that cross in a face).
+    let half = 0.5 * gap_r.abs();
+    Some(y0.clamp(y_mid - half, y_mid + half))
 }
 
 impl Span {
