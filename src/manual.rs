@@ -13,6 +13,7 @@ use crate::export::{CaseRecord, fragment_bytes, fragment_file_name};
 use crate::fracture::{FractureError, FractureOptions, Fractured, Placement, Quality, fracture};
 use crate::fsutil::write_atomic;
 use crate::pattern::{Pattern, pattern_svg};
+use rayon::prelude::*;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 
@@ -261,17 +262,33 @@ pub fn write_result(
         path: dir.to_path_buf(),
         source,
     })?;
-    let mut files = Vec::new();
-    let mut frags = Vec::new();
-    for g in &f.fragments {
-        let what = format!("fragment {} {}", g.region, g.role.name());
-        let mut names = Vec::new();
-        for &fmt in &out.formats {
+    // Each fragment file encoded and written on its own (in parallel; the
+    // list keeps the fragments' and formats' order).
+    let jobs: Vec<(&crate::fracture::Fragment, OutputFormat)> = f
+        .fragments
+        .iter()
+        .flat_map(|g| out.formats.iter().map(move |&fmt| (g, fmt)))
+        .collect();
+    let written: Vec<(String, PathBuf)> = jobs
+        .par_iter()
+        .map(|&(g, fmt)| {
+            let what = format!("fragment {} {}", g.region, g.role.name());
             let name = fragment_file_name(g.region, &g.role.name(), fmt);
             let p = dir.join(&name);
             let bytes = fragment_bytes(&g.mesh, fmt, out.case_id, &what)
                 .map_err(|e| encode(&p, e.into()))?;
             write(&p, &bytes)?;
+            Ok((name, p))
+        })
+        .collect::<Vec<Result<_, ManualError>>>()
+        .into_iter()
+        .collect::<Result<_, _>>()?;
+    let mut files = Vec::with_capacity(written.len() + 2);
+    let mut frags = Vec::with_capacity(f.fragments.len());
+    let mut written = written.into_iter();
+    for g in &f.fragments {
+        let mut names = Vec::new();
+        for (name, p) in written.by_ref().take(out.formats.len()) {
             names.push(name);
             files.push(p);
         }

@@ -192,27 +192,6 @@ impl AxisIndex {
             reach.push(reach.last().copied().unwrap_or(m).max(m));
         }
 
-        let origin = cl.frame_at(0.5 * (d0 + d1)).0;
-        let mut volume6 = Vec::with_capacity(nf + 1);
-        let mut area_outer = Vec::with_capacity(nf + 1);
-        let mut area_canal = Vec::with_capacity(nf + 1);
-        let (mut v6, mut ao, mut ac) = (0.0, 0.0, 0.0);
-        volume6.push(0.0);
-        area_outer.push(0.0);
-        area_canal.push(0.0);
-        for (t, l) in triangles.iter().zip(&labels) {
-            let p = t.map(|v| positions[v as usize]);
-            v6 += volume6_term(p, origin);
-            let a = 0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length();
-            if *l == Label::OuterCortex {
-                ao += a;
-            } else {
-                ac += a;
-            }
-            volume6.push(v6);
-            area_outer.push(ao);
-            area_canal.push(ac);
-        }
         let fragments = vec![0u16; nf];
         let sorted = Mesh {
             positions,
@@ -220,10 +199,19 @@ impl AxisIndex {
             labels,
             fragments,
         };
-        // Of the sorted mesh, so it too is independent of the input order
-        // (callers take it from `PreparedBone::long_edge_mm`).
-        let long_edge = super::long_edge(&sorted);
-        let intact = super::verify::Intact::new(&sorted);
+        let origin = cl.frame_at(0.5 * (d0 + d1)).0;
+        // The whole-bone check and adjacency beside the prefix sums and
+        // measures: independent, one on each core.
+        let (intact, (volume6, area_outer, area_canal, long_edge, intact_volume)) = rayon::join(
+            || super::verify::Intact::new(&sorted),
+            || {
+                let (v6, ao, ac) = prefix_sums(&sorted, origin);
+                // Of the sorted mesh, so it too is independent of the input
+                // order (callers take it from `PreparedBone::long_edge_mm`).
+                let long_edge = super::long_edge(&sorted);
+                (v6, ao, ac, long_edge, crate::mesh::signed_volume(mesh))
+            },
+        );
         let min_face_area_mm2 = crate::mesh::CheckOptions::default().degenerate_area_fraction
             * sorted
                 .bounding_box()
@@ -241,11 +229,39 @@ impl AxisIndex {
             origin,
             long_edge,
             min_face_area_mm2,
-            intact_volume: crate::mesh::signed_volume(mesh),
+            intact_volume,
             unlocated,
             intact,
         })
     }
+}
+
+/// Prefix sums over the faces of `sorted` (length faces + 1 each): 6 × the
+/// signed volume term about `origin`, and the areas of the outer cortex and
+/// of the canal, mm².
+fn prefix_sums(sorted: &Mesh, origin: DVec3) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let nf = sorted.triangles.len();
+    let mut volume6 = Vec::with_capacity(nf + 1);
+    let mut area_outer = Vec::with_capacity(nf + 1);
+    let mut area_canal = Vec::with_capacity(nf + 1);
+    let (mut v6, mut ao, mut ac) = (0.0, 0.0, 0.0);
+    volume6.push(0.0);
+    area_outer.push(0.0);
+    area_canal.push(0.0);
+    for (t, l) in sorted.triangles.iter().zip(&sorted.labels) {
+        let p = t.map(|v| sorted.positions[v as usize]);
+        v6 += volume6_term(p, origin);
+        let a = 0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length();
+        if *l == Label::OuterCortex {
+            ao += a;
+        } else {
+            ac += a;
+        }
+        volume6.push(v6);
+        area_outer.push(ao);
+        area_canal.push(ac);
+    }
+    (volume6, area_outer, area_canal)
 }
 
 /// The bits of `x` as an unsigned integer in the order of `f64::total_cmp`.

@@ -47,9 +47,19 @@ impl Intact {
     /// Check the sorted bone once, whole, and build its adjacency; `None`
     /// when it is not a valid closed solid (every case then gets the full check).
     pub(crate) fn new(sorted: &Mesh) -> Option<Intact> {
-        mesh::check_solid(sorted).ok()?;
+        // The check and the adjacency are independent: one on each core.
+        let (valid, adjacency) = rayon::join(
+            || mesh::check_solid(sorted).is_ok(),
+            || Intact::adjacency(sorted),
+        );
+        adjacency.filter(|_| valid)
+    }
+
+    /// The face adjacency and its reaches of a closed edge-manifold mesh;
+    /// `None` when an edge is not used exactly twice.
+    fn adjacency(sorted: &Mesh) -> Option<Intact> {
         let (nf, nv) = (sorted.triangles.len(), sorted.positions.len());
-        if nf >= 1 << 30 {
+        if nf >= 1 << 30 || sorted.validate_buffers().is_err() {
             return None;
         }
         // Each edge use packed as hi << 32 | face << 2 | k, grouped by the
