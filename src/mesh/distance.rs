@@ -248,25 +248,32 @@ pub fn sample_faces(
         if !keep(f) {
             continue;
         }
-        let [a, b, c] = mesh.corners(f);
-        let longest = a.distance(b).max(b.distance(c)).max(c.distance(a));
-        let k = ((longest / spacing).ceil() as usize).clamp(1, 64);
-        let kf = k as f64;
-        // Sub-triangle (i, j): corners at lattice points; upward and downward ones.
-        let lattice =
-            |i: usize, j: usize| a + (b - a) * (i as f64 / kf) + (c - a) * (j as f64 / kf);
-        for i in 0..k {
-            for j in 0..k - i {
-                pts.push((lattice(i, j) + lattice(i + 1, j) + lattice(i, j + 1)) / 3.0);
-                from.push(f as u32);
-                if i + j + 1 < k {
-                    pts.push((lattice(i + 1, j) + lattice(i, j + 1) + lattice(i + 1, j + 1)) / 3.0);
-                    from.push(f as u32);
-                }
+        sample_face(mesh, f, spacing, |p| {
+            pts.push(p);
+            from.push(f as u32);
+        });
+    }
+    (pts, from)
+}
+
+/// The points [`sample_faces`] gives on face `f` of `mesh` at `spacing`
+/// (mm), in its order, handed to `emit` one by one.
+#[inline]
+pub(crate) fn sample_face(mesh: &Mesh, f: usize, spacing: f64, mut emit: impl FnMut(DVec3)) {
+    let [a, b, c] = mesh.corners(f);
+    let longest = a.distance(b).max(b.distance(c)).max(c.distance(a));
+    let k = ((longest / spacing).ceil() as usize).clamp(1, 64);
+    let kf = k as f64;
+    // Sub-triangle (i, j): corners at lattice points; upward and downward ones.
+    let lattice = |i: usize, j: usize| a + (b - a) * (i as f64 / kf) + (c - a) * (j as f64 / kf);
+    for i in 0..k {
+        for j in 0..k - i {
+            emit((lattice(i, j) + lattice(i + 1, j) + lattice(i, j + 1)) / 3.0);
+            if i + j + 1 < k {
+                emit((lattice(i + 1, j) + lattice(i, j + 1) + lattice(i + 1, j + 1)) / 3.0);
             }
         }
     }
-    (pts, from)
 }
 
 #[cfg(test)]

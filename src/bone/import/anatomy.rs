@@ -4,7 +4,7 @@
 //! ([`recognise_kind`]) and the anatomical frame ([`anatomical_frame`]).
 
 use crate::bone::{BoneKind, Centerline, Side};
-use crate::mesh::{Mesh, sample_faces};
+use crate::mesh::{Mesh, sample_face};
 use glam::DVec3;
 use serde::Serialize;
 use std::f64::consts::PI;
@@ -35,56 +35,187 @@ pub(crate) struct Zone {
     pub flat: (DVec3, f64),
 }
 
-/// The convex hull of 2D points, counter-clockwise without collinear
-/// points, as indices into `pts` (of equal points, the first); empty when
-/// fewer than 3 distinct points (Andrew's monotone chain). Points deep
-/// inside the octagon of the extreme points along x, y and the diagonals
-/// (farther in than a rounding error from each of its sides) cannot be
-/// vertices and are dropped before the sort (Akl–Toussaint): most of a
-/// densely sampled zone.
-fn convex_hull(pts: &[[f64; 2]]) -> Vec<u32> {
-    let cross = |o: [f64; 2], a: [f64; 2], b: [f64; 2]| {
-        (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-    };
-    // The extremes, counter-clockwise: +x, +x+y, +y, −x+y, −x, −x−y, −y, +x−y.
-    let dirs: [[f64; 2]; 8] = [
-        [1., 0.],
-        [1., 1.],
-        [0., 1.],
-        [-1., 1.],
-        [-1., 0.],
-        [-1., -1.],
-        [0., -1.],
-        [1., -1.],
-    ];
-    let mut ext = [[0.0f64; 2]; 8];
-    let mut best = [f64::NEG_INFINITY; 8];
-    let mut scale = 0.0f64;
-    for &q in pts {
-        scale = scale.max(q[0].abs()).max(q[1].abs());
-        for k in 0..8 {
-            let v = dirs[k][0] * q[0] + dirs[k][1] * q[1];
-            if v > best[k] {
-                best[k] = v;
-                ext[k] = q;
+/// The cross product of (a − o) and (b − o): positive when o → a → b turns left.
+#[inline]
+fn cross(o: [f64; 2], a: [f64; 2], b: [f64; 2]) -> f64 {
+    (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+}
+
+/// A monotone stand-in for the angle of (x, y) around the origin, in
+/// [0, 4) counter-clockwise from +x (the "diamond angle"); NaN at the origin.
+#[inline]
+fn diamond_angle(x: f64, y: f64) -> f64 {
+    if y >= 0.0 {
+        if x >= 0.0 {
+            y / (x + y)
+        } else {
+            1.0 + -x / (y - x)
+        }
+    } else if x < 0.0 {
+        2.0 + -y / (-x - y)
+    } else {
+        3.0 + x / (x - y)
+    }
+}
+
+/// Directions whose extreme points make [`InteriorFilter`]'s polygon.
+const FILTER_DIRECTIONS: usize = 64;
+/// Angular buckets of [`InteriorFilter`] around its centre.
+const FILTER_BUCKETS: usize = 256;
+
+/// Points that cannot be vertices of the convex hull of a 2D point set:
+/// those strictly inside (farther in than a rounding error from each side)
+/// a triangle of the set's hull. The triangles join a point `o` inside the
+/// hull (the mean of the polygon's corners) to the sides of a polygon whose
+/// corners are points of the set (its extremes along
+/// [`FILTER_DIRECTIONS`] directions, of every 4th point); a point is tried
+/// against the triangles whose angle around `o` its own meets (angular
+/// buckets), so each costs a few cross products (Akl–Toussaint with a finer
+/// polygon: most of a densely sampled zone is dropped before the sort).
+struct InteriorFilter {
+    o: [f64; 2],
+    /// The triangles (o, corner i, corner i + 1) of the polygon's corners
+    /// (counter-clockwise, consecutive ones distinct).
+    tris: Vec<FilterTriangle>,
+    /// Bucket b tries the triangles `tris[list[start[b]..start[b + 1]]]`.
+    start: Vec<u32>,
+    list: Vec<u32>,
+}
+
+/// One triangle (o, a, c) of an [`InteriorFilter`], with the rounding
+/// margin (mm² of cross product) of each of its sides.
+#[derive(Clone, Copy)]
+struct FilterTriangle {
+    a: [f64; 2],
+    c: [f64; 2],
+    /// Margins of the sides a → c, o → a and c → o.
+    m: [f64; 3],
+}
+
+impl InteriorFilter {
+    /// The filter of `pts` with rounding margin `margin` (mm from a side);
+    /// `None` when its polygon is degenerate (fewer than 3 corners, or `o`
+    /// not inside every side by the margin).
+    fn new(pts: &[[f64; 2]], margin: f64) -> Option<InteriorFilter> {
+        let mut dirs = [[0.0f64; 2]; FILTER_DIRECTIONS];
+        for (k, d) in dirs.iter_mut().enumerate() {
+            let a = k as f64 / FILTER_DIRECTIONS as f64 * std::f64::consts::TAU;
+            *d = [a.cos(), a.sin()];
+        }
+        let first = *pts.first()?;
+        let mut ext = [first; FILTER_DIRECTIONS];
+        let mut best = [0.0f64; FILTER_DIRECTIONS];
+        for k in 0..FILTER_DIRECTIONS {
+            best[k] = dirs[k][0] * first[0] + dirs[k][1] * first[1];
+        }
+        for &q in pts.iter().step_by(4) {
+            for k in 0..FILTER_DIRECTIONS {
+                let v = dirs[k][0] * q[0] + dirs[k][1] * q[1];
+                if v > best[k] {
+                    best[k] = v;
+                    ext[k] = q;
+                }
             }
         }
+        let mut corners: Vec<[f64; 2]> = Vec::with_capacity(FILTER_DIRECTIONS);
+        for q in ext {
+            if corners.last() != Some(&q) {
+                corners.push(q);
+            }
+        }
+        while corners.len() > 1 && corners.first() == corners.last() {
+            corners.pop();
+        }
+        let n = corners.len();
+        if n < 3 {
+            return None;
+        }
+        let o = corners
+            .iter()
+            .fold([0.0, 0.0], |s, c| [s[0] + c[0], s[1] + c[1]]);
+        let o = [o[0] / n as f64, o[1] / n as f64];
+        let len = |a: [f64; 2], b: [f64; 2]| ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+        let mut tris = Vec::with_capacity(n);
+        for i in 0..n {
+            let (a, c) = (corners[i], corners[(i + 1) % n]);
+            let t = FilterTriangle {
+                a,
+                c,
+                m: [margin * len(a, c), margin * len(o, a), margin * len(c, o)],
+            };
+            // Every triangle must turn counter-clockwise by more than the margin.
+            if !(cross(a, c, o) > t.m[0]) {
+                return None;
+            }
+            tris.push(t);
+        }
+        let bucket = |q: [f64; 2]| {
+            let t = diamond_angle(q[0] - o[0], q[1] - o[1]);
+            ((t * (FILTER_BUCKETS as f64 / 4.0)) as usize).min(FILTER_BUCKETS - 1)
+        };
+        // Each triangle listed in the buckets its angle meets, one more each side.
+        let mut lists: Vec<Vec<u32>> = vec![Vec::new(); FILTER_BUCKETS];
+        for i in 0..n {
+            let (b0, b1) = (bucket(corners[i]), bucket(corners[(i + 1) % n]));
+            let span = (b1 + FILTER_BUCKETS - b0) % FILTER_BUCKETS;
+            for k in 0..=span + 2 {
+                let b = (b0 + FILTER_BUCKETS + k - 1) % FILTER_BUCKETS;
+                if lists[b].last() != Some(&(i as u32)) {
+                    lists[b].push(i as u32);
+                }
+            }
+        }
+        let mut start = Vec::with_capacity(FILTER_BUCKETS + 1);
+        let mut list = Vec::new();
+        start.push(0);
+        for l in lists {
+            list.extend(l);
+            start.push(list.len() as u32);
+        }
+        Some(InteriorFilter {
+            o,
+            tris,
+            start,
+            list,
+        })
     }
-    // Sides (a, b, |b − a|) of the octagon that have a length.
-    let sides: Vec<([f64; 2], [f64; 2], f64)> = (0..8)
-        .map(|k| (ext[k], ext[(k + 1) % 8]))
-        .map(|(a, b)| (a, b, ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt()))
-        .filter(|s| s.2 > 0.0)
-        .collect();
+
+    /// Whether `q` lies strictly inside one of the triangles (so is no hull vertex).
+    #[inline]
+    fn inside(&self, q: [f64; 2]) -> bool {
+        let o = self.o;
+        let t = diamond_angle(q[0] - o[0], q[1] - o[1]);
+        if !t.is_finite() {
+            return false;
+        }
+        let b = ((t * (FILTER_BUCKETS as f64 / 4.0)) as usize).min(FILTER_BUCKETS - 1);
+        self.list[self.start[b] as usize..self.start[b + 1] as usize]
+            .iter()
+            .any(|&i| {
+                let t = &self.tris[i as usize];
+                cross(t.a, t.c, q) > t.m[0]
+                    && cross(o, t.a, q) > t.m[1]
+                    && cross(t.c, o, q) > t.m[2]
+            })
+    }
+}
+
+/// The convex hull of 2D points, counter-clockwise without collinear
+/// points, as indices into `pts` (of equal points, the first); empty when
+/// fewer than 3 distinct points (Andrew's monotone chain). Points that
+/// cannot be vertices ([`InteriorFilter`]: most of a densely sampled zone)
+/// are dropped before the sort.
+fn convex_hull(pts: &[[f64; 2]]) -> Vec<u32> {
+    let scale = pts
+        .iter()
+        .fold(0.0f64, |s, q| s.max(q[0].abs()).max(q[1].abs()));
     let margin = 1e-9 * scale.max(1e-300);
-    let deep_inside = |q: [f64; 2]| {
-        sides.len() >= 3 && sides.iter().all(|&(a, b, l)| cross(a, b, q) > margin * l)
-    };
+    let filter = InteriorFilter::new(pts, margin);
     // (x, y, index), sorted by x, then y (total order), then index.
     let mut p: Vec<([f64; 2], u32)> = pts
         .iter()
         .enumerate()
-        .filter(|(_, q)| !deep_inside(**q))
+        .filter(|(_, q)| filter.as_ref().is_none_or(|f| !f.inside(**q)))
         .map(|(i, q)| (*q, i as u32))
         .collect();
     p.sort_unstable_by(|a, b| {
@@ -220,44 +351,77 @@ fn zone(offsets: &[(DVec3, f64)], axis: DVec3, tip_of: impl Fn(f64) -> bool) -> 
     }
 }
 
+/// Faces per parallel job of [`measure`]'s sampling.
+const MEASURE_CHUNK: usize = 16_384;
+
 /// Measure `mesh` (mm, centred) around the centerline `cl` fitted along the
 /// unit `axis` over `[s0, s1]` (mm): points about length/400 apart over the
-/// surface, each taken relative to the centerline point at its axial position.
+/// surface (`sample_faces`), each taken relative to the centerline point at
+/// its axial position. The faces are sampled in parallel chunks whose
+/// points are joined in face order, and the three zones measured in
+/// parallel: the same numbers as one pass.
 pub(crate) fn measure(mesh: &Mesh, cl: &Centerline, axis: DVec3, s: [f64; 2]) -> Shape {
+    use rayon::prelude::*;
     let [s0, s1] = s;
     let length = s1 - s0;
-    let (pts, _) = sample_faces(mesh, |_| true, length / 400.0);
+    let spacing = length / 400.0;
     let n = cl.points.len();
     // The centerline's points are evenly spaced along the axis from s0 to s1.
     let centre = |x: f64| {
         let f = ((x - s0) / length * (n - 1) as f64).clamp(0.0, (n - 1) as f64);
-        let i = (f.floor() as usize).min(n - 2);
+        // (f ≥ 0: the cast is its floor)
+        let i = (f as usize).min(n - 2);
         let c = cl.points[i].lerp(cl.points[i + 1], f - i as f64);
         c - axis * c.dot(axis)
     };
-    let mut lo_end = Vec::new();
-    let mut hi_end = Vec::new();
-    let mut mid = Vec::new();
-    for p in &pts {
-        let x = p.dot(axis);
-        let q = *p - axis * x - centre(x);
-        let u = (x - s0) / length;
-        if u < END_SHARE {
-            lo_end.push((q, u));
-        } else if u > 1.0 - END_SHARE {
-            hi_end.push((q, u));
-        } else if (0.35..=0.65).contains(&u) {
-            mid.push((q, u));
+    type Parts = [Vec<(DVec3, f64)>; 3];
+    let nf = mesh.triangles.len();
+    let chunks: Vec<Parts> = (0..nf.div_ceil(MEASURE_CHUNK))
+        .into_par_iter()
+        .map(|c| {
+            let faces = c * MEASURE_CHUNK..((c + 1) * MEASURE_CHUNK).min(nf);
+            let mut parts: Parts = Default::default();
+            for p in parts.iter_mut() {
+                p.reserve(faces.len() / 2);
+            }
+            for f in faces {
+                sample_face(mesh, f, spacing, |p| {
+                    let x = p.dot(axis);
+                    let q = p - axis * x - centre(x);
+                    let u = (x - s0) / length;
+                    if u < END_SHARE {
+                        parts[0].push((q, u));
+                    } else if u > 1.0 - END_SHARE {
+                        parts[1].push((q, u));
+                    } else if (0.35..=0.65).contains(&u) {
+                        parts[2].push((q, u));
+                    }
+                });
+            }
+            parts
+        })
+        .collect();
+    let join = |k: usize| -> Vec<(DVec3, f64)> {
+        let mut all = Vec::with_capacity(chunks.iter().map(|c| c[k].len()).sum());
+        for c in &chunks {
+            all.extend_from_slice(&c[k]);
         }
-    }
+        all
+    };
+    let (shaft, (lo, hi)) = rayon::join(
+        || zone(&join(2), axis, |_| false),
+        || {
+            rayon::join(
+                || zone(&join(0), axis, |u| u < TIP_SHARE),
+                || zone(&join(1), axis, |u| u > 1.0 - TIP_SHARE),
+            )
+        },
+    );
     Shape {
         length,
         axis,
-        shaft: zone(&mid, axis, |_| false),
-        ends: [
-            zone(&lo_end, axis, |u| u < TIP_SHARE),
-            zone(&hi_end, axis, |u| u > 1.0 - TIP_SHARE),
-        ],
+        shaft,
+        ends: [lo, hi],
     }
 }
 
@@ -805,6 +969,87 @@ mod tests {
             major,
             (e1 * best.0[0] + e2 * best.0[1], best.1),
         )
+    }
+
+    /// The monotone chain over every point (no filter), as `convex_hull` orders it.
+    fn hull_of_every_point(pts: &[[f64; 2]]) -> Vec<u32> {
+        let mut p: Vec<([f64; 2], u32)> = pts
+            .iter()
+            .enumerate()
+            .map(|(i, q)| (*q, i as u32))
+            .collect();
+        p.sort_by(|a, b| {
+            a.0[0]
+                .total_cmp(&b.0[0])
+                .then(a.0[1].total_cmp(&b.0[1]))
+                .then(a.1.cmp(&b.1))
+        });
+        p.dedup_by(|b, a| a.0 == b.0);
+        if p.len() < 3 {
+            return Vec::new();
+        }
+        let mut hull: Vec<([f64; 2], u32)> = Vec::new();
+        for pass in 0..2 {
+            let start = hull.len();
+            let order: Vec<([f64; 2], u32)> = if pass == 0 {
+                p.clone()
+            } else {
+                p.iter().rev().copied().collect()
+            };
+            for q in order {
+                while hull.len() >= start + 2
+                    && cross(hull[hull.len() - 2].0, hull[hull.len() - 1].0, q.0) <= 0.0
+                {
+                    hull.pop();
+                }
+                hull.push(q);
+            }
+            hull.pop();
+        }
+        hull.into_iter().map(|h| h.1).collect()
+    }
+
+    #[test]
+    fn the_interior_filter_keeps_every_hull_vertex() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(13);
+        for case in 0..400 {
+            let n = rng.random_range(1..3000usize);
+            let centre = [rng.random_range(-50.0..50.0), rng.random_range(-50.0..50.0)];
+            let pts: Vec<[f64; 2]> = (0..n)
+                .map(|_| {
+                    let a = rng.random_range(0.0..std::f64::consts::TAU);
+                    let r: f64 = match case % 5 {
+                        // a thin ring (a shaft's outline), a disc, a square grid with
+                        // duplicates and collinear points, a segment, a few points
+                        0 => rng.random_range(14.0..15.0),
+                        1 => rng.random_range(0.0..20.0),
+                        _ => 0.0,
+                    };
+                    match case % 5 {
+                        0 | 1 => [centre[0] + r * a.cos(), centre[1] + 0.6 * r * a.sin()],
+                        2 => [
+                            centre[0] + rng.random_range(0..12) as f64 * 0.5,
+                            centre[1] + rng.random_range(0..9) as f64 * 0.5,
+                        ],
+                        3 => {
+                            let t = rng.random_range(0..50) as f64;
+                            [centre[0] + 0.25 * t, centre[1] - 0.5 * t]
+                        }
+                        _ => [rng.random_range(-3.0..3.0), rng.random_range(-3.0..3.0)],
+                    }
+                })
+                .take(if case % 5 == 4 { n.min(6) } else { n })
+                .collect();
+            assert_eq!(convex_hull(&pts), hull_of_every_point(&pts), "case {case}");
+            if case % 5 == 1 && n > 1000 {
+                // Most of a disc is dropped before the sort.
+                let f = InteriorFilter::new(&pts, 1e-9 * 70.0).unwrap();
+                assert!(f.tris.len() >= 8);
+                let kept = pts.iter().filter(|q| !f.inside(**q)).count();
+                assert!(kept < n / 10, "case {case}: {kept} of {n} kept");
+            }
+        }
     }
 
     #[test]

@@ -21,6 +21,7 @@ mod axis;
 mod ends;
 mod hollow;
 mod layers;
+mod rays;
 mod repair;
 mod shaft;
 mod slicer;

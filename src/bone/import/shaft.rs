@@ -58,10 +58,10 @@ fn ring_at(
         .into_iter()
         .map(|s| s.map(|p| DVec2::new((p - c).dot(a), (p - c).dot(b))))
         .collect();
-    let r = (0..n)
-        .map(|j| {
-            let phi = j as f64 / n as f64 * TAU;
-            ray_hit(&segs, DVec2::new(phi.cos(), phi.sin())).ok_or_else(|| {
+    let r = super::rays::ray_hits(&segs, n)
+        .into_iter()
+        .map(|hit| {
+            hit.ok_or_else(|| {
                 shaft_error(
                     path,
                     v,

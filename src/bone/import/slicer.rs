@@ -103,14 +103,15 @@ impl<'a> Slicer<'a> {
     }
 
     /// The faces that can meet the plane through `c` with unit normal `n`
-    /// (in bucket order): those whose extent along the axis meets the
-    /// range the plane sweeps inside the mesh's bounding cylinder (every
-    /// face for a plane within 60° of the axis).
-    fn candidates(&self, c: DVec3, n: DVec3) -> Vec<u32> {
+    /// (in bucket order), handed to `visit`: those whose extent along the
+    /// axis meets the range the plane sweeps inside the mesh's bounding
+    /// cylinder (every face for a plane within 60° of the axis).
+    fn candidates(&self, c: DVec3, n: DVec3, mut visit: impl FnMut(u32)) {
         let nb = self.start.len() - 1;
         let along = n.dot(self.axis);
         if along.abs() < 0.5 {
-            return (0..self.mesh.triangles.len() as u32).collect();
+            (0..self.mesh.triangles.len() as u32).for_each(visit);
+            return;
         }
         // On the plane, s − s_c = −(q − q_c)·n⊥ / (n·axis) for the radial parts q.
         let sc = c.dot(self.axis);
@@ -122,10 +123,9 @@ impl<'a> Slicer<'a> {
         let b_of = |x: f64| ((x - self.s0) / self.width).floor();
         let (b_lo, b_hi) = (b_of(lo), b_of(hi));
         if b_hi < 0.0 || b_lo > (nb - 1) as f64 {
-            return Vec::new();
+            return;
         }
         let (b_lo, b_hi) = (b_lo.max(0.0) as usize, (b_hi as usize).min(nb - 1));
-        let mut out = Vec::new();
         for b in b_lo..=b_hi {
             // No face of the bucket within its own reach of the plane: none
             // meets it (and a face that does is reported from a bucket that
@@ -138,18 +138,17 @@ impl<'a> Slicer<'a> {
             for &f in &self.faces[self.start[b] as usize..self.start[b + 1] as usize] {
                 // Once per face: from the first bucket both it and the range cover.
                 if (self.first[f as usize] as usize).max(b_lo) == b {
-                    out.push(f);
+                    visit(f);
                 }
             }
         }
-        out
     }
 
     /// Segments where the plane through `c` with unit normal `n` cuts the
     /// mesh, in face order (what a pass over every face gives).
     pub(super) fn slice(&self, c: DVec3, n: DVec3) -> Vec<[DVec3; 2]> {
-        let mut hits: Vec<(u32, [DVec3; 2])> = Vec::new();
-        for f in self.candidates(c, n) {
+        let mut hits: Vec<(u32, [DVec3; 2])> = Vec::with_capacity(512);
+        self.candidates(c, n, |f| {
             let p = self.mesh.corners(f as usize);
             let d = p.map(|q| (q - c).dot(n));
             let mut pts = [DVec3::ZERO; 2];
@@ -166,7 +165,7 @@ impl<'a> Slicer<'a> {
             if m == 2 {
                 hits.push((f, pts));
             }
-        }
+        });
         hits.sort_unstable_by_key(|h| h.0);
         hits.into_iter().map(|h| h.1).collect()
     }

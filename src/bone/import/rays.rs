@@ -1,0 +1,131 @@
+//! Rays from the centerline in a normal plane to the section's segments:
+//! the radius of the first crossing along each of `n` evenly spaced
+//! directions, each segment tried only against the rays its angle can
+//! reach (what `shaft::ray_hit` gives per ray, at a few rays per segment).
+
+use glam::DVec2;
+use std::f64::consts::{FRAC_PI_2, TAU};
+
+/// The direction of ray `j` of `n`: φ = j/n turns.
+#[inline]
+pub(super) fn ray_dir(j: usize, n: usize) -> DVec2 {
+    let phi = j as f64 / n as f64 * TAU;
+    DVec2::new(phi.cos(), phi.sin())
+}
+
+/// The radius of the crossing of the ray from the origin along `d` with the
+/// segment `s`, if they cross: the test `shaft::ray_hit` makes of each
+/// segment, with its tolerances (the tests hold the two equal).
+#[inline]
+fn segment_hit(s: &[DVec2; 2], d: DVec2) -> Option<f64> {
+    let (p, q) = (s[0], s[1]);
+    let e = q - p;
+    let den = d.perp_dot(e);
+    if den.abs() < 1e-15 {
+        return None;
+    }
+    let t = p.perp_dot(e) / den; // along the ray from the origin
+    let u = p.perp_dot(d) / den; // along the segment
+    (t > 1e-9 && (-1e-12..=1.0 + 1e-12).contains(&u)).then_some(t)
+}
+
+/// For each of the `n` rays from the origin along [`ray_dir`]`(j, n)`, the
+/// radius of its first crossing with the 2D segments `segs` (mm), `None`
+/// where it meets none: bit for bit what `ray_hit(segs, ray_dir(j, n))`
+/// gives (the least of the same crossings). A segment is tried only
+/// against the rays within one ray spacing of its angular extent around
+/// the origin, unless it spans more than a quarter turn or an end lies
+/// within 1/1000 of its length of the origin (then against every ray):
+/// the rays it leaves out miss it by far more than the crossing test's
+/// tolerance.
+pub(super) fn ray_hits(segs: &[[DVec2; 2]], n: usize) -> Vec<Option<f64>> {
+    let dirs: Vec<DVec2> = (0..n).map(|j| ray_dir(j, n)).collect();
+    let mut best: Vec<Option<f64>> = vec![None; n];
+    let step = TAU / n.max(1) as f64;
+    let mut try_ray = |s: &[DVec2; 2], j: usize| {
+        if let Some(t) = segment_hit(s, dirs[j])
+            && best[j].is_none_or(|b| t < b)
+        {
+            best[j] = Some(t);
+        }
+    };
+    for s in segs {
+        let (p, q) = (s[0], s[1]);
+        let len = (q - p).length();
+        let turn = p.perp_dot(q).atan2(p.dot(q));
+        if !(p.length() > 1e-3 * len && q.length() > 1e-3 * len && turn.abs() <= FRAC_PI_2) {
+            for j in 0..n {
+                try_ray(s, j);
+            }
+            continue;
+        }
+        // The extent from the end the segment starts at counter-clockwise.
+        let from = if turn >= 0.0 { p } else { q };
+        let a0 = from.y.atan2(from.x).rem_euclid(TAU);
+        let lo = ((a0 - step) / step).floor() as i64;
+        let hi = ((a0 + turn.abs() + step) / step).ceil() as i64;
+        for k in lo..=hi.min(lo + n as i64 - 1) {
+            try_ray(s, k.rem_euclid(n as i64) as usize);
+        }
+    }
+    best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::shaft::ray_hit;
+    use super::*;
+    use rand::{RngExt, SeedableRng};
+
+    #[test]
+    fn ray_hits_are_ray_hit_per_ray() {
+        let mut rng = rand::rngs::StdRng::seed_from_u64(6);
+        for case in 0..300 {
+            let n = rng.random_range(3..200usize);
+            let m = rng.random_range(0..120usize);
+            let segs: Vec<[DVec2; 2]> = match case % 3 {
+                // A closed star-shaped section with a bumpy radius.
+                0 => (0..m.max(3))
+                    .map(|i| {
+                        let at = |i: usize| {
+                            let a = i as f64 / m.max(3) as f64 * TAU;
+                            let r = 10.0 + 2.0 * (3.0 * a).sin() + rng_r(i);
+                            DVec2::new(r * a.cos(), r * a.sin())
+                        };
+                        [at(i), at(i + 1)]
+                    })
+                    .collect(),
+                // Random segments, some through or near the origin, some on a ray's line.
+                _ => (0..m)
+                    .map(|_| {
+                        let p = DVec2::new(
+                            rng.random_range(-20.0..20.0),
+                            rng.random_range(-20.0..20.0),
+                        );
+                        let q = match rng.random_range(0..4) {
+                            0 => -p * rng.random_range(0.0..2.0),
+                            1 => ray_dir(rng.random_range(0..n), n) * rng.random_range(0.0..30.0),
+                            _ => DVec2::new(
+                                rng.random_range(-20.0..20.0),
+                                rng.random_range(-20.0..20.0),
+                            ),
+                        };
+                        [p, q]
+                    })
+                    .collect(),
+            };
+            let want: Vec<Option<f64>> = (0..n).map(|j| ray_hit(&segs, ray_dir(j, n))).collect();
+            let got = ray_hits(&segs, n);
+            assert_eq!(
+                got.iter().map(|h| h.map(f64::to_bits)).collect::<Vec<_>>(),
+                want.iter().map(|h| h.map(f64::to_bits)).collect::<Vec<_>>(),
+                "case {case}"
+            );
+        }
+    }
+
+    /// A deterministic wobble of the test section's radius.
+    fn rng_r(i: usize) -> f64 {
+        ((i * 7919) % 13) as f64 * 0.01
+    }
+}
