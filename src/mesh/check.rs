@@ -171,7 +171,27 @@ fn sorted3([a, b, c]: [u32; 3]) -> [u32; 3] {
 /// (degenerate faces, signed volume per component) → duplicate faces by
 /// sorting when the edges are not manifold → orientation per component.
 /// Input: the mesh (mm) and the tolerances; output: the report, volume in mm³.
+/// The edge table and pass run beside the components and the face pass
+/// (`rayon::join`; each half is serial, so the report is the same on any
+/// number of threads).
 pub fn check_mesh(mesh: &Mesh, opts: &CheckOptions) -> MeshReport {
+    check_mesh_given(mesh, opts, None)
+}
+
+/// [`check_mesh`] of a mesh whose faces are known to make one connected
+/// component (as `connected_components` would find, e.g. one component
+/// picked out of a mesh): the components are not searched again.
+pub(crate) fn check_connected_mesh(mesh: &Mesh, opts: &CheckOptions) -> MeshReport {
+    check_mesh_given(mesh, opts, Some((vec![0; mesh.triangles.len()], 1)))
+}
+
+/// [`check_mesh`] with the components `comp` (per face, and their count)
+/// when they are known.
+fn check_mesh_given(
+    mesh: &Mesh,
+    opts: &CheckOptions,
+    comp: Option<(Vec<u32>, usize)>,
+) -> MeshReport {
     let mut problems = Vec::new();
     let mut report = MeshReport {
         faces: mesh.triangles.len(),
@@ -195,7 +215,14 @@ pub fn check_mesh(mesh: &Mesh, opts: &CheckOptions) -> MeshReport {
         return report;
     }
 
-    let edges = edge_pass(mesh, EdgeTable::new(mesh));
+    let (edges, (comp, ncomp, faces)) = rayon::join(
+        || edge_pass(mesh, EdgeTable::new(mesh)),
+        || {
+            let (comp, ncomp) = comp.unwrap_or_else(|| connected_components(mesh));
+            let faces = face_pass(mesh, opts, &comp, ncomp);
+            (comp, ncomp, faces)
+        },
+    );
     let (open, nonman, wind) = (edges.open, edges.nonman, edges.wind);
     if open.0 > 0 {
         problems.push(Problem::OpenEdges {
@@ -216,11 +243,10 @@ pub fn check_mesh(mesh: &Mesh, opts: &CheckOptions) -> MeshReport {
         });
     }
 
-    let (comp, ncomp) = connected_components(mesh);
     let FacePass {
         mut vols,
         degenerate,
-    } = face_pass(mesh, opts, &comp, ncomp);
+    } = faces;
     if degenerate.0 > 0 {
         problems.push(Problem::DegenerateFaces {
             count: degenerate.0,
@@ -532,5 +558,77 @@ pub fn check_solid(mesh: &Mesh) -> Result<MeshReport, MeshCheckError> {
         Err(MeshCheckError {
             problems: report.problems,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::{Label, subdivide};
+    use glam::DVec3;
+
+    fn octahedron(k: u32) -> Mesh {
+        let p = vec![
+            DVec3::new(0.0, 0.0, -30.0),
+            DVec3::new(0.0, 0.0, 40.0),
+            DVec3::new(10.0, 0.0, 0.0),
+            DVec3::new(0.0, 12.0, 3.0),
+            DVec3::new(-9.0, 0.0, -2.0),
+            DVec3::new(0.0, -11.0, 1.0),
+        ];
+        let t = vec![
+            [0, 3, 2],
+            [0, 4, 3],
+            [0, 5, 4],
+            [0, 2, 5],
+            [1, 2, 3],
+            [1, 3, 4],
+            [1, 4, 5],
+            [1, 5, 2],
+        ];
+        subdivide(&Mesh::new(p, t, Label::OuterCortex), k)
+    }
+
+    #[test]
+    fn a_connected_mesh_checks_the_same_with_its_components_given() {
+        let good = octahedron(4);
+        let mut flipped_face = good.clone();
+        flipped_face.triangles[7].swap(1, 2);
+        let mut inward = good.clone();
+        inward.flip();
+        let mut open = good.clone();
+        open.triangles.remove(3);
+        open.labels.remove(3);
+        open.fragments.remove(3);
+        let mut degenerate = good.clone();
+        let t = degenerate.triangles[5];
+        degenerate.positions[t[2] as usize] =
+            0.5 * (degenerate.positions[t[0] as usize] + degenerate.positions[t[1] as usize]);
+        let mut duplicate = good.clone();
+        duplicate.triangles.push(good.triangles[9]);
+        duplicate.labels.push(Label::OuterCortex);
+        duplicate.fragments.push(0);
+        let empty = Mesh::default();
+        for (name, m) in [
+            ("good", &good),
+            ("a flipped face", &flipped_face),
+            ("inward", &inward),
+            ("open", &open),
+            ("degenerate", &degenerate),
+            ("duplicate", &duplicate),
+            ("empty", &empty),
+        ] {
+            let (a, b) = (
+                check_mesh(m, &CheckOptions::default()),
+                check_connected_mesh(m, &CheckOptions::default()),
+            );
+            assert_eq!(
+                (a.faces, a.vertices, a.components, a.volume.to_bits()),
+                (b.faces, b.vertices, b.components, b.volume.to_bits()),
+                "{name}"
+            );
+            assert_eq!(a.problems, b.problems, "{name}");
+            assert_eq!(a.is_valid(), name == "good", "{name}: {:?}", a.problems);
+        }
     }
 }

@@ -12,12 +12,13 @@ pub mod io;
 mod measure;
 mod subdivide;
 
+pub(crate) use check::check_connected_mesh;
 pub use check::{CheckOptions, MeshCheckError, MeshReport, Problem, check_mesh, check_solid};
+pub(crate) use distance::sample_face;
 pub use distance::{FaceGrid, point_triangle_distance, sample_faces};
 pub use measure::{
     area_by_label, connected_components, signed_volume, triangle_area, volume_and_areas,
 };
-pub(crate) use distance::sample_face;
 pub(crate) use measure::{point_inside, volume6_term};
 pub use subdivide::subdivide;
 

@@ -43,14 +43,19 @@ pub(super) fn nested(mesh: &Mesh, comp: &[u32], outer: u32, inner: u32) -> bool 
 /// The outer shell and the canal of a two-layer mesh: two components, one
 /// inside the other (see [`nested`]); `None` otherwise.
 pub(super) fn split_layers(mesh: &Mesh) -> Option<(Mesh, Mesh)> {
-    let (comp, n) = connected_components(mesh);
+    split_layers_given(mesh, &connected_components(mesh))
+}
+
+/// [`split_layers`] of `mesh` with its `connected_components` `comps`.
+pub(super) fn split_layers_given(mesh: &Mesh, comps: &(Vec<u32>, usize)) -> Option<(Mesh, Mesh)> {
+    let (comp, n) = (&comps.0, comps.1);
     if n != 2 {
         return None;
     }
     // The outer shell is the one the other lies in (a canal may have more faces).
-    let (outer, inner) = if nested(mesh, &comp, 0, 1) {
+    let (outer, inner) = if nested(mesh, comp, 0, 1) {
         (0, 1)
-    } else if nested(mesh, &comp, 1, 0) {
+    } else if nested(mesh, comp, 1, 0) {
         (1, 0)
     } else {
         return None;

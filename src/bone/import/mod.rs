@@ -403,7 +403,7 @@ pub fn input_surface(
         None => layers::split_layers(&welded).map_or(welded, |(outer, _)| outer),
         Some(_) => welded,
     };
-    let mut mesh = weld::pick_component(welded, path, opts.component)?.mesh;
+    let mut mesh = weld::pick_component(welded, path, opts.component, None)?.mesh;
     for p in &mut mesh.positions {
         *p *= unit_scale;
     }
@@ -445,19 +445,30 @@ pub fn import_mesh(
     let welded = weld::weld_step(raw, path, opts, &mut repairs)?;
     // Two nested shells: the outer one and its canal (unless a component is
     // chosen), or the canal from its own file.
-    let (welded, canal) = match (&opts.canal_file, opts.component) {
-        (Some(file), _) => (welded, Some(read_canal(path, file, opts, &mut repairs)?)),
-        (None, None) => match layers::split_layers(&welded) {
-            Some((outer, canal)) => (outer, Some(canal)),
-            None => (welded, None),
-        },
-        (None, Some(_)) => (welded, None),
+    // (the components found once: a split's outer shell is one)
+    let (welded, canal, comps) = match (&opts.canal_file, opts.component) {
+        (Some(file), _) => (
+            welded,
+            Some(read_canal(path, file, opts, &mut repairs)?),
+            None,
+        ),
+        (None, None) => {
+            let comps = connected_components(&welded);
+            match layers::split_layers_given(&welded, &comps) {
+                Some((outer, canal)) => {
+                    let one = (vec![0; outer.face_count()], 1);
+                    (outer, Some(canal), Some(one))
+                }
+                None => (welded, None, Some(comps)),
+            }
+        }
+        (None, Some(_)) => (welded, None, None),
     };
     let weld::Picked {
         mut mesh,
         index,
         ncomp,
-    } = weld::pick_component(welded, path, opts.component)?;
+    } = weld::pick_component(welded, path, opts.component, comps)?;
     repair::check_or_repair(&mut mesh, path, opts.repair, &mut repairs)?;
     let genus = genus(&mesh);
     if genus > 0 {
@@ -639,7 +650,7 @@ fn read_canal(
     let cpath = canal_path(path, file);
     let raw = read_mesh(&cpath)?;
     let welded = weld::weld_step(&raw, &cpath, opts, repairs)?;
-    Ok(weld::pick_component(welded, &cpath, None)?.mesh)
+    Ok(weld::pick_component(welded, &cpath, None, None)?.mesh)
 }
 
 /// The genus of a closed, edge-manifold, connected mesh: (2 − χ) / 2 with

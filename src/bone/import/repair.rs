@@ -3,7 +3,7 @@
 //! outwards.
 
 use super::ImportError;
-use crate::mesh::{CheckOptions, Mesh, check_mesh, signed_volume};
+use crate::mesh::{CheckOptions, Mesh, check_connected_mesh, check_mesh, signed_volume};
 use std::collections::HashMap;
 use std::path::Path;
 
@@ -91,15 +91,17 @@ fn drop_bad_faces(mesh: &mut Mesh, repairs: &mut Vec<String>) {
     }
 }
 
-/// Check `mesh` as a solid; when it is not one, fail, or with `repair` fix
-/// what can be fixed (adding what was done to `repairs`) and check again.
+/// Check `mesh` (one connected component, as `weld::pick_component` and
+/// `layers::split_layers` give) as a solid; when it is not one, fail, or
+/// with `repair` fix what can be fixed (adding what was done to `repairs`)
+/// and check again.
 pub(super) fn check_or_repair(
     mesh: &mut Mesh,
     path: &Path,
     repair: bool,
     repairs: &mut Vec<String>,
 ) -> Result<(), ImportError> {
-    let report = check_mesh(mesh, &CheckOptions::default());
+    let report = check_connected_mesh(mesh, &CheckOptions::default());
     if report.is_valid() {
         return Ok(());
     }

@@ -100,15 +100,23 @@ pub(super) struct Picked {
 
 /// Pick component `choice` (0 = the largest; `None`: the mesh must have one
 /// component) of the welded `mesh`; components are ordered by face count,
-/// largest first, ties by first face.
+/// largest first, ties by first face. `comps` are the mesh's
+/// `connected_components` when already known (found otherwise).
 pub(super) fn pick_component(
     mesh: Mesh,
     path: &Path,
     choice: Option<usize>,
+    comps: Option<(Vec<u32>, usize)>,
 ) -> Result<Picked, ImportError> {
-    let (comp, ncomp) = connected_components(&mesh);
-    let mut sizes: Vec<(usize, u32)> = (0..ncomp as u32)
-        .map(|c| (comp.iter().filter(|&&x| x == c).count(), c))
+    let (comp, ncomp) = comps.unwrap_or_else(|| connected_components(&mesh));
+    let mut count = vec![0usize; ncomp];
+    for &c in &comp {
+        count[c as usize] += 1;
+    }
+    let mut sizes: Vec<(usize, u32)> = count
+        .into_iter()
+        .enumerate()
+        .map(|(c, n)| (n, c as u32))
         .collect();
     sizes.sort_by(|a, b| b.0.cmp(&a.0).then(a.1.cmp(&b.1)));
     let index = match choice {
