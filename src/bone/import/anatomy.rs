@@ -354,17 +354,32 @@ fn zone(offsets: &[(DVec3, f64)], axis: DVec3, tip_of: impl Fn(f64) -> bool) -> 
 /// Faces per parallel job of [`measure`]'s sampling.
 const MEASURE_CHUNK: usize = 16_384;
 
+/// Surface per measured point, in units of the squared spacing: the cell of
+/// a triangular lattice of that spacing (√3 / 2).
+const POINT_AREA: f64 = 0.866_025_403_784_438_6;
+
 /// Measure `mesh` (mm, centred) around the centerline `cl` fitted along the
 /// unit `axis` over `[s0, s1]` (mm): points about length/400 apart over the
-/// surface (`sample_faces`), each taken relative to the centerline point at
-/// its axial position. The faces are sampled in parallel chunks whose
-/// points are joined in face order, and the three zones measured in
-/// parallel: the same numbers as one pass.
+/// surface, each taken relative to the centerline point at its axial
+/// position. The points are those `sample_faces` gives at that spacing,
+/// thinned to one per √3/2 spacing² of surface: a running sum of the
+/// areas they stand for (each chunk of [`MEASURE_CHUNK`] faces from ½)
+/// keeps a point each time it passes a whole number, so a mesh finer than
+/// the spacing is measured on as many points as a coarse one (it was one
+/// or more per face: 504 k points for a 166 k-face femur, 55 k now). The
+/// faces are sampled in parallel chunks joined in face order and the three
+/// zones measured in parallel: the numbers are those of one pass.
 pub(crate) fn measure(mesh: &Mesh, cl: &Centerline, axis: DVec3, s: [f64; 2]) -> Shape {
+    measure_sampled(mesh, cl, axis, s, true)
+}
+
+/// [`measure`] on the thinned points (`thin`) or on every point `sample_faces` gives.
+fn measure_sampled(mesh: &Mesh, cl: &Centerline, axis: DVec3, s: [f64; 2], thin: bool) -> Shape {
     use rayon::prelude::*;
     let [s0, s1] = s;
     let length = s1 - s0;
     let spacing = length / 400.0;
+    let cell = POINT_AREA * spacing * spacing;
     let n = cl.points.len();
     // The centerline's points are evenly spaced along the axis from s0 to s1.
     let centre = |x: f64| {
@@ -381,11 +396,29 @@ pub(crate) fn measure(mesh: &Mesh, cl: &Centerline, axis: DVec3, s: [f64; 2]) ->
         .map(|c| {
             let faces = c * MEASURE_CHUNK..((c + 1) * MEASURE_CHUNK).min(nf);
             let mut parts: Parts = Default::default();
-            for p in parts.iter_mut() {
-                p.reserve(faces.len() / 2);
-            }
+            let mut sum = 0.5;
             for f in faces {
+                let share = if thin {
+                    // The face's points stand for its area: none of them is
+                    // kept when the sum does not reach the next whole number.
+                    let [a, b, c] = mesh.corners(f);
+                    let area = 0.5 * (b - a).cross(c - a).length() / cell;
+                    if sum + area < 1.0 {
+                        sum += area;
+                        continue;
+                    }
+                    let longest = a.distance(b).max(b.distance(c)).max(c.distance(a));
+                    let k = ((longest / spacing).ceil() as usize).clamp(1, 64);
+                    area / (k * k) as f64
+                } else {
+                    1.0
+                };
                 sample_face(mesh, f, spacing, |p| {
+                    sum += share;
+                    if sum < 1.0 {
+                        return;
+                    }
+                    sum -= sum.floor();
                     let x = p.dot(axis);
                     let q = p - axis * x - centre(x);
                     let u = (x - s0) / length;
@@ -1101,6 +1134,111 @@ mod tests {
                 assert_eq!(z.major, major, "{what}");
                 assert_eq!((z.breadth, z.depth), (breadth, depth), "{what}");
                 assert_eq!(z.flat, flat, "{what}");
+            }
+        }
+    }
+
+    #[test]
+    fn thinned_measures_are_the_dense_ones_within_the_spacing() {
+        // measure() keeps one point per √3/2 spacing² of surface; on every
+        // shared mesh (each component), a subdivided one and procedural
+        // bones its measures stay within the spacing of those on every point
+        // sample_faces gives, and decide the kind and the frame alike.
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("bones");
+        let mut meshes: Vec<(String, Mesh, Option<BoneKind>)> = Vec::new();
+        for f in std::fs::read_dir(&dir).unwrap() {
+            let f = f.unwrap().path();
+            let ext = f.extension().and_then(|e| e.to_str()).unwrap_or("");
+            if !["stl", "ply", "obj"].contains(&ext) {
+                continue;
+            }
+            let raw = crate::mesh::io::read_mesh(&f).unwrap();
+            let (welded, _, _) = weld::weld(&raw, weld::weld_tolerance(&raw, 1e-7));
+            let (comp, n) = crate::mesh::connected_components(&welded);
+            let name = f.file_name().unwrap().to_string_lossy().to_string();
+            for c in 0..n as u32 {
+                let kind = BoneKind::ALL
+                    .into_iter()
+                    .filter(|k| name.contains(k.name()))
+                    .nth(c as usize);
+                meshes.push((
+                    format!("{name}#{c}"),
+                    welded.select_faces(|f| comp[f] == c),
+                    kind,
+                ));
+            }
+        }
+        let llp = crate::mesh::io::read_mesh(&dir.join("llp26_femur_l_mean.ply")).unwrap();
+        meshes.push((
+            "llp26 femur ×25".into(),
+            crate::mesh::subdivide(&llp, 5),
+            Some(BoneKind::Femur),
+        ));
+        for kind in [BoneKind::Humerus, BoneKind::Tibia, BoneKind::Femur] {
+            let mut spec = ProceduralSpec::new(kind);
+            spec.resolution = crate::bone::Resolution::Triangles(60_000);
+            let b = procedural_bone(&spec).unwrap();
+            let outer = b
+                .mesh
+                .select_faces(|f| b.mesh.labels[f] == Label::OuterCortex);
+            meshes.push((format!("procedural {kind:?}"), outer, Some(kind)));
+        }
+        assert!(meshes.len() >= 12, "{}", meshes.len());
+        let angle = |a: DVec3, b: DVec3| a.angle_between(b).to_degrees();
+        for (name, mesh, kind) in &meshes {
+            let (welded, _, _) = weld::weld(mesh, weld::weld_tolerance(mesh, 1e-7));
+            let mut m = welded;
+            let long = axis::long_axis(&m);
+            for p in &mut m.positions {
+                *p -= long.mean;
+            }
+            let sl = slicer::Slicer::new(&m, long.axis);
+            let s = [long.s0, long.s1];
+            let len = long.s1 - long.s0;
+            let cl =
+                axis::fit_centerline(&sl, long.axis, s, len, std::path::Path::new("x")).unwrap();
+            let thin = measure_sampled(&m, &cl, long.axis, s, true);
+            let dense = measure_sampled(&m, &cl, long.axis, s, false);
+            let h = len / 400.0;
+            for (part, a, b) in [
+                ("shaft", &thin.shaft, &dense.shaft),
+                ("end 0", &thin.ends[0], &dense.ends[0]),
+                ("end 1", &thin.ends[1], &dense.ends[1]),
+            ] {
+                let what = format!("{name}, {part}: thinned {a:?}, dense {b:?}");
+                assert!((a.breadth - b.breadth).abs() <= 2.0 * h, "{what}");
+                assert!((a.depth - b.depth).abs() <= 2.0 * h, "{what}");
+                assert!((a.far.length() - b.far.length()).abs() <= 2.0 * h, "{what}");
+                // (means: the dense points are one or more per face, so
+                // where the faces are small they weigh more than their area)
+                let mean_tol = (2.0 * h).max(0.15 * b.breadth);
+                assert!(a.centroid.distance(b.centroid) <= mean_tol, "{what}");
+                assert!(a.tip.distance(b.tip) <= mean_tol, "{what}");
+                // (the longest hull edge's direction matters where it is the
+                // femur's posterior condylar line: the anterior, below)
+                assert!((a.flat.1 - b.flat.1).abs() <= 3.0 * h, "{what}");
+            }
+            let (kt, kd) = (recognise_kind(&thin), recognise_kind(&dense));
+            assert_eq!(
+                kt.as_ref().ok().map(|k| k.0),
+                kd.as_ref().ok().map(|k| k.0),
+                "{name}"
+            );
+            if let Some(kind) = kind {
+                for side in [Side::Left, Side::Right] {
+                    let (ot, od) = (
+                        orient(&thin, *kind, side, None, None).unwrap(),
+                        orient(&dense, *kind, side, None, None).unwrap(),
+                    );
+                    assert_eq!(ot.flip, od.flip, "{name}");
+                    assert_eq!(
+                        ot.anterior_source.split(':').next(),
+                        od.anterior_source.split(':').next(),
+                        "{name}"
+                    );
+                    let a = angle(ot.anterior, od.anterior);
+                    assert!(a <= 3.0, "{name}: anterior {a:.2}° apart");
+                }
             }
         }
     }
