@@ -27,21 +27,30 @@ pub(super) struct Slicer<'a> {
     /// the axis, and the smallest and largest position along it, mm (a
     /// tilted plane meets a bucket only within its own radius's reach).
     reach: Vec<[f64; 3]>,
+    /// Per face: the centre of its corners' box and a radius that holds
+    /// the face, mm (a plane farther from the centre than that, by more
+    /// than `slack`, cannot cut it).
+    spheres: Vec<[f64; 4]>,
+    /// Rounding room of the sphere test, mm.
+    slack: f64,
 }
 
 impl<'a> Slicer<'a> {
     /// Bucket the faces of `mesh` along the unit `axis` (through the origin).
     pub(super) fn new(mesh: &'a Mesh, axis: DVec3) -> Slicer<'a> {
-        let s: Vec<f64> = mesh.positions.iter().map(|p| p.dot(axis)).collect();
+        use rayon::prelude::*;
+        let s: Vec<f64> = mesh.positions.par_iter().map(|p| p.dot(axis)).collect();
         let (s0, s1) = s
             .iter()
             .fold((f64::MAX, f64::MIN), |(a, b), &x| (a.min(x), b.max(x)));
-        let radius = mesh
+        // Each vertex's distance from the axis.
+        let vr: Vec<f64> = mesh
             .positions
-            .iter()
+            .par_iter()
             .zip(&s)
             .map(|(p, &si)| (*p - axis * si).length())
-            .fold(0.0, f64::max);
+            .collect();
+        let radius = vr.iter().copied().fold(0.0, f64::max);
         let nf = mesh.triangles.len();
         let span = |t: &[u32; 3]| {
             let (a, b, c) = (s[t[0] as usize], s[t[1] as usize], s[t[2] as usize]);
@@ -60,35 +69,54 @@ impl<'a> Slicer<'a> {
         let width = (length / 4096.0).max(2.0 * extent).max(1e-9);
         let nb = ((length / width) as usize + 1).max(1);
         let bucket = |x: f64| (((x - s0) / width) as usize).min(nb - 1);
-        let mut first = Vec::with_capacity(nf);
-        let mut start = vec![0u32; nb + 1];
-        for t in &mesh.triangles {
-            let (lo, hi) = span(t);
-            let (b0, b1) = (bucket(lo), bucket(hi));
-            first.push(b0 as u32);
-            for b in b0..=b1 {
-                start[b + 1] += 1;
-            }
-        }
-        for b in 0..nb {
-            start[b + 1] += start[b];
-        }
-        let mut fill = start.clone();
-        let mut faces = vec![0u32; start[nb] as usize];
-        let mut reach = vec![[0.0, f64::MAX, f64::MIN]; nb];
-        for (f, t) in mesh.triangles.iter().enumerate() {
-            let (lo, hi) = span(t);
-            let r = t
-                .iter()
-                .map(|&v| (mesh.positions[v as usize] - axis * s[v as usize]).length())
-                .fold(0.0, f64::max);
-            for b in bucket(lo)..=bucket(hi) {
-                faces[fill[b] as usize] = f as u32;
-                fill[b] += 1;
-                let e = &mut reach[b];
-                *e = [e[0].max(r), e[1].min(lo), e[2].max(hi)];
-            }
-        }
+        // The faces' spheres beside the buckets.
+        let ((spheres, extent_max), (first, start, faces, reach)) = rayon::join(
+            || {
+                let spheres: Vec<[f64; 4]> = (0..nf)
+                    .into_par_iter()
+                    .map(|f| {
+                        let [a, b, c] = mesh.corners(f);
+                        let m = 0.5 * (a.min(b).min(c) + a.max(b).max(c));
+                        let rho = a.distance(m).max(b.distance(m)).max(c.distance(m));
+                        [m.x, m.y, m.z, rho * (1.0 + 1e-9)]
+                    })
+                    .collect();
+                let far = spheres
+                    .iter()
+                    .map(|q| q[0].abs().max(q[1].abs()).max(q[2].abs()) + q[3])
+                    .fold(0.0f64, f64::max);
+                (spheres, far)
+            },
+            || {
+                let mut first = Vec::with_capacity(nf);
+                let mut start = vec![0u32; nb + 1];
+                for t in &mesh.triangles {
+                    let (lo, hi) = span(t);
+                    let (b0, b1) = (bucket(lo), bucket(hi));
+                    first.push(b0 as u32);
+                    for b in b0..=b1 {
+                        start[b + 1] += 1;
+                    }
+                }
+                for b in 0..nb {
+                    start[b + 1] += start[b];
+                }
+                let mut fill = start.clone();
+                let mut faces = vec![0u32; start[nb] as usize];
+                let mut reach = vec![[0.0, f64::MAX, f64::MIN]; nb];
+                for (f, t) in mesh.triangles.iter().enumerate() {
+                    let (lo, hi) = span(t);
+                    let r = t.iter().map(|&v| vr[v as usize]).fold(0.0, f64::max);
+                    for b in bucket(lo)..=bucket(hi) {
+                        faces[fill[b] as usize] = f as u32;
+                        fill[b] += 1;
+                        let e = &mut reach[b];
+                        *e = [e[0].max(r), e[1].min(lo), e[2].max(hi)];
+                    }
+                }
+                (first, start, faces, reach)
+            },
+        );
         Slicer {
             mesh,
             axis,
@@ -99,6 +127,8 @@ impl<'a> Slicer<'a> {
             first,
             radius,
             reach,
+            spheres,
+            slack: 1e-9 * (1.0 + extent_max),
         }
     }
 
@@ -148,7 +178,15 @@ impl<'a> Slicer<'a> {
     /// mesh, in face order (what a pass over every face gives).
     pub(super) fn slice(&self, c: DVec3, n: DVec3) -> Vec<[DVec3; 2]> {
         let mut hits: Vec<(u32, [DVec3; 2])> = Vec::with_capacity(512);
+        // (the plane's distance from the face's sphere first: most
+        // candidates are rejected without their corners; 1e-9 of slack for
+        // the rounding of the corners' distances, whose signs decide)
+        let (cn, slack) = (c.dot(n), self.slack * (1.0 + c.abs().max_element()));
         self.candidates(c, n, |f| {
+            let [mx, my, mz, rho] = self.spheres[f as usize];
+            if (mx * n.x + my * n.y + mz * n.z - cn).abs() > rho + slack {
+                return;
+            }
             let p = self.mesh.corners(f as usize);
             let d = p.map(|q| (q - c).dot(n));
             let mut pts = [DVec3::ZERO; 2];
