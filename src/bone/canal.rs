@@ -285,7 +285,7 @@ impl<'a> OuterIndex<'a> {
         };
         let mut start = vec![0u32; ncell + 1];
         let ranges: Vec<Option<([i64; 3], [i64; 3])>> =
-            (0..mesh.triangles.len()).map(range).collect();
+            (0..mesh.triangles.len()).into_par_iter().map(range).collect();
         for (l, h) in ranges.iter().flatten() {
             for x in l[0]..=h[0] {
                 for y in l[1]..=h[1] {

@@ -31,7 +31,7 @@ use super::canal::CanalError;
 use super::canal::CanalOptions;
 use super::{Bone, BoneKind, BoneMeta, Side};
 use crate::mesh::io::{MeshIoError, parse_mesh, read_mesh};
-use crate::mesh::{Mesh, Problem, connected_components};
+use crate::mesh::{CheckOptions, Mesh, Problem, check_connected_mesh, connected_components};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 
@@ -469,7 +469,28 @@ pub fn import_mesh(
         index,
         ncomp,
     } = weld::pick_component(welded, path, opts.component, comps)?;
-    repair::check_or_repair(&mut mesh, path, opts.repair, &mut repairs)?;
+    // The check of the component beside the first steps, which only read
+    // it (rayon::join): its long axis and unit, the mesh centred and in mm,
+    // the slicer, the centerline and the shape. They are done again after
+    // a repair, and not at all (until after the check) on unsound buffers
+    // or an absurd size.
+    let long = axis::long_axis(&mesh);
+    let units = choose_unit(path, opts.unit, long.s1 - long.s0);
+    let spec_mm = match (&units, mesh.validate_buffers()) {
+        (Ok(u), Ok(())) => Some(centred_mm(&mesh, long.mean, u.unit.to_mm())),
+        _ => None,
+    };
+    let (report, spec_early) = match (&spec_mm, &units) {
+        (Some(m), Ok(u)) => {
+            let (report, early) = rayon::join(
+                || check_connected_mesh(&mesh, &CheckOptions::default()),
+                || first_steps(m, &long, u, path),
+            );
+            (Some(report), Some(early))
+        }
+        _ => (None, None),
+    };
+    let repaired = repair::check_or_repair(&mut mesh, path, opts.repair, &mut repairs, report)?;
     let genus = genus(&mesh);
     if genus > 0 {
         return Err(ImportError::Tunnel {
@@ -485,7 +506,7 @@ pub fn import_mesh(
             } else {
                 repairs.push("reversed the canal's faces (they pointed out of the canal; a canal's point into it)".into());
             }
-            repair::check_or_repair(&mut c, path, opts.repair, &mut repairs)?;
+            repair::check_or_repair(&mut c, path, opts.repair, &mut repairs, None)?;
             c.flip();
             for l in &mut c.labels {
                 *l = crate::mesh::Label::Canal;
@@ -496,24 +517,38 @@ pub fn import_mesh(
     };
     let file_components = if canal.is_some() { 2 } else { ncomp };
 
-    let long = axis::long_axis(&mesh);
-    let units = choose_unit(path, opts.unit, long.s1 - long.s0)?;
+    // After a repair (or when they did not run) the first steps on the
+    // mesh as it is now.
+    let (long, units, again_mm) = match (repaired, spec_mm.is_some(), units) {
+        (false, true, Ok(units)) => (long, units, None),
+        _ => {
+            let long = axis::long_axis(&mesh);
+            let units = choose_unit(path, opts.unit, long.s1 - long.s0)?;
+            let m = centred_mm(&mesh, long.mean, units.unit.to_mm());
+            (long, units, Some(m))
+        }
+    };
+    drop(mesh);
     let scale = units.unit.to_mm();
-    for p in &mut mesh.positions {
-        *p = (*p - long.mean) * scale;
-    }
     if let Some(c) = &mut canal {
         for p in &mut c.positions {
             *p = (*p - long.mean) * scale;
         }
     }
-    let (s0, s1) = (long.s0 * scale, long.s1 * scale);
+    let (slicer, cl, shape) = match (&again_mm, spec_early) {
+        (None, Some(early)) => early,
+        _ => first_steps(
+            again_mm.as_ref().or(spec_mm.as_ref()).unwrap(),
+            &long,
+            &units,
+            path,
+        ),
+    };
+    let cl = cl?;
+    let shape = shape.expect("measured with its centerline");
 
     // Kind and side: declared, else from the file name, else from the shape.
     let tokens = name_tokens(path);
-    let slicer = slicer::Slicer::new(&mesh, long.axis);
-    let cl = axis::fit_centerline(&slicer, long.axis, [s0, s1], units.length, path)?;
-    let shape = anatomy::measure(&mesh, &cl, long.axis, [s0, s1]);
     let (kind, kind_source) = match opts.kind {
         Some(k) => (k, "declared".to_string()),
         None => match kind_from_name(&tokens, index, ncomp) {
@@ -628,6 +663,40 @@ pub fn import_mesh(
         },
     };
     Ok((bone, report))
+}
+
+/// The mesh `mesh` centred on `mean` (file units) and scaled by `scale`
+/// (mm per file unit), as the import continues with it.
+fn centred_mm(mesh: &Mesh, mean: glam::DVec3, scale: f64) -> Mesh {
+    let mut m = mesh.clone();
+    for p in &mut m.positions {
+        *p = (*p - mean) * scale;
+    }
+    m
+}
+
+/// The first steps on the centred mesh `mesh` (mm) along the `long` axis
+/// (its ends in file units, as `units` scales them): the slicer, the
+/// centerline (or why it cannot be fitted) and the shape measured around it.
+fn first_steps<'m>(
+    mesh: &'m Mesh,
+    long: &axis::LongAxis,
+    units: &Units,
+    path: &Path,
+) -> (
+    slicer::Slicer<'m>,
+    Result<super::Centerline, ImportError>,
+    Option<anatomy::Shape>,
+) {
+    let scale = units.unit.to_mm();
+    let (s0, s1) = (long.s0 * scale, long.s1 * scale);
+    let slicer = slicer::Slicer::new(mesh, long.axis);
+    let cl = axis::fit_centerline(&slicer, long.axis, [s0, s1], units.length, path);
+    let shape = cl
+        .as_ref()
+        .ok()
+        .map(|cl| anatomy::measure(mesh, cl, long.axis, [s0, s1]));
+    (slicer, cl, shape)
 }
 
 /// Where `:canal=FILE` points: `file` itself when absolute, else in the folder of the bone file `path`.

@@ -3,7 +3,9 @@
 //! outwards.
 
 use super::ImportError;
-use crate::mesh::{CheckOptions, Mesh, check_connected_mesh, check_mesh, signed_volume};
+use crate::mesh::{
+    CheckOptions, Mesh, MeshReport, check_connected_mesh, check_mesh, signed_volume,
+};
 use std::collections::HashMap;
 use std::path::Path;
 
@@ -92,18 +94,20 @@ fn drop_bad_faces(mesh: &mut Mesh, repairs: &mut Vec<String>) {
 }
 
 /// Check `mesh` (one connected component, as `weld::pick_component` and
-/// `layers::split_layers` give) as a solid; when it is not one, fail, or
-/// with `repair` fix what can be fixed (adding what was done to `repairs`)
-/// and check again.
+/// `layers::split_layers` give) as a solid (`report`: its check when
+/// already made); when it is not one, fail, or with `repair` fix what can
+/// be fixed (adding what was done to `repairs`) and check again. Returns
+/// whether it was repaired.
 pub(super) fn check_or_repair(
     mesh: &mut Mesh,
     path: &Path,
     repair: bool,
     repairs: &mut Vec<String>,
-) -> Result<(), ImportError> {
-    let report = check_connected_mesh(mesh, &CheckOptions::default());
+    report: Option<MeshReport>,
+) -> Result<bool, ImportError> {
+    let report = report.unwrap_or_else(|| check_connected_mesh(mesh, &CheckOptions::default()));
     if report.is_valid() {
-        return Ok(());
+        return Ok(false);
     }
     if !repair {
         return Err(ImportError::Invalid {
@@ -129,5 +133,5 @@ pub(super) fn check_or_repair(
             repaired: true,
         });
     }
-    Ok(())
+    Ok(true)
 }
