@@ -250,9 +250,9 @@ impl<'a> OuterIndex<'a> {
         let cell = 0.5 * reach;
         let key = |p: DVec3| {
             [
-                (p.x / cell).floor() as i64,
-                (p.y / cell).floor() as i64,
-                (p.z / cell).floor() as i64,
+                floor_i64(p.x / cell),
+                floor_i64(p.y / cell),
+                floor_i64(p.z / cell),
             ]
         };
         // The query cells and the two rings of cells a query reaches, with
@@ -284,8 +284,10 @@ impl<'a> OuterIndex<'a> {
             (((x - lo[0]) * dims[1] + (y - lo[1])) * dims[2] + (z - lo[2])) as usize
         };
         let mut start = vec![0u32; ncell + 1];
-        let ranges: Vec<Option<([i64; 3], [i64; 3])>> =
-            (0..mesh.triangles.len()).into_par_iter().map(range).collect();
+        let ranges: Vec<Option<([i64; 3], [i64; 3])>> = (0..mesh.triangles.len())
+            .into_par_iter()
+            .map(range)
+            .collect();
         for (l, h) in ranges.iter().flatten() {
             for x in l[0]..=h[0] {
                 for y in l[1]..=h[1] {
@@ -350,7 +352,7 @@ impl<'a> OuterIndex<'a> {
     /// are looked at.
     pub(crate) fn distance_capped(&self, p: DVec3, cap: f64) -> f64 {
         let q = [p.x / self.cell, p.y / self.cell, p.z / self.cell];
-        let k = q.map(|x| x.floor() as i64);
+        let k = q.map(floor_i64);
         // Distance (in cells) from p to the slab of cell index i along an axis.
         let gap = |x: f64, i: i64| {
             let (a, b) = (i as f64, (i + 1) as f64);
@@ -368,8 +370,8 @@ impl<'a> OuterIndex<'a> {
         let span = |a: usize| {
             let r = (best + 1e-9) / self.cell;
             (
-                ((q[a] - r).floor() as i64).max(k[a] - 2),
-                ((q[a] + r).floor() as i64).min(k[a] + 2),
+                floor_i64(q[a] - r).max(k[a] - 2),
+                floor_i64(q[a] + r).min(k[a] + 2),
             )
         };
         let (sx, sy, sz) = (span(0), span(1), span(2));
@@ -392,8 +394,11 @@ impl<'a> OuterIndex<'a> {
                     for &f in &self.faces[self.start[i] as usize..self.start[i + 1] as usize] {
                         // The face lies in its sphere: skipped only when surely
                         // farther than `best` (1e-9 mm of slack for rounding).
+                        // (compared squared: the same faces pass up to the
+                        // rounding, and none nearer than `best` is skipped)
                         let (m, r) = self.spheres[f as usize];
-                        if p.distance(m) - r - 1e-9 >= best {
+                        let reach = best + r + 1e-9;
+                        if p.distance_squared(m) >= reach * reach {
                             continue;
                         }
                         let [a, b, c] = self.mesh.corners(f as usize);
@@ -404,6 +409,15 @@ impl<'a> OuterIndex<'a> {
         }
         best
     }
+}
+
+/// `x.floor() as i64` without the call to libm's `floor` (the target has no
+/// rounding instruction): the same value for every `f64`, NaN and the
+/// saturated ends included.
+#[inline]
+pub(crate) fn floor_i64(x: f64) -> i64 {
+    let t = x as i64;
+    t.saturating_sub(((t as f64) > x) as i64)
 }
 
 /// The bounding box of `points`, (min, max) mm; a point box at the origin for none.
@@ -499,7 +513,10 @@ const GROUP_REACH_MM: f64 = 1.0;
 
 impl PointGroups {
     fn new(points: &[DVec3]) -> PointGroups {
-        let key = |p: DVec3| (p / GROUP_MM).floor().as_i64vec3().to_array();
+        let key = |p: DVec3| {
+            let q = p / GROUP_MM;
+            [floor_i64(q.x), floor_i64(q.y), floor_i64(q.z)]
+        };
         let mut keyed: Vec<([i64; 3], u32)> = points
             .par_iter()
             .enumerate()
@@ -625,4 +642,39 @@ pub fn thinnest_wall(mesh: &Mesh, search_mm: f64) -> (f64, DVec3) {
     let idx = OuterIndex::new(mesh, search_mm, points_box(canal_points()));
     let points: Vec<DVec3> = canal_points().collect();
     nearest_point(&idx, &points, &[])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn floor_i64_is_floor_as_i64() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(3);
+        let mut xs = vec![
+            0.0,
+            -0.0,
+            1.0,
+            -1.0,
+            0.5,
+            -0.5,
+            -1e-300,
+            1e-300,
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            1e300,
+            -1e300,
+            9.2e18,
+            -9.3e18,
+            -4503599627370497.0,
+            4503599627370495.5,
+        ];
+        xs.extend((0..10_000).map(|_| rng.random_range(-1e6..1e6)));
+        xs.extend((0..1_000).map(|_| rng.random_range(-3i64..3) as f64));
+        for x in xs {
+            assert_eq!(floor_i64(x), x.floor() as i64, "{x}");
+        }
+    }
 }

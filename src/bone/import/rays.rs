@@ -3,6 +3,7 @@
 //! directions, each segment tried only against the rays its angle can
 //! reach (what `shaft::ray_hit` gives per ray, at a few rays per segment).
 
+use crate::bone::canal::floor_i64;
 use glam::DVec2;
 use std::f64::consts::{FRAC_PI_2, TAU};
 
@@ -62,8 +63,8 @@ pub(super) fn ray_hits(segs: &[[DVec2; 2]], n: usize) -> Vec<Option<f64>> {
         // The extent from the end the segment starts at counter-clockwise.
         let from = if turn >= 0.0 { p } else { q };
         let a0 = from.y.atan2(from.x).rem_euclid(TAU);
-        let lo = ((a0 - step) / step).floor() as i64;
-        let hi = ((a0 + turn.abs() + step) / step).ceil() as i64;
+        let lo = floor_i64((a0 - step) / step);
+        let hi = floor_i64((a0 + turn.abs() + step) / step) + 1;
         for k in lo..=hi.min(lo + n as i64 - 1) {
             try_ray(s, k.rem_euclid(n as i64) as usize);
         }
