@@ -10,7 +10,15 @@ use std::path::Path;
 /// Weld vertices within `tol` (grid hashing, mm or file units), drop faces
 /// that collapse. Returns the mesh, how many vertices merged and how many
 /// faces collapsed.
+///
+/// Each vertex is keyed by its position rounded to the `tol` grid; the
+/// vertices of a key become the first one's, numbered in order of first
+/// appearance. When every key is distinct (a mesh read from a file is
+/// already welded by its corners' exact bits, so that is the usual case,
+/// found by sorting the keys in parallel) nothing merges and the vertices
+/// keep their order: the hash map is then not built.
 pub(super) fn weld(mesh: &Mesh, tol: f64) -> (Mesh, usize, usize) {
+    use rayon::prelude::*;
     let key = |p: DVec3| {
         [
             (p.x / tol).round() as i64,
@@ -18,27 +26,51 @@ pub(super) fn weld(mesh: &Mesh, tol: f64) -> (Mesh, usize, usize) {
             (p.z / tol).round() as i64,
         ]
     };
-    let mut map: FxHashMap<[i64; 3], u32> =
-        FxHashMap::with_capacity_and_hasher(mesh.positions.len(), Default::default());
-    let mut positions = Vec::new();
-    let remap: Vec<u32> = mesh
-        .positions
-        .iter()
-        .map(|p| {
-            *map.entry(key(*p)).or_insert_with(|| {
-                positions.push(*p);
-                positions.len() as u32 - 1
+    let keys: Vec<[i64; 3]> = mesh.positions.par_iter().map(|p| key(*p)).collect();
+    let distinct = {
+        let mut sorted = keys.clone();
+        sorted.par_sort_unstable();
+        sorted.windows(2).all(|w| w[0] != w[1])
+    };
+    weld_keyed(mesh, &keys, distinct)
+}
+
+/// [`weld`] with each vertex's grid key `keys`, `distinct` when no two are
+/// equal (then nothing merges; else through a hash map).
+fn weld_keyed(mesh: &Mesh, keys: &[[i64; 3]], distinct: bool) -> (Mesh, usize, usize) {
+    let (positions, remap) = if distinct {
+        (mesh.positions.clone(), None)
+    } else {
+        let mut map: FxHashMap<[i64; 3], u32> =
+            FxHashMap::with_capacity_and_hasher(mesh.positions.len(), Default::default());
+        let mut positions = Vec::new();
+        let remap: Vec<u32> = mesh
+            .positions
+            .iter()
+            .zip(keys)
+            .map(|(p, k)| {
+                *map.entry(*k).or_insert_with(|| {
+                    positions.push(*p);
+                    positions.len() as u32 - 1
+                })
             })
-        })
-        .collect();
+            .collect();
+        (positions, Some(remap))
+    };
     let merged = mesh.positions.len() - positions.len();
+    let nf = mesh.triangles.len();
     let mut out = Mesh {
         positions,
-        ..Mesh::default()
+        triangles: Vec::with_capacity(nf),
+        labels: Vec::with_capacity(nf),
+        fragments: Vec::with_capacity(nf),
     };
     let mut collapsed = 0;
     for (f, t) in mesh.triangles.iter().enumerate() {
-        let t = t.map(|i| remap[i as usize]);
+        let t = match &remap {
+            Some(remap) => t.map(|i| remap[i as usize]),
+            None => *t,
+        };
         if t[0] == t[1] || t[1] == t[2] || t[0] == t[2] {
             collapsed += 1;
             continue;
@@ -144,4 +176,70 @@ pub(super) fn pick_component(
         mesh
     };
     Ok(Picked { mesh, index, ncomp })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::{Label, subdivide};
+
+    #[test]
+    fn welding_without_the_map_is_welding_with_it() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(11);
+        let p = vec![
+            DVec3::new(0.0, 0.0, -30.0),
+            DVec3::new(0.0, 0.0, 40.0),
+            DVec3::new(10.0, 0.0, 0.0),
+            DVec3::new(0.0, 12.0, 3.0),
+            DVec3::new(-9.0, 0.0, -2.0),
+            DVec3::new(0.0, -11.0, 1.0),
+        ];
+        let t = vec![
+            [0, 3, 2],
+            [0, 4, 3],
+            [0, 5, 4],
+            [0, 2, 5],
+            [1, 2, 3],
+            [1, 3, 4],
+            [1, 4, 5],
+            [1, 5, 2],
+        ];
+        let base = subdivide(&Mesh::new(p, t, Label::OuterCortex), 6);
+        for case in 0..20 {
+            let mut m = base.clone();
+            // Some cases get copies of vertices a hair away (welded), and
+            // faces that collapse once they are.
+            if case % 2 == 1 {
+                for _ in 0..rng.random_range(1..20) {
+                    let v = rng.random_range(0..m.positions.len());
+                    let q = m.positions[v] + DVec3::splat(1e-9);
+                    m.positions.push(q);
+                    let f = rng.random_range(0..m.triangles.len());
+                    let k = rng.random_range(0..3);
+                    if m.triangles[f].contains(&(v as u32)) {
+                        continue;
+                    }
+                    m.triangles[f][k] = m.positions.len() as u32 - 1;
+                }
+            }
+            let tol = weld_tolerance(&m, 1e-7);
+            let key = |p: DVec3| {
+                [
+                    (p.x / tol).round() as i64,
+                    (p.y / tol).round() as i64,
+                    (p.z / tol).round() as i64,
+                ]
+            };
+            let keys: Vec<[i64; 3]> = m.positions.iter().map(|p| key(*p)).collect();
+            let (a, am, ac) = weld(&m, tol);
+            let (b, bm, bc) = weld_keyed(&m, &keys, false);
+            assert_eq!((am, ac), (bm, bc), "case {case}");
+            assert_eq!(am > 0, case % 2 == 1, "case {case}");
+            assert_eq!(a.positions, b.positions, "case {case}");
+            assert_eq!(a.triangles, b.triangles, "case {case}");
+            assert_eq!(a.labels, b.labels, "case {case}");
+            assert_eq!(a.fragments, b.fragments, "case {case}");
+        }
+    }
 }
