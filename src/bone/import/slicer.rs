@@ -7,8 +7,11 @@
 use crate::mesh::Mesh;
 use glam::DVec3;
 
+/// Sectors of the radial plane (octants) a [`Slicer`]'s buckets are split into.
+const SECTORS: usize = 8;
+
 /// The faces of a mesh (mm, centred on the long axis through the origin)
-/// bucketed along `axis`.
+/// bucketed along `axis`, and by the octant around it of their centroid.
 pub(super) struct Slicer<'a> {
     mesh: &'a Mesh,
     axis: DVec3,
@@ -16,17 +19,26 @@ pub(super) struct Slicer<'a> {
     s0: f64,
     /// Bucket width along the axis, mm.
     width: f64,
-    /// Bucket b holds `faces[start[b]..start[b + 1]]`, in increasing face order.
+    /// Buckets along the axis, per sector.
+    nb: usize,
+    /// Two unit vectors normal to the axis and to each other: the radial
+    /// coordinates (x, y) of a point are its offsets along them.
+    e: [DVec3; 2],
+    /// Bucket b of sector k (the octant of the radial plane holding the
+    /// face's centroid) holds `faces[start[i]..start[i + 1]]`, i = k·nb + b,
+    /// in increasing face order.
     start: Vec<u32>,
     faces: Vec<u32>,
-    /// Each face's first bucket (a face is reported from one bucket only).
+    /// Each face's first bucket in its sector (a face is reported from one
+    /// bucket only).
     first: Vec<u32>,
     /// Largest distance of a vertex from the axis, mm.
     radius: f64,
-    /// Per bucket, over the corners of its faces: the largest distance from
-    /// the axis, and the smallest and largest position along it, mm (a
-    /// tilted plane meets a bucket only within its own radius's reach).
-    reach: Vec<[f64; 3]>,
+    /// Per bucket, over the corners of its faces: the box of their radial
+    /// coordinates and their smallest and largest position along the axis,
+    /// [x_lo, x_hi, y_lo, y_hi, s_lo, s_hi] mm (a tilted plane crosses the
+    /// box's column only between two positions along the axis).
+    reach: Vec<[f64; 6]>,
     /// Per face: the centre of its corners' box and a radius that holds
     /// the face, mm (a plane farther from the centre than that, by more
     /// than `slack`, cannot cut it).
@@ -69,8 +81,42 @@ impl<'a> Slicer<'a> {
         let width = (length / 4096.0).max(2.0 * extent).max(1e-9);
         let nb = ((length / width) as usize + 1).max(1);
         let bucket = |x: f64| (((x - s0) / width) as usize).min(nb - 1);
-        // The faces' spheres beside the buckets.
-        let ((spheres, extent_max), (first, start, faces, reach)) = rayon::join(
+        // The radial coordinates of each vertex, and each face's sector.
+        let e1 = [DVec3::X, DVec3::Y, DVec3::Z]
+            .into_iter()
+            .min_by(|a, b| a.dot(axis).abs().total_cmp(&b.dot(axis).abs()))
+            .unwrap();
+        let e1 = (e1 - axis * e1.dot(axis)).normalize();
+        let e2 = axis.cross(e1);
+        let xy: Vec<[f64; 2]> = mesh
+            .positions
+            .par_iter()
+            .map(|p| [p.dot(e1), p.dot(e2)])
+            .collect();
+        let sector = |t: &[u32; 3]| {
+            let (x, y) = t.iter().fold((0.0, 0.0), |(x, y), &v| {
+                (x + xy[v as usize][0], y + xy[v as usize][1])
+            });
+            usize::from(x < 0.0) * 4 + usize::from(y < 0.0) * 2 + usize::from(x.abs() < y.abs())
+        };
+        // Each face's sector and first bucket.
+        let (home, first): (Vec<u8>, Vec<u32>) = mesh
+            .triangles
+            .par_iter()
+            .map(|t| (sector(t) as u8, bucket(span(t).0) as u32))
+            .unzip();
+        // The faces of each sector, in face order.
+        let mut count = [0usize; SECTORS];
+        for &h in &home {
+            count[h as usize] += 1;
+        }
+        let mut of_sector: Vec<Vec<u32>> = count.iter().map(|&c| Vec::with_capacity(c)).collect();
+        for (f, &h) in home.iter().enumerate() {
+            of_sector[h as usize].push(f as u32);
+        }
+        // The faces' spheres beside the buckets, which are filled sector by
+        // sector in parallel (each in face order) and joined in sector order.
+        let ((spheres, extent_max), sectors) = rayon::join(
             || {
                 let spheres: Vec<[f64; 4]> = (0..nf)
                     .into_par_iter()
@@ -88,40 +134,68 @@ impl<'a> Slicer<'a> {
                 (spheres, far)
             },
             || {
-                let mut first = Vec::with_capacity(nf);
-                let mut start = vec![0u32; nb + 1];
-                for t in &mesh.triangles {
-                    let (lo, hi) = span(t);
-                    let (b0, b1) = (bucket(lo), bucket(hi));
-                    first.push(b0 as u32);
-                    for b in b0..=b1 {
-                        start[b + 1] += 1;
-                    }
-                }
-                for b in 0..nb {
-                    start[b + 1] += start[b];
-                }
-                let mut fill = start.clone();
-                let mut faces = vec![0u32; start[nb] as usize];
-                let mut reach = vec![[0.0, f64::MAX, f64::MIN]; nb];
-                for (f, t) in mesh.triangles.iter().enumerate() {
-                    let (lo, hi) = span(t);
-                    let r = t.iter().map(|&v| vr[v as usize]).fold(0.0, f64::max);
-                    for b in bucket(lo)..=bucket(hi) {
-                        faces[fill[b] as usize] = f as u32;
-                        fill[b] += 1;
-                        let e = &mut reach[b];
-                        *e = [e[0].max(r), e[1].min(lo), e[2].max(hi)];
-                    }
-                }
-                (first, start, faces, reach)
+                (0..SECTORS)
+                    .into_par_iter()
+                    .map(|k| {
+                        let mut start = vec![0u32; nb + 1];
+                        for &f in &of_sector[k] {
+                            let (lo, hi) = span(&mesh.triangles[f as usize]);
+                            for b in bucket(lo)..=bucket(hi) {
+                                start[b + 1] += 1;
+                            }
+                        }
+                        for b in 0..nb {
+                            start[b + 1] += start[b];
+                        }
+                        let mut fill = start.clone();
+                        let mut faces = vec![0u32; start[nb] as usize];
+                        let mut reach =
+                            vec![[f64::MAX, f64::MIN, f64::MAX, f64::MIN, f64::MAX, f64::MIN]; nb];
+                        for &f in &of_sector[k] {
+                            let t = &mesh.triangles[f as usize];
+                            let (lo, hi) = span(t);
+                            let mut bx = [f64::MAX, f64::MIN, f64::MAX, f64::MIN];
+                            for &v in t {
+                                let [x, y] = xy[v as usize];
+                                bx = [bx[0].min(x), bx[1].max(x), bx[2].min(y), bx[3].max(y)];
+                            }
+                            for b in bucket(lo)..=bucket(hi) {
+                                faces[fill[b] as usize] = f;
+                                fill[b] += 1;
+                                let e = &mut reach[b];
+                                *e = [
+                                    e[0].min(bx[0]),
+                                    e[1].max(bx[1]),
+                                    e[2].min(bx[2]),
+                                    e[3].max(bx[3]),
+                                    e[4].min(lo),
+                                    e[5].max(hi),
+                                ];
+                            }
+                        }
+                        (start, faces, reach)
+                    })
+                    .collect::<Vec<_>>()
             },
         );
+        let total: usize = sectors.iter().map(|s| s.1.len()).sum();
+        let mut start = Vec::with_capacity(SECTORS * nb + 1);
+        let mut faces = Vec::with_capacity(total);
+        let mut reach = Vec::with_capacity(SECTORS * nb);
+        for (st, fs, re) in sectors {
+            let base = faces.len() as u32;
+            start.extend(st[..nb].iter().map(|x| x + base));
+            faces.extend(fs);
+            reach.extend(re);
+        }
+        start.push(faces.len() as u32);
         Slicer {
             mesh,
             axis,
             s0,
             width,
+            nb,
+            e: [e1, e2],
             start,
             faces,
             first,
@@ -137,7 +211,7 @@ impl<'a> Slicer<'a> {
     /// axis meets the range the plane sweeps inside the mesh's bounding
     /// cylinder (every face for a plane within 60° of the axis).
     fn candidates(&self, c: DVec3, n: DVec3, mut visit: impl FnMut(u32)) {
-        let nb = self.start.len() - 1;
+        let nb = self.nb;
         let along = n.dot(self.axis);
         if along.abs() < 0.5 {
             (0..self.mesh.triangles.len() as u32).for_each(visit);
@@ -156,19 +230,38 @@ impl<'a> Slicer<'a> {
             return;
         }
         let (b_lo, b_hi) = (b_lo.max(0.0) as usize, (b_hi as usize).min(nb - 1));
-        for b in b_lo..=b_hi {
-            // No face of the bucket within its own reach of the plane: none
-            // meets it (and a face that does is reported from a bucket that
-            // holds it, so skipping loses none).
-            let [r, s_lo, s_hi] = self.reach[b];
-            let own = (r + qc) * tilt + slack;
-            if s_hi < sc - own || s_lo > sc + own {
-                continue;
-            }
-            for &f in &self.faces[self.start[b] as usize..self.start[b + 1] as usize] {
-                // Once per face: from the first bucket both it and the range cover.
-                if (self.first[f as usize] as usize).max(b_lo) == b {
-                    visit(f);
+        // The plane in radial coordinates: s = sc − g(x, y) / along with
+        // g = (x − xc)·nx + (y − yc)·ny; over a bucket's box g lies between
+        // its values at the box's corners (1e-9 of the sizes in play as
+        // room for the rounding of the coordinates).
+        let [e1, e2] = self.e;
+        let (nx, ny, xc, yc) = (n.dot(e1), n.dot(e2), c.dot(e1), c.dot(e2));
+        let room = 1e-9 * (1.0 + sc.abs() + self.radius + qc) / along.abs();
+        for k in 0..SECTORS {
+            for b in b_lo..=b_hi {
+                // The plane misses the bucket's column between the faces'
+                // positions along the axis: no face of it meets the plane
+                // (and a face that does is reported from a bucket that
+                // holds it, so skipping loses none).
+                let i = k * nb + b;
+                let [x_lo, x_hi, y_lo, y_hi, s_lo, s_hi] = self.reach[i];
+                if s_lo > s_hi {
+                    continue;
+                }
+                let (gx0, gx1) = ((x_lo - xc) * nx, (x_hi - xc) * nx);
+                let (gy0, gy1) = ((y_lo - yc) * ny, (y_hi - yc) * ny);
+                let g_min = gx0.min(gx1) + gy0.min(gy1);
+                let g_max = gx0.max(gx1) + gy0.max(gy1);
+                let (p0, p1) = (sc - g_max / along, sc - g_min / along);
+                let (p_lo, p_hi) = (p0.min(p1) - room, p0.max(p1) + room);
+                if s_hi < p_lo || s_lo > p_hi {
+                    continue;
+                }
+                for &f in &self.faces[self.start[i] as usize..self.start[i + 1] as usize] {
+                    // Once per face: from the first bucket both it and the range cover.
+                    if (self.first[f as usize] as usize).max(b_lo) == b {
+                        visit(f);
+                    }
                 }
             }
         }
@@ -273,6 +366,27 @@ mod tests {
                 let c = DVec3::new(0.5, -0.3, s);
                 assert_eq!(slicer.slice(c, n), slice_all(&mesh, c, n), "s {s} n {n}");
             }
+        }
+        // Random planes through points off the axis, tilted every way (up
+        // to 80° from the axis: the sectors' columns and the pass over every
+        // face), and a plane through a vertex.
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(5);
+        for k in 0..300 {
+            let c = DVec3::new(
+                rng.random_range(-8.0..8.0),
+                rng.random_range(-8.0..8.0),
+                rng.random_range(-105.0..105.0),
+            );
+            let c = if k % 50 == 0 {
+                mesh.positions[k % mesh.positions.len()]
+            } else {
+                c
+            };
+            let tilt = rng.random_range(0.0..1.4f64);
+            let a = rng.random_range(0.0..std::f64::consts::TAU);
+            let n = DVec3::new(tilt.sin() * a.cos(), tilt.sin() * a.sin(), tilt.cos());
+            assert_eq!(slicer.slice(c, n), slice_all(&mesh, c, n), "c {c} n {n}");
         }
     }
 }
