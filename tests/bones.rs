@@ -654,22 +654,22 @@ fn imports_keep_the_input_surface() {
     // 0.5 mm maximum of the input's, both ways, on every real mesh (exact
     // point-to-triangle distances from points 1 mm apart).
     //
-    // The maximum is met on the shape model's mean bones; on the coarse
-    // OpenSim meshes (240–908 triangles; the ring samples follow the
-    // sections' crests, but where a section is not star-shaped, and between
-    // rings where the surface bends at a vertex, the chords still cut
-    // across) and the LLP26 sample's lesser trochanter it is not yet:
-    // their bound here is what the import gives today (0.53–2.5 mm) with
-    // some room, so that it cannot get much worse unseen.
+    // The maximum is met on seven of the ten: the rings add the sections'
+    // corners their samples cannot reach (a narrow crest, a notch) and are
+    // zipped along the shortest edges. On three coarse OpenSim meshes it is
+    // not yet: where a section overhangs by a degree beside a near-radial
+    // wall (the femur's linea aspera at v = 79, the fibula's crests) a
+    // star-shaped ring cannot follow it, nor does the zip of the ulna's
+    // proximal cut (v = 24);
+    // their bound is what the import gives (0.72 / 0.84 / 1.41 mm) with some
+    // room, so that it cannot get worse unseen.
     let lib = Library::embedded();
     for (name, comp, _) in REAL_BONES {
         let max_bound = match name {
-            "llp26_femur_l_mean.ply" | "llp26_tibia_fibula_l_mean.ply" => 0.5,
-            "llp26_femur_l_sample1.ply" => 0.7,
-            "opensim_tibia_r.stl" | "opensim_radius_r.stl" => 0.9,
-            "opensim_humerus_r.stl" => 1.2,
-            "opensim_femur_r.stl" | "opensim_fibula_r.stl" => 1.8,
-            _ => 3.0,
+            "opensim_femur_r.stl" => 0.8,
+            "opensim_fibula_r.stl" => 0.9,
+            "opensim_ulna_r.stl" => 1.5,
+            _ => 0.5,
         };
         let (b, input) = bonefrac::bone::resolve_with_input(&real_spec(name, comp), &lib)
             .unwrap_or_else(|e| panic!("{name}: {e}"));

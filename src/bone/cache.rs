@@ -19,7 +19,7 @@ use std::path::{Path, PathBuf};
 const MAGIC: &[u8; 16] = b"BONEFRAC-BONE 1\n";
 
 /// The revision of bone building in the cache key (see [`cache_key`]).
-const BUILD_REVISION: &str = "2026-12-22 import: the shape measured on points one per √3/2 spacing² (anatomy::measure), the anterior of a femur moves with it";
+const BUILD_REVISION: &str = "2026-12-22 import: the shape measured on points one per √3/2 spacing² (anatomy::measure), the anterior of a femur moves with it; the shaft's rings with the sections' corners, zipped by angle and shortest edge";
 
 /// Where a bone came from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -140,13 +140,26 @@ fn cut_part(
 }
 
 /// Zip two loops (`a` proximal, `b` distal), both in increasing φ starting
-/// near φ = 0, with their angles `aa`, `ba` (radians): the strip's triangles
-/// go to `out`.
-pub(super) fn zip(a: &[u32], aa: &[f64], b: &[u32], ba: &[f64], out: &mut Vec<[u32; 3]>) {
+/// near φ = 0, with their angles `aa`, `ba` (radians) and the vertices'
+/// `positions` (mm): the strip's triangles go to `out`. Each step adds the
+/// next vertex of one loop: the one with the smaller angle, or, when the
+/// two next angles are within `slack` radians, the one whose new edge
+/// across the strip is the shorter (so the strip's edges follow a crest or
+/// a near-radial wall that shifts in angle from one loop to the next).
+pub(super) fn zip(
+    a: &[u32],
+    aa: &[f64],
+    b: &[u32],
+    ba: &[f64],
+    positions: &[DVec3],
+    slack: f64,
+    out: &mut Vec<[u32; 3]>,
+) {
     let (na, nb) = (a.len(), b.len());
     let (mut i, mut j) = (0usize, 0usize);
     let angle =
         |angles: &[f64], k: usize| angles[k % angles.len()] + TAU * (k / angles.len()) as f64;
+    let d2 = |p: u32, q: u32| positions[p as usize].distance_squared(positions[q as usize]);
     // Start both at their first element; close the strip with the first ones again.
     while i < na || j < nb {
         let adv_a = if i >= na {
@@ -154,7 +167,12 @@ pub(super) fn zip(a: &[u32], aa: &[f64], b: &[u32], ba: &[f64], out: &mut Vec<[u
         } else if j >= nb {
             true
         } else {
-            angle(aa, i + 1) < angle(ba, j + 1)
+            let (ta, tb) = (angle(aa, i + 1), angle(ba, j + 1));
+            if (ta - tb).abs() <= slack {
+                d2(a[(i + 1) % na], b[j % nb]) < d2(a[i % na], b[(j + 1) % nb])
+            } else {
+                ta < tb
+            }
         };
         if adv_a {
             out.push([a[i % na], a[(i + 1) % na], b[j % nb]]);

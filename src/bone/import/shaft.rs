@@ -43,15 +43,16 @@ pub(super) fn ray_hit(segs: &[[DVec2; 2]], d: DVec2) -> Option<f64> {
 
 /// The radii (mm) of `n` rays from the centerline at arc length `v` (mm),
 /// at φ = j/n turns, to the first crossing with `mesh` in the normal plane,
-/// and the crests of the section the rays' chords would cut
-/// ([`crest_samples`]).
+/// the crests of the section the rays' chords would cut
+/// ([`crest_samples`]) and the corners still farther from the ring than the
+/// tolerance ([`corner_samples`]).
 fn ring_at(
     slicer: &Slicer,
     cl: &Centerline,
     v: f64,
     n: usize,
     path: &Path,
-) -> Result<(Vec<f64>, Vec<Crest>), ImportError> {
+) -> Result<(Vec<f64>, Vec<Crest>, Vec<Corner>), ImportError> {
     let (c, t, a, b) = cl.frame_at(v);
     let segs: Vec<[DVec2; 2]> = slicer
         .slice(c, t)
@@ -71,12 +72,18 @@ fn ring_at(
         })
         .collect::<Result<Vec<f64>, ImportError>>()?;
     let crests = crest_samples(&segs, &r, CREST_TOLERANCE_MM);
-    Ok((r, crests))
+    let corners = corner_samples(&segs, &r, &crests, CORNER_TOLERANCE_MM, CORNER_GAP_MM);
+    Ok((r, crests, corners))
 }
 
 /// How far a section's corner may lie from the chord between two ring
 /// samples before a sample is moved onto it, mm.
 const CREST_TOLERANCE_MM: f64 = 0.05;
+
+/// How much more than one turn a section's segments may turn through
+/// ([`crest_samples`]), in turns: the few overhangs of a coarse mesh (a
+/// facet a degree past radial beside a crest) turn back by up to 1.5 %.
+const OVERHANG_TURNS: f64 = 0.02;
 
 /// A ring sample moved onto a corner of the section (a crest or a valley
 /// of a coarse mesh, which the chords between evenly spaced samples would
@@ -106,44 +113,10 @@ pub(super) struct Crest {
 pub(super) fn crest_samples(segs: &[[DVec2; 2]], r: &[f64], tol: f64) -> Vec<Crest> {
     let n = r.len();
     let step = TAU / n as f64;
-    // One curve, star-shaped: its segments' angles add up to one turn.
-    let mut turn = 0.0;
-    for s in segs {
-        let d = s[0].perp_dot(s[1]).atan2(s[0].dot(s[1])).abs();
-        if !(d > 1e-12) {
-            return Vec::new();
-        }
-        turn += d;
-    }
-    if (turn - TAU).abs() > 1e-6 {
+    let Some((pts, all)) = section_by_angle(segs) else {
         return Vec::new();
-    }
-    // The section's vertices by angle, with copies a turn before and after.
-    let mut pts: Vec<(f64, DVec2)> = segs
-        .iter()
-        .flat_map(|s| s.iter())
-        .map(|p| (p.y.atan2(p.x).rem_euclid(TAU), *p))
-        .collect();
-    pts.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.x.total_cmp(&b.1.x)));
-    pts.dedup_by(|a, b| a.1 == b.1);
-    let m = pts.len();
-    let all: Vec<(f64, DVec2)> = (0..3 * m)
-        .map(|i| {
-            let (psi, p) = pts[i % m];
-            (psi + TAU * ((i / m) as f64 - 1.0), p)
-        })
-        .collect();
-    // Farthest from the chord p→q among the vertices strictly between angles a and b.
-    let dev = |a: f64, b: f64, p: DVec2, q: DVec2| -> f64 {
-        let e = q - p;
-        let len = e.length().max(1e-12);
-        let i0 = all.partition_point(|x| x.0 <= a);
-        let i1 = all.partition_point(|x| x.0 < b);
-        all[i0..i1.max(i0)]
-            .iter()
-            .map(|x| e.perp_dot(x.1 - p).abs() / len)
-            .fold(0.0, f64::max)
     };
+    let dev = |a: f64, b: f64, p: DVec2, q: DVec2| farthest(&all, a, b, p, q).map_or(0.0, |x| x.0);
     let uniform = |j: usize| {
         let phi = j as f64 * step;
         (phi, DVec2::new(phi.cos(), phi.sin()) * r[j % n])
@@ -206,6 +179,159 @@ pub(super) fn crest_samples(segs: &[[DVec2; 2]], r: &[f64], tol: f64) -> Vec<Cre
         .collect()
 }
 
+/// The vertices of a section `segs` (2D segments around the centerline at
+/// the origin, mm) by angle in [0, 2π), and the same with copies a turn
+/// before and after (3 × as many, sorted). None when the section is not one
+/// curve around the centerline that is star-shaped but for small overhangs:
+/// its segments' angles add up to one turn, up to [`OVERHANG_TURNS`] more
+/// (a second curve, or a curve that turns back, adds more).
+fn section_by_angle(segs: &[[DVec2; 2]]) -> Option<(Vec<(f64, DVec2)>, Vec<(f64, DVec2)>)> {
+    let mut turn = 0.0;
+    for s in segs {
+        let d = s[0].perp_dot(s[1]).atan2(s[0].dot(s[1])).abs();
+        if !(d > 1e-12) {
+            return None; // a segment pointing at the centerline
+        }
+        turn += d;
+    }
+    if !(turn > TAU - 1e-6 && turn < TAU * (1.0 + OVERHANG_TURNS)) {
+        return None;
+    }
+    let mut pts: Vec<(f64, DVec2)> = segs
+        .iter()
+        .flat_map(|s| s.iter())
+        .map(|p| (p.y.atan2(p.x).rem_euclid(TAU), *p))
+        .collect();
+    pts.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.x.total_cmp(&b.1.x)));
+    pts.dedup_by(|a, b| a.1 == b.1);
+    let m = pts.len();
+    let all = (0..3 * m)
+        .map(|i| {
+            let (psi, p) = pts[i % m];
+            (psi + TAU * ((i / m) as f64 - 1.0), p)
+        })
+        .collect();
+    Some((pts, all))
+}
+
+/// Distance from `x` to the segment `p`–`q`, mm.
+fn to_segment(x: DVec2, p: DVec2, q: DVec2) -> f64 {
+    let e = q - p;
+    let t = ((x - p).dot(e) / e.length_squared().max(1e-300)).clamp(0.0, 1.0);
+    x.distance(p + e * t)
+}
+
+/// The vertex of `all` (by angle, [`section_by_angle`]) strictly between
+/// the angles `a` < `b` (radians) farthest from the segment `p`–`q`: its
+/// distance (mm) and index, the first among equals; None when there is no
+/// vertex between. (The segment, not its line: beside a near-radial wall
+/// the line passes close to vertices the segment does not reach.)
+fn farthest(all: &[(f64, DVec2)], a: f64, b: f64, p: DVec2, q: DVec2) -> Option<(f64, usize)> {
+    let i0 = all.partition_point(|x| x.0 <= a);
+    let i1 = all.partition_point(|x| x.0 < b).max(i0);
+    (i0..i1)
+        .map(|i| (to_segment(all[i].1, p, q), i))
+        .fold(None, |best: Option<(f64, usize)>, x| match best {
+            Some(b) if b.0 >= x.0 => Some(b),
+            _ => Some(x),
+        })
+}
+
+/// How far a section's corner may lie from the ring (its samples moved onto
+/// the crests) before it is added to the ring as a sample of its own, mm.
+const CORNER_TOLERANCE_MM: f64 = 0.1;
+
+/// How near an added corner may come to a sample, mm.
+const CORNER_GAP_MM: f64 = 0.05;
+
+/// How near in angle an added corner may come to a sample, radians (the
+/// ring's angles increase strictly; a near-radial wall puts corners at
+/// nearly one angle, far apart).
+const MIN_ANGLE: f64 = 1e-6;
+
+/// A section's corner added to a ring between two of its samples.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) struct Corner {
+    /// Its angle, radians, strictly between the angles of the samples
+    /// around it (the last ones beyond the last sample, below the first
+    /// sample's angle + 2π).
+    pub phi: f64,
+    /// Its radius, mm.
+    pub r: f64,
+}
+
+/// The corners of the section `segs` (as in [`crest_samples`]) to add to a
+/// ring of rays `r` at φ = j/n turns, the samples `crests` moved onto
+/// crests: between two samples, the vertex of the section farthest from
+/// their chord, when farther than `tol` mm, at least `gap` mm from both and
+/// not at their angles, becomes a sample, and the two halves are refined the
+/// same way. A coarse section has corners closer together than the
+/// samples (a narrow crest, a notch), which one sample per ray cannot
+/// follow. Sorted by angle; none when the section is not one curve around
+/// the centerline ([`section_by_angle`]).
+pub(super) fn corner_samples(
+    segs: &[[DVec2; 2]],
+    r: &[f64],
+    crests: &[Crest],
+    tol: f64,
+    gap: f64,
+) -> Vec<Corner> {
+    let Some((_, all)) = section_by_angle(segs) else {
+        return Vec::new();
+    };
+    let n = r.len();
+    let mut base: Vec<(f64, f64)> = (0..n).map(|j| (j as f64 / n as f64 * TAU, r[j])).collect();
+    for c in crests {
+        base[c.j] = (c.phi, c.r);
+    }
+    let at = |(phi, r): (f64, f64)| DVec2::new(phi.cos(), phi.sin()) * r;
+    let mut out = Vec::new();
+    for k in 0..n {
+        let a = base[k];
+        let b = if k + 1 == n {
+            (base[0].0 + TAU, base[0].1)
+        } else {
+            base[k + 1]
+        };
+        // Chords still to refine, as angle-radius pairs; a stack, the left half on top.
+        let mut todo = vec![(a, b)];
+        let mut found = Vec::new();
+        while let Some((a, b)) = todo.pop() {
+            let (p, q) = (at(a), at(b));
+            let Some((d, _)) = farthest(&all, a.0, b.0, p, q) else {
+                continue;
+            };
+            if !(d > tol) {
+                continue;
+            }
+            // The farthest of the vertices far enough from both ends.
+            let i0 = all.partition_point(|x| x.0 <= a.0);
+            let i1 = all.partition_point(|x| x.0 < b.0).max(i0);
+            let pick = (i0..i1)
+                .filter(|&i| {
+                    let (psi, x) = all[i];
+                    psi - a.0 > MIN_ANGLE && b.0 - psi > MIN_ANGLE && x.distance(p) >= gap && x.distance(q) >= gap
+                })
+                .map(|i| (to_segment(all[i].1, p, q), i))
+                .filter(|x| x.0 > tol)
+                .fold(None, |best: Option<(f64, usize)>, x| match best {
+                    Some(b) if b.0 >= x.0 => Some(b),
+                    _ => Some(x),
+                });
+            let Some((_, i)) = pick else {
+                continue;
+            };
+            let c = (all[i].0, all[i].1.length());
+            found.push(c);
+            todo.push((c, b));
+            todo.push((a, c));
+        }
+        found.sort_by(|x, y| x.0.total_cmp(&y.0));
+        out.extend(found.into_iter().map(|(phi, r)| Corner { phi, r }));
+    }
+    out
+}
+
 /// The swept rings of the shaft.
 pub(super) struct Rings {
     /// Arc length of each ring, mm, increasing, strictly between the cut planes.
@@ -217,6 +343,9 @@ pub(super) struct Rings {
     /// Per ring, the samples the outer shell moves onto the section's
     /// crests ([`crest_samples`]; `grid` keeps the rays at j/n turns).
     pub crests: Vec<Vec<Crest>>,
+    /// Per ring, the section's corners the outer shell adds between its
+    /// samples ([`corner_samples`]), by angle.
+    pub corners: Vec<Vec<Corner>>,
 }
 
 /// The remeshed outer shell and what the canal is built from.
@@ -360,19 +489,24 @@ fn ring_grid(
         .map(|k| va + (vb - va) * k as f64 / n_rings as f64)
         .collect();
     // Rings in parallel; the first failing ring (in order) is the error.
-    let (grid, crests) = vs
+    let rings = vs
         .par_iter()
         .map(|&v| ring_at(slicer, cl, v, n_seg, path))
         .collect::<Vec<_>>()
         .into_iter()
-        .collect::<Result<Vec<_>, _>>()?
-        .into_iter()
-        .unzip();
+        .collect::<Result<Vec<_>, _>>()?;
+    let (mut grid, mut crests, mut corners) = (Vec::new(), Vec::new(), Vec::new());
+    for (r, c, k) in rings {
+        grid.push(r);
+        crests.push(c);
+        corners.push(k);
+    }
     Ok(Rings {
         vs,
         grid,
         n_seg,
         crests,
+        corners,
     })
 }
 
@@ -415,11 +549,12 @@ fn smooth_grid(mesh: &Mesh, rings: &mut Rings, hv: f64, max_move: f64) {
 }
 
 /// Stitch the cut ends to the swept band of `rings` (each sample at j/n
-/// turns, or on its crest): the outer shell, faces labelled `OuterCortex`,
-/// compacted; an error when it is not a valid solid. A quad is split along
-/// the diagonal that joins its two crest samples when only one diagonal
-/// does (so a crest that moves to the next sample between two rings stays
-/// an edge), else along (i, j)–(i + 1, j + 1).
+/// turns, or on its crest, and the corners added between them): the outer
+/// shell, faces labelled `OuterCortex`, compacted; an error when it is not
+/// a valid solid. Consecutive rings are zipped by angle ([`zip`]), as the
+/// cut loops are to the first and last ring: a crest that moves to the next
+/// sample between two rings stays an edge, and rings of different sample
+/// counts join.
 fn stitch(cl: &Centerline, ends: Ends, rings: &Rings, path: &Path) -> Result<Mesh, ImportError> {
     let Ends {
         mut positions,
@@ -429,47 +564,44 @@ fn stitch(cl: &Centerline, ends: Ends, rings: &Rings, path: &Path) -> Result<Mes
         vb,
     } = ends;
     let n_seg = rings.n_seg;
+    let step = TAU / n_seg as f64;
     let (ca, _, aa, ba) = cl.frame_at(va);
     let (cb, _, ab, bb) = cl.frame_at(vb);
-    // Each ring's sample angles and whether the sample sits on a crest.
+    // Each ring's sample angles and vertex ids.
     let mut ring_angles: Vec<Vec<f64>> = Vec::with_capacity(rings.vs.len());
-    let mut on_crest = vec![false; rings.vs.len() * n_seg];
-    let ring_base = positions.len() as u32;
+    let mut ring_ids: Vec<Vec<u32>> = Vec::with_capacity(rings.vs.len());
     for (i, (&v, r)) in rings.vs.iter().zip(&rings.grid).enumerate() {
-        let mut phi: Vec<f64> = (0..n_seg).map(|j| j as f64 / n_seg as f64 * TAU).collect();
-        let mut rad = r.clone();
+        let mut samples: Vec<(f64, f64)> = (0..n_seg)
+            .map(|j| (j as f64 / n_seg as f64 * TAU, r[j]))
+            .collect();
         for c in &rings.crests[i] {
-            phi[c.j] = c.phi;
-            rad[c.j] = c.r;
-            on_crest[i * n_seg + c.j] = true;
+            samples[c.j] = (c.phi, c.r);
         }
+        samples.extend(rings.corners[i].iter().map(|c| (c.phi, c.r)));
+        samples.sort_by(|x, y| x.0.total_cmp(&y.0));
         let (c, _, a, b) = cl.frame_at(v);
+        let base = positions.len() as u32;
         positions.extend(
-            phi.iter()
-                .zip(&rad)
+            samples
+                .iter()
                 .map(|(f, x)| c + a * (x * f.cos()) + b * (x * f.sin())),
         );
-        ring_angles.push(phi);
+        ring_ids.push((base..base + samples.len() as u32).collect());
+        ring_angles.push(samples.into_iter().map(|s| s.0).collect());
     }
-    let nn = n_seg as u32;
-    let rid = |i: usize, j: usize| ring_base + i as u32 * nn + (j as u32 % nn);
-    let crest = |i: usize, j: usize| on_crest[i * n_seg + j % n_seg];
     let mut tris: Vec<[u32; 3]> = Vec::new();
     tris.extend_from_slice(&prox.tris);
     tris.extend_from_slice(&dist.tris);
     for i in 0..rings.vs.len() - 1 {
-        for j in 0..n_seg {
-            let (a, b, c, d) = (rid(i, j), rid(i, j + 1), rid(i + 1, j + 1), rid(i + 1, j));
-            let ac = crest(i, j) && crest(i + 1, j + 1);
-            let bd = crest(i, j + 1) && crest(i + 1, j);
-            if bd && !ac {
-                tris.push([a, b, d]);
-                tris.push([b, c, d]);
-            } else {
-                tris.push([a, b, c]);
-                tris.push([a, c, d]);
-            }
-        }
+        zip(
+            &ring_ids[i],
+            &ring_angles[i],
+            &ring_ids[i + 1],
+            &ring_angles[i + 1],
+            &positions,
+            step,
+            &mut tris,
+        );
     }
     let ang_of = |ids: &[u32], c: DVec3, a: DVec3, b: DVec3| -> Vec<f64> {
         ids.iter()
@@ -479,16 +611,25 @@ fn stitch(cl: &Centerline, ends: Ends, rings: &Rings, path: &Path) -> Result<Mes
             })
             .collect()
     };
-    let ring_ids = |i: usize| -> Vec<u32> { (0..n_seg).map(|j| rid(i, j)).collect() };
     let pa = ang_of(&prox.lp, ca, aa, ba);
     let pd = ang_of(&dist.lp, cb, ab, bb);
     let last = rings.vs.len() - 1;
-    zip(&prox.lp, &pa, &ring_ids(0), &ring_angles[0], &mut tris);
     zip(
-        &ring_ids(last),
+        &prox.lp,
+        &pa,
+        &ring_ids[0],
+        &ring_angles[0],
+        &positions,
+        step,
+        &mut tris,
+    );
+    zip(
+        &ring_ids[last],
         &ring_angles[last],
         &dist.lp,
         &pd,
+        &positions,
+        step,
         &mut tris,
     );
     let mut outer = Mesh::new(positions, tris, Label::OuterCortex);
@@ -580,5 +721,55 @@ mod tests {
                 assert!(w[1].0 > w[0].0);
             }
         }
+    }
+
+    /// A section with corners closer together than the ring's samples: a
+    /// circle of 5 mm (60 facets) with a crest 1.5 mm high and 4° wide, and
+    /// a notch 1.5 mm deep whose walls are nearly radial. One sample per
+    /// ray, even moved onto the crests, cuts across them by more than a
+    /// millimetre; with the corners added, every vertex of the section is
+    /// within the tolerance of the ring, and the ring's angles increase.
+    #[test]
+    fn rings_add_the_corners_their_samples_cannot_reach() {
+        let mut section: Vec<DVec2> = Vec::new();
+        let at = |deg: f64, r: f64| DVec2::new(deg.to_radians().cos(), deg.to_radians().sin()) * r;
+        for k in 0..60 {
+            let deg = k as f64 * 6.0;
+            section.push(at(deg, 5.0));
+            if k == 10 {
+                // the crest, between 60° and 66°
+                section.extend([at(62.0, 5.0), at(63.0, 6.5), at(64.0, 5.0)]);
+            }
+            if k == 40 {
+                // the notch, between 240° and 246°
+                section.extend([at(242.0, 5.0), at(242.2, 3.5), at(243.8, 3.5), at(244.0, 5.0)]);
+            }
+        }
+        let m = section.len();
+        let segs: Vec<[DVec2; 2]> = (0..m).map(|k| [section[k], section[(k + 1) % m]]).collect();
+        let n = 24;
+        let r: Vec<f64> = (0..n)
+            .map(|j| {
+                let phi = j as f64 / n as f64 * TAU;
+                ray_hit(&segs, DVec2::new(phi.cos(), phi.sin())).unwrap()
+            })
+            .collect();
+        let mut ring: Vec<(f64, f64)> = (0..n).map(|j| (j as f64 / n as f64 * TAU, r[j])).collect();
+        let crests = crest_samples(&segs, &r, CREST_TOLERANCE_MM);
+        for c in &crests {
+            ring[c.j] = (c.phi, c.r);
+        }
+        let before = worst(&section, &ring);
+        let corners = corner_samples(&segs, &r, &crests, CORNER_TOLERANCE_MM, CORNER_GAP_MM);
+        ring.extend(corners.iter().map(|c| (c.phi, c.r)));
+        ring.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let after = worst(&section, &ring);
+        assert!(before > 1.0, "{before}");
+        assert!(after <= CORNER_TOLERANCE_MM, "{before} → {after}");
+        assert!(corners.len() <= 7, "{corners:?}");
+        for w in ring.windows(2) {
+            assert!(w[1].0 > w[0].0, "{ring:?}");
+        }
+        assert!(ring[ring.len() - 1].0 < ring[0].0 + TAU);
     }
 }
