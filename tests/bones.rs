@@ -654,23 +654,11 @@ fn imports_keep_the_input_surface() {
     // 0.5 mm maximum of the input's, both ways, on every real mesh (exact
     // point-to-triangle distances from points 1 mm apart).
     //
-    // The maximum is met on seven of the ten: the rings add the sections'
-    // corners their samples cannot reach (a narrow crest, a notch) and are
-    // zipped along the shortest edges. On three coarse OpenSim meshes it is
-    // not yet: where a section overhangs by a degree beside a near-radial
-    // wall (the femur's linea aspera at v = 79, the fibula's crests) a
-    // star-shaped ring cannot follow it, nor does the zip of the ulna's
-    // proximal cut (v = 24);
-    // their bound is what the import gives (0.72 / 0.84 / 1.41 mm) with some
-    // room, so that it cannot get worse unseen.
+    // Before the rings added the sections' corners, followed their
+    // overhangs and took rings halfway where the surface bends between two
+    // (shaft.rs), the coarse OpenSim meshes were 0.53–2.5 mm off.
     let lib = Library::embedded();
     for (name, comp, _) in REAL_BONES {
-        let max_bound = match name {
-            "opensim_femur_r.stl" => 0.8,
-            "opensim_fibula_r.stl" => 0.9,
-            "opensim_ulna_r.stl" => 1.5,
-            _ => 0.5,
-        };
         let (b, input) = bonefrac::bone::resolve_with_input(&real_spec(name, comp), &lib)
             .unwrap_or_else(|e| panic!("{name}: {e}"));
         let s = bonefrac::bone::summarize_against(&b, input.as_ref());
@@ -679,7 +667,7 @@ fn imports_keep_the_input_surface() {
             .expect("an imported bone is measured against its input");
         for d in [&f.built_to_input, &f.input_to_built] {
             assert!(d.median_mm <= 0.1, "{name} {comp:?}: {d:?}");
-            assert!(d.max_mm <= max_bound, "{name} {comp:?}: {d:?}");
+            assert!(d.max_mm <= 0.5, "{name} {comp:?}: {d:?}");
             assert!(d.samples > 10_000, "{name}: {d:?}");
         }
     }

@@ -184,7 +184,9 @@ pub(super) fn crest_samples(segs: &[[DVec2; 2]], r: &[f64], tol: f64) -> Vec<Cre
 /// before and after (3 × as many, sorted). None when the section is not one
 /// curve around the centerline that is star-shaped but for small overhangs:
 /// its segments' angles add up to one turn, up to [`OVERHANG_TURNS`] more
-/// (a second curve, or a curve that turns back, adds more).
+/// (a second curve, or a curve that turns back, adds more). Where it
+/// overhangs, the vertices are those of what the rays see
+/// ([`visible_envelope`]).
 fn section_by_angle(segs: &[[DVec2; 2]]) -> Option<(Vec<(f64, DVec2)>, Vec<(f64, DVec2)>)> {
     let mut turn = 0.0;
     for s in segs {
@@ -204,6 +206,9 @@ fn section_by_angle(segs: &[[DVec2; 2]]) -> Option<(Vec<(f64, DVec2)>, Vec<(f64,
         .collect();
     pts.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.x.total_cmp(&b.1.x)));
     pts.dedup_by(|a, b| a.1 == b.1);
+    if turn > TAU + 1e-9 {
+        pts = visible_envelope(segs, pts);
+    }
     let m = pts.len();
     let all = (0..3 * m)
         .map(|i| {
@@ -212,6 +217,100 @@ fn section_by_angle(segs: &[[DVec2; 2]]) -> Option<(Vec<(f64, DVec2)>, Vec<(f64,
         })
         .collect();
     Some((pts, all))
+}
+
+/// Half the angle between the two points an overhang's edge gives the
+/// visible envelope ([`visible_envelope`]), radians.
+const SHADOW_ANGLE: f64 = 1e-5;
+
+/// The vertices `pts` (by angle, as in [`section_by_angle`]) of a section
+/// `segs` that overhangs somewhere (a curve that turns back, so a ray from
+/// the centerline crosses it three times), replaced where it does by the
+/// corners of what the rays see first: where the segments' angular spans
+/// overlap, a vertex becomes the first hits of the rays just before and
+/// just after its angle ([`SHADOW_ANGLE`]), one point where they agree. A
+/// vertex hidden behind the nearer part of the curve then lies on that
+/// part, and the edge where the view jumps to the farther part has its
+/// two ends on the ring, so a star-shaped ring through these corners keeps
+/// to the curve but for the overhang's hidden pocket.
+fn visible_envelope(segs: &[[DVec2; 2]], pts: Vec<(f64, DVec2)>) -> Vec<(f64, DVec2)> {
+    // Each segment's angular span [lo, lo + width), split at 2π.
+    let mut spans: Vec<(f64, f64, usize)> = Vec::with_capacity(segs.len() + 8);
+    for (k, s) in segs.iter().enumerate() {
+        let a0 = s[0].y.atan2(s[0].x).rem_euclid(TAU);
+        let d = s[0].perp_dot(s[1]).atan2(s[0].dot(s[1]));
+        let lo = if d > 0.0 { a0 } else { (a0 + d).rem_euclid(TAU) };
+        let hi = lo + d.abs();
+        if hi > TAU {
+            spans.push((lo, TAU, k));
+            spans.push((0.0, hi - TAU, k));
+        } else {
+            spans.push((lo, hi, k));
+        }
+    }
+    // Where two or more spans overlap: a sweep over their ends (an end
+    // before a start at one angle, so spans that only touch do not count).
+    let mut events: Vec<(f64, i32)> = spans
+        .iter()
+        .flat_map(|&(lo, hi, _)| [(lo, 1), (hi, -1)])
+        .collect();
+    events.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    let mut zones: Vec<[f64; 2]> = Vec::new();
+    let mut count = 0;
+    let mut open = 0.0;
+    for (x, e) in events {
+        let before = count;
+        count += e;
+        if before < 2 && count >= 2 {
+            open = x;
+        } else if before >= 2 && count < 2 && x - open > 1e-12 {
+            zones.push([open - 2.0 * SHADOW_ANGLE, x + 2.0 * SHADOW_ANGLE]);
+        }
+    }
+    if zones.is_empty() {
+        return pts;
+    }
+    // The spans bucketed by angle, for the rays' first hits.
+    let nb = 256;
+    let w = TAU / nb as f64;
+    let mut bins: Vec<Vec<usize>> = vec![Vec::new(); nb];
+    for &(lo, hi, k) in &spans {
+        let (b0, b1) = ((lo / w) as usize, ((hi / w) as usize).min(nb - 1));
+        for bin in &mut bins[b0.min(nb - 1)..=b1] {
+            bin.push(k);
+        }
+    }
+    let hit = |psi: f64| -> Option<f64> {
+        let psi = psi.rem_euclid(TAU);
+        let d = DVec2::new(psi.cos(), psi.sin());
+        let bin = &bins[((psi / w) as usize).min(nb - 1)];
+        let near: Vec<[DVec2; 2]> = bin.iter().map(|&k| segs[k]).collect();
+        ray_hit(&near, d)
+    };
+    let in_zone = |psi: f64| {
+        let i = zones.partition_point(|z| z[1] < psi);
+        i < zones.len() && zones[i][0] <= psi
+            || psi < 4.0 * SHADOW_ANGLE && zones.last().is_some_and(|z| z[1] >= TAU + psi)
+    };
+    let at = |psi: f64, r: f64| (psi.rem_euclid(TAU), DVec2::new(psi.cos(), psi.sin()) * r);
+    let mut out = Vec::with_capacity(pts.len() + 8);
+    for (psi, p) in pts {
+        if !in_zone(psi) {
+            out.push((psi, p));
+            continue;
+        }
+        match (hit(psi - SHADOW_ANGLE), hit(psi + SHADOW_ANGLE)) {
+            (Some(rm), Some(rp)) if (rm - rp).abs() > 1e-4 => {
+                out.push(at(psi - SHADOW_ANGLE, rm));
+                out.push(at(psi + SHADOW_ANGLE, rp));
+            }
+            (Some(rm), Some(rp)) if p.length() <= rm.min(rp) + 1e-6 => out.push((psi, p)),
+            (Some(rm), Some(rp)) => out.push(at(psi, 0.5 * (rm + rp))),
+            _ => out.push((psi, p)),
+        }
+    }
+    out.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.x.total_cmp(&b.1.x)));
+    out
 }
 
 /// Distance from `x` to the segment `p`–`q`, mm.
@@ -474,8 +573,59 @@ fn star_shaped_from(slicer: &Slicer, cl: &Centerline, from: f64, limit: f64) -> 
     }
 }
 
+/// One ring as [`ring_at`] gives it: the rays' radii, the crests, the corners.
+type RingSamples = (Vec<f64>, Vec<Crest>, Vec<Corner>);
+
+/// The samples of a ring as (angle, radius) pairs, by angle: the rays at
+/// j/n turns or on their crests, and the corners.
+fn ring_polygon((r, crests, corners): &RingSamples) -> Vec<(f64, f64)> {
+    let n = r.len();
+    let mut samples: Vec<(f64, f64)> = (0..n).map(|j| (j as f64 / n as f64 * TAU, r[j])).collect();
+    for c in crests {
+        samples[c.j] = (c.phi, c.r);
+    }
+    samples.extend(corners.iter().map(|c| (c.phi, c.r)));
+    samples.sort_by(|x, y| x.0.total_cmp(&y.0));
+    samples
+}
+
+/// The radius (mm) of the polygon of `samples` ([`ring_polygon`]) at angle `phi`.
+fn polygon_radius(samples: &[(f64, f64)], phi: f64) -> f64 {
+    let m = samples.len();
+    let phi = (phi - samples[0].0).rem_euclid(TAU) + samples[0].0;
+    let k = samples.partition_point(|s| s.0 <= phi).max(1) - 1;
+    let (a, b) = (samples[k], samples[(k + 1) % m]);
+    let at = |(f, r): (f64, f64)| DVec2::new(f.cos(), f.sin()) * r;
+    ray_hit(&[[at(a), at(b)]], DVec2::new(phi.cos(), phi.sin())).unwrap_or(0.5 * (a.1 + b.1))
+}
+
+/// How far (mm, along the rays) the ring halfway between two rings may
+/// lie from the surface interpolated between them before it is kept.
+const MID_RING_TOLERANCE_MM: f64 = 0.15;
+
+/// How many times the spacing between two rings may be halved.
+const MID_RING_LEVELS: usize = 2;
+
+/// Whether the ring `mid` halfway between rings `a` and `b` strays from the
+/// surface interpolated between them: a sample of its polygon farther than
+/// [`MID_RING_TOLERANCE_MM`] along its ray from the mean of theirs.
+fn strays(a: &RingSamples, b: &RingSamples, mid: &RingSamples) -> bool {
+    let (pa, pb) = (ring_polygon(a), ring_polygon(b));
+    ring_polygon(mid).iter().any(|&(phi, r)| {
+        (r - 0.5 * (polygon_radius(&pa, phi) + polygon_radius(&pb, phi))).abs()
+            > MID_RING_TOLERANCE_MM
+    })
+}
+
 /// The `n_rings − 1` rings strictly between the cut planes `v` (mm),
-/// evenly spaced, each of `n_seg` rays ([`ring_at`]).
+/// evenly spaced, each of `n_seg` rays ([`ring_at`]), and rings halfway
+/// between two where the surface bends between them: between two rings of
+/// which one has corners ([`corner_samples`]: a coarse mesh, whose
+/// vertices between the ring planes the interpolation between the rings
+/// would cut across), the ring halfway is kept when it [`strays`] from the
+/// interpolation, and the halves are checked again, [`MID_RING_LEVELS`]
+/// times at most; the gaps beside the cut planes too, their sections taken
+/// as rings.
 fn ring_grid(
     slicer: &Slicer,
     cl: &Centerline,
@@ -489,14 +639,59 @@ fn ring_grid(
         .map(|k| va + (vb - va) * k as f64 / n_rings as f64)
         .collect();
     // Rings in parallel; the first failing ring (in order) is the error.
-    let rings = vs
+    let rings_at = |vs: &[f64]| -> Result<Vec<RingSamples>, ImportError> {
+        vs.par_iter()
+            .map(|&v| ring_at(slicer, cl, v, n_seg, path))
+            .collect::<Vec<_>>()
+            .into_iter()
+            .collect()
+    };
+    let mut rings: Vec<(f64, RingSamples)> = vs.iter().copied().zip(rings_at(&vs)?).collect();
+    // The cut planes' sections as rings too, to check the gaps beside them
+    // (the cut loops are the sections themselves; these are dropped after).
+    let ends: Vec<(f64, RingSamples)> = [va, vb]
         .par_iter()
-        .map(|&v| ring_at(slicer, cl, v, n_seg, path))
-        .collect::<Vec<_>>()
-        .into_iter()
-        .collect::<Result<Vec<_>, _>>()?;
-    let (mut grid, mut crests, mut corners) = (Vec::new(), Vec::new(), Vec::new());
-    for (r, c, k) in rings {
+        .filter_map(|&v| ring_at(slicer, cl, v, n_seg, path).ok().map(|r| (v, r)))
+        .collect();
+    rings.extend(ends);
+    rings.sort_by(|a, b| a.0.total_cmp(&b.0));
+    // The pairs (by the lower ring's arc length) still to check.
+    let mut check: Vec<f64> = rings
+        .windows(2)
+        .filter(|w| !w[0].1.2.is_empty() || !w[1].1.2.is_empty())
+        .map(|w| w[0].0)
+        .collect();
+    for _ in 0..MID_RING_LEVELS {
+        if check.is_empty() {
+            break;
+        }
+        let pairs: Vec<usize> = check
+            .iter()
+            .map(|v| rings.partition_point(|r| r.0 < *v))
+            .collect();
+        let mids: Vec<f64> = pairs
+            .iter()
+            .map(|&i| 0.5 * (rings[i].0 + rings[i + 1].0))
+            .collect();
+        let found = rings_at(&mids)?;
+        let mut kept: Vec<(f64, RingSamples)> = Vec::new();
+        check.clear();
+        for ((&i, &v), mid) in pairs.iter().zip(&mids).zip(found) {
+            if strays(&rings[i].1, &rings[i + 1].1, &mid) {
+                check.push(rings[i].0);
+                check.push(v);
+                kept.push((v, mid));
+            }
+        }
+        rings.extend(kept);
+        rings.sort_by(|a, b| a.0.total_cmp(&b.0));
+    }
+    let (mut vs, mut grid, mut crests, mut corners) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for (v, (r, c, k)) in rings {
+        if v == va || v == vb {
+            continue;
+        }
+        vs.push(v);
         grid.push(r);
         crests.push(c);
         corners.push(k);
@@ -771,5 +966,60 @@ mod tests {
             assert!(w[1].0 > w[0].0, "{ring:?}");
         }
         assert!(ring[ring.len() - 1].0 < ring[0].0 + TAU);
+    }
+
+    /// Distance from `p` to the closed polygon of `ring` ((angle, radius) pairs).
+    fn to_ring(p: DVec2, ring: &[(f64, f64)]) -> f64 {
+        let at = |(f, r): (f64, f64)| DVec2::new(f.cos(), f.sin()) * r;
+        (0..ring.len())
+            .map(|k| to_segment(p, at(ring[k]), at(ring[(k + 1) % ring.len()])))
+            .fold(f64::MAX, f64::min)
+    }
+
+    /// A section that overhangs beside a near-radial wall (a coarse mesh's
+    /// facet a degree past radial): the valley at 241° is followed by a
+    /// corner at 240.3°, 2 mm farther out. Rays see the valley and then the
+    /// far wall; the ring through the envelope's corners keeps to every
+    /// part of the section they see (points along its segments, the
+    /// overhang's hidden facet aside), where a ring through the vertices in
+    /// angle order would cut from the valley across the far wall.
+    #[test]
+    fn a_ring_follows_what_the_rays_see_of_an_overhang() {
+        let at = |deg: f64, r: f64| DVec2::new(deg.to_radians().cos(), deg.to_radians().sin()) * r;
+        let mut section: Vec<DVec2> = (0..40).map(|k| at(k as f64 * 6.0, 5.0)).collect();
+        section.extend([at(241.0, 4.0), at(240.3, 6.0), at(250.0, 6.0), at(252.0, 5.0)]);
+        section.extend((43..60).map(|k| at(k as f64 * 6.0, 5.0)));
+        let m = section.len();
+        let segs: Vec<[DVec2; 2]> = (0..m).map(|k| [section[k], section[(k + 1) % m]]).collect();
+        let n = 24;
+        let r: Vec<f64> = (0..n)
+            .map(|j| {
+                let phi = j as f64 / n as f64 * TAU;
+                ray_hit(&segs, DVec2::new(phi.cos(), phi.sin())).unwrap()
+            })
+            .collect();
+        let mut ring: Vec<(f64, f64)> = (0..n).map(|j| (j as f64 / n as f64 * TAU, r[j])).collect();
+        let crests = crest_samples(&segs, &r, CREST_TOLERANCE_MM);
+        for c in &crests {
+            ring[c.j] = (c.phi, c.r);
+        }
+        let corners = corner_samples(&segs, &r, &crests, CORNER_TOLERANCE_MM, CORNER_GAP_MM);
+        ring.extend(corners.iter().map(|c| (c.phi, c.r)));
+        ring.sort_by(|a, b| a.0.total_cmp(&b.0));
+        for w in ring.windows(2) {
+            assert!(w[1].0 > w[0].0, "{ring:?}");
+        }
+        let hidden = [at(241.0, 4.0), at(240.3, 6.0)];
+        let mut worst: f64 = 0.0;
+        for s in &segs {
+            if s[0] == hidden[0] && s[1] == hidden[1] {
+                continue;
+            }
+            for k in 0..=20 {
+                let p = s[0] + (s[1] - s[0]) * (k as f64 / 20.0);
+                worst = worst.max(to_ring(p, &ring));
+            }
+        }
+        assert!(worst <= CORNER_TOLERANCE_MM + 0.01, "{worst}: {ring:?}");
     }
 }
