@@ -71,8 +71,15 @@ fn ring_at(
             })
         })
         .collect::<Result<Vec<f64>, ImportError>>()?;
-    let crests = crest_samples(&segs, &r, CREST_TOLERANCE_MM);
-    let corners = corner_samples(&segs, &r, &crests, CORNER_TOLERANCE_MM, CORNER_GAP_MM);
+    let section = section_by_angle(&segs);
+    let crests = crests_of(section.as_ref(), &r, CREST_TOLERANCE_MM);
+    let corners = corners_of(
+        section.as_ref(),
+        &r,
+        &crests,
+        CORNER_TOLERANCE_MM,
+        CORNER_GAP_MM,
+    );
     Ok((r, crests, corners))
 }
 
@@ -110,12 +117,19 @@ pub(super) struct Crest {
 /// at least a quarter of the spacing from its neighbours. None when the
 /// section is not one curve star-shaped around the centerline (a vertex
 /// might then not be what the ray sees).
+#[cfg(test)]
 pub(super) fn crest_samples(segs: &[[DVec2; 2]], r: &[f64], tol: f64) -> Vec<Crest> {
+    crests_of(section_by_angle(segs).as_ref(), r, tol)
+}
+
+/// [`crest_samples`] of a section by angle ([`section_by_angle`]).
+fn crests_of(section: Option<&Section>, r: &[f64], tol: f64) -> Vec<Crest> {
     let n = r.len();
     let step = TAU / n as f64;
-    let Some((pts, all)) = section_by_angle(segs) else {
+    let Some((pts, all)) = section else {
         return Vec::new();
     };
+    let (pts, all) = (pts.as_slice(), all.as_slice());
     let dev = |a: f64, b: f64, p: DVec2, q: DVec2| farthest(&all, a, b, p, q).map_or(0.0, |x| x.0);
     let uniform = |j: usize| {
         let phi = j as f64 * step;
@@ -123,7 +137,7 @@ pub(super) fn crest_samples(segs: &[[DVec2; 2]], r: &[f64], tol: f64) -> Vec<Cre
     };
     // The candidate of each sample: (gain, angle within half a spacing of its own, point).
     let mut cand: Vec<Option<(f64, f64, DVec2)>> = vec![None; n];
-    for &(psi, p) in &pts {
+    for &(psi, p) in pts {
         let k = ((psi / step).floor() as usize).min(n - 1);
         let (h0, h1) = (uniform(k).1, uniform(k + 1).1);
         let e = h1 - h0;
@@ -179,6 +193,9 @@ pub(super) fn crest_samples(segs: &[[DVec2; 2]], r: &[f64], tol: f64) -> Vec<Cre
         .collect()
 }
 
+/// A section's vertices by angle, once and with copies ([`section_by_angle`]).
+type Section = (Vec<(f64, DVec2)>, Vec<(f64, DVec2)>);
+
 /// The vertices of a section `segs` (2D segments around the centerline at
 /// the origin, mm) by angle in [0, 2π), and the same with copies a turn
 /// before and after (3 × as many, sorted). None when the section is not one
@@ -187,7 +204,7 @@ pub(super) fn crest_samples(segs: &[[DVec2; 2]], r: &[f64], tol: f64) -> Vec<Cre
 /// (a second curve, or a curve that turns back, adds more). Where it
 /// overhangs, the vertices are those of what the rays see
 /// ([`visible_envelope`]).
-fn section_by_angle(segs: &[[DVec2; 2]]) -> Option<(Vec<(f64, DVec2)>, Vec<(f64, DVec2)>)> {
+fn section_by_angle(segs: &[[DVec2; 2]]) -> Option<Section> {
     let mut turn = 0.0;
     for s in segs {
         let d = s[0].perp_dot(s[1]).atan2(s[0].dot(s[1])).abs();
@@ -204,7 +221,11 @@ fn section_by_angle(segs: &[[DVec2; 2]]) -> Option<(Vec<(f64, DVec2)>, Vec<(f64,
         .flat_map(|s| s.iter())
         .map(|p| (p.y.atan2(p.x).rem_euclid(TAU), *p))
         .collect();
-    pts.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.x.total_cmp(&b.1.x)));
+    pts.sort_unstable_by(|a, b| {
+        (a.0.total_cmp(&b.0))
+            .then(a.1.x.total_cmp(&b.1.x))
+            .then(a.1.y.total_cmp(&b.1.y))
+    });
     pts.dedup_by(|a, b| a.1 == b.1);
     if turn > TAU + 1e-9 {
         pts = visible_envelope(segs, pts);
@@ -239,7 +260,11 @@ fn visible_envelope(segs: &[[DVec2; 2]], pts: Vec<(f64, DVec2)>) -> Vec<(f64, DV
     for (k, s) in segs.iter().enumerate() {
         let a0 = s[0].y.atan2(s[0].x).rem_euclid(TAU);
         let d = s[0].perp_dot(s[1]).atan2(s[0].dot(s[1]));
-        let lo = if d > 0.0 { a0 } else { (a0 + d).rem_euclid(TAU) };
+        let lo = if d > 0.0 {
+            a0
+        } else {
+            (a0 + d).rem_euclid(TAU)
+        };
         let hi = lo + d.abs();
         if hi > TAU {
             spans.push((lo, TAU, k));
@@ -309,7 +334,11 @@ fn visible_envelope(segs: &[[DVec2; 2]], pts: Vec<(f64, DVec2)>) -> Vec<(f64, DV
             _ => out.push((psi, p)),
         }
     }
-    out.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.x.total_cmp(&b.1.x)));
+    out.sort_unstable_by(|a, b| {
+        (a.0.total_cmp(&b.0))
+            .then(a.1.x.total_cmp(&b.1.x))
+            .then(a.1.y.total_cmp(&b.1.y))
+    });
     out
 }
 
@@ -368,6 +397,7 @@ pub(super) struct Corner {
 /// samples (a narrow crest, a notch), which one sample per ray cannot
 /// follow. Sorted by angle; none when the section is not one curve around
 /// the centerline ([`section_by_angle`]).
+#[cfg(test)]
 pub(super) fn corner_samples(
     segs: &[[DVec2; 2]],
     r: &[f64],
@@ -375,9 +405,21 @@ pub(super) fn corner_samples(
     tol: f64,
     gap: f64,
 ) -> Vec<Corner> {
-    let Some((_, all)) = section_by_angle(segs) else {
+    corners_of(section_by_angle(segs).as_ref(), r, crests, tol, gap)
+}
+
+/// [`corner_samples`] of a section by angle ([`section_by_angle`]).
+fn corners_of(
+    section: Option<&Section>,
+    r: &[f64],
+    crests: &[Crest],
+    tol: f64,
+    gap: f64,
+) -> Vec<Corner> {
+    let Some((_, all)) = section else {
         return Vec::new();
     };
+    let all = all.as_slice();
     let n = r.len();
     let mut base: Vec<(f64, f64)> = (0..n).map(|j| (j as f64 / n as f64 * TAU, r[j])).collect();
     for c in crests {
@@ -409,7 +451,10 @@ pub(super) fn corner_samples(
             let pick = (i0..i1)
                 .filter(|&i| {
                     let (psi, x) = all[i];
-                    psi - a.0 > MIN_ANGLE && b.0 - psi > MIN_ANGLE && x.distance(p) >= gap && x.distance(q) >= gap
+                    psi - a.0 > MIN_ANGLE
+                        && b.0 - psi > MIN_ANGLE
+                        && x.distance(p) >= gap
+                        && x.distance(q) >= gap
                 })
                 .map(|i| (to_segment(all[i].1, p, q), i))
                 .filter(|x| x.0 > tol)
@@ -519,8 +564,17 @@ pub(super) fn remesh_shaft(
         Err(_) => cut_ends(mesh, cl, band, diaphysis, path)?,
     };
     let n_rings = (((ends.vb - ends.va) / hv).round() as usize).max(4);
-    let mut rings = ring_grid(slicer, cl, [ends.va, ends.vb], n_rings, n_seg, path)?;
-    smooth_grid(mesh, &mut rings, hv, max_smoothing);
+    let e0 = mean_edge(mesh);
+    let mut rings = ring_grid(
+        slicer,
+        cl,
+        [ends.va, ends.vb],
+        n_rings,
+        n_seg,
+        e0 > hv,
+        path,
+    )?;
+    smooth_grid(&mut rings, e0, hv, max_smoothing);
     let outer = stitch(cl, ends, &rings, path)?;
     Ok(Shaft {
         outer,
@@ -618,8 +672,10 @@ fn strays(a: &RingSamples, b: &RingSamples, mid: &RingSamples) -> bool {
 }
 
 /// The `n_rings − 1` rings strictly between the cut planes `v` (mm),
-/// evenly spaced, each of `n_seg` rays ([`ring_at`]), and rings halfway
-/// between two where the surface bends between them: between two rings of
+/// evenly spaced, each of `n_seg` rays ([`ring_at`]), and, for a `coarse`
+/// mesh (edges longer than the rings' spacing: a finer one bends little
+/// between two rings), rings halfway between two where the surface bends
+/// between them: between two rings of
 /// which one has corners ([`corner_samples`]: a coarse mesh, whose
 /// vertices between the ring planes the interpolation between the rings
 /// would cut across), the ring halfway is kept when it [`strays`] from the
@@ -632,6 +688,7 @@ fn ring_grid(
     v: [f64; 2],
     n_rings: usize,
     n_seg: usize,
+    coarse: bool,
     path: &Path,
 ) -> Result<Rings, ImportError> {
     let [va, vb] = v;
@@ -647,6 +704,9 @@ fn ring_grid(
             .collect()
     };
     let mut rings: Vec<(f64, RingSamples)> = vs.iter().copied().zip(rings_at(&vs)?).collect();
+    if !coarse {
+        return Ok(rings_of(rings, n_seg));
+    }
     // The cut planes' sections as rings too, to check the gaps beside them
     // (the cut loops are the sections themselves; these are dropped after).
     let ends: Vec<(f64, RingSamples)> = [va, vb]
@@ -686,43 +746,49 @@ fn ring_grid(
         rings.extend(kept);
         rings.sort_by(|a, b| a.0.total_cmp(&b.0));
     }
-    let (mut vs, mut grid, mut crests, mut corners) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    rings.retain(|r| r.0 != va && r.0 != vb);
+    Ok(rings_of(rings, n_seg))
+}
+
+/// The rings of (arc length, samples) pairs, by arc length.
+fn rings_of(rings: Vec<(f64, RingSamples)>, n_seg: usize) -> Rings {
+    let (mut vs, mut grid, mut crests, mut corners) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for (v, (r, c, k)) in rings {
-        if v == va || v == vb {
-            continue;
-        }
         vs.push(v);
         grid.push(r);
         crests.push(c);
         corners.push(k);
     }
-    Ok(Rings {
+    Rings {
         vs,
         grid,
         n_seg,
         crests,
         corners,
-    })
+    }
 }
 
-/// Smooth the facets away: the mean edge length of the original `mesh`
+/// The mean edge length of `mesh`, mm.
+fn mean_edge(mesh: &Mesh) -> f64 {
+    let mut elen = 0.0;
+    for t in &mesh.triangles {
+        for k in 0..3 {
+            elen += mesh.positions[t[k] as usize].distance(mesh.positions[t[(k + 1) % 3] as usize]);
+        }
+    }
+    elen / (3 * mesh.triangles.len()).max(1) as f64
+}
+
+/// Smooth the facets away: the mean edge length `e0` of the original mesh
 /// over the ring spacing `hv` (mm) sets the number of passes, around each
 /// ring and then along the shaft; then every radius is brought back to
 /// within `max_move` mm of the surface it was sampled on, so the shaft
 /// keeps the input's surface (facets of a coarse mesh are rounded by at
 /// most that much).
-fn smooth_grid(mesh: &Mesh, rings: &mut Rings, hv: f64, max_move: f64) {
+fn smooth_grid(rings: &mut Rings, e0: f64, hv: f64, max_move: f64) {
     let (grid, n_seg) = (&mut rings.grid, rings.n_seg);
     let sampled = grid.clone();
-    let mut elen = 0.0;
-    let mut ecount = 0;
-    for t in &mesh.triangles {
-        for k in 0..3 {
-            elen += mesh.positions[t[k] as usize].distance(mesh.positions[t[(k + 1) % 3] as usize]);
-            ecount += 1;
-        }
-    }
-    let e0 = elen / ecount.max(1) as f64;
     let passes = (((e0 / hv).powi(2) * 0.5).round() as usize).min(400);
     for r in grid.iter_mut() {
         smooth_circular(r, passes);
@@ -937,7 +1003,12 @@ mod tests {
             }
             if k == 40 {
                 // the notch, between 240° and 246°
-                section.extend([at(242.0, 5.0), at(242.2, 3.5), at(243.8, 3.5), at(244.0, 5.0)]);
+                section.extend([
+                    at(242.0, 5.0),
+                    at(242.2, 3.5),
+                    at(243.8, 3.5),
+                    at(244.0, 5.0),
+                ]);
             }
         }
         let m = section.len();
@@ -987,7 +1058,12 @@ mod tests {
     fn a_ring_follows_what_the_rays_see_of_an_overhang() {
         let at = |deg: f64, r: f64| DVec2::new(deg.to_radians().cos(), deg.to_radians().sin()) * r;
         let mut section: Vec<DVec2> = (0..40).map(|k| at(k as f64 * 6.0, 5.0)).collect();
-        section.extend([at(241.0, 4.0), at(240.3, 6.0), at(250.0, 6.0), at(252.0, 5.0)]);
+        section.extend([
+            at(241.0, 4.0),
+            at(240.3, 6.0),
+            at(250.0, 6.0),
+            at(252.0, 5.0),
+        ]);
         section.extend((43..60).map(|k| at(k as f64 * 6.0, 5.0)));
         let m = section.len();
         let segs: Vec<[DVec2; 2]> = (0..m).map(|k| [section[k], section[(k + 1) % m]]).collect();
