@@ -374,6 +374,7 @@ impl EdgeTable {
 /// What the edge pass found: for open, non-manifold and inconsistently
 /// wound edges the count and one example edge (vertex ids); for duplicate
 /// faces on manifold edges the count and the smallest later face of a pair.
+#[derive(Debug, PartialEq)]
 struct EdgeCounts {
     open: (usize, [u32; 2]),
     nonman: (usize, [u32; 2]),
@@ -381,12 +382,67 @@ struct EdgeCounts {
     dup: (usize, usize),
 }
 
+/// Vertices per parallel job of [`edge_pass`].
+const EDGE_PASS_CHUNK: usize = 32_768;
+
 /// The edge pass: sort each vertex's edge uses (by hi, then face) and
 /// classify every edge by its number of uses; on two-use edges compare the
-/// winding and look for a duplicate face. Consumes the table.
+/// winding and look for a duplicate face. Consumes the table. The vertices
+/// run in parallel chunks ([`EDGE_PASS_CHUNK`]) whose counts are joined in
+/// vertex order: each example is the one the serial pass keeps (the last
+/// in vertex order; for duplicates the smallest face), whatever the thread
+/// count.
 fn edge_pass(mesh: &Mesh, table: EdgeTable) -> EdgeCounts {
+    use rayon::prelude::*;
     let EdgeTable { start, mut edges } = table;
     let nv = mesh.positions.len();
+    // Each chunk's vertices and its part of the table.
+    let mut jobs: Vec<(usize, usize, &mut [u64])> = Vec::new();
+    let mut rest: &mut [u64] = &mut edges;
+    let mut v0 = 0;
+    while v0 < nv {
+        let v1 = (v0 + EDGE_PASS_CHUNK).min(nv);
+        let (part, tail) = rest.split_at_mut((start[v1] - start[v0]) as usize);
+        jobs.push((v0, v1, part));
+        rest = tail;
+        v0 = v1;
+    }
+    let parts: Vec<EdgeCounts> = jobs
+        .into_par_iter()
+        .map(|(v0, v1, part)| edge_pass_range(mesh, &start, v0, v1, part))
+        .collect();
+    let mut all = EdgeCounts {
+        open: (0, [0, 0]),
+        nonman: (0, [0, 0]),
+        wind: (0, [0, 0]),
+        dup: (0, usize::MAX),
+    };
+    for p in parts {
+        for (a, b) in [
+            (&mut all.open, p.open),
+            (&mut all.nonman, p.nonman),
+            (&mut all.wind, p.wind),
+        ] {
+            a.0 += b.0;
+            if b.0 > 0 {
+                a.1 = b.1;
+            }
+        }
+        all.dup = (all.dup.0 + p.dup.0, all.dup.1.min(p.dup.1));
+    }
+    all
+}
+
+/// The edge pass over the vertices `v0..v1`, whose edge uses are `edges`
+/// (the table's `start[v0]..start[v1]`).
+fn edge_pass_range(
+    mesh: &Mesh,
+    start: &[u32],
+    v0: usize,
+    v1: usize,
+    edges: &mut [u64],
+) -> EdgeCounts {
+    let base = start[v0] as usize;
     let (mut open, mut nonman, mut wind) = ((0, [0, 0]), (0, [0, 0]), (0, [0, 0]));
     // Duplicate faces found on manifold edges: both faces of the edge have the same corners.
     let mut dup = (0usize, usize::MAX);
@@ -395,8 +451,8 @@ fn edge_pass(mesh: &Mesh, table: EdgeTable) -> EdgeCounts {
         k.sort_unstable();
         k
     };
-    for lo in 0..nv {
-        let list = &mut edges[start[lo] as usize..start[lo + 1] as usize];
+    for lo in v0..v1 {
+        let list = &mut edges[start[lo] as usize - base..start[lo + 1] as usize - base];
         list.sort_unstable();
         let mut i = 0;
         while i < list.len() {
@@ -587,6 +643,44 @@ mod tests {
             [1, 5, 2],
         ];
         subdivide(&Mesh::new(p, t, Label::OuterCortex), k)
+    }
+
+    #[test]
+    fn the_edge_pass_in_chunks_is_the_serial_pass() {
+        // More vertices than a chunk, with defects spread over the vertex
+        // range: flipped faces, holes, duplicates, a non-manifold edge.
+        let good = octahedron(150);
+        assert!(good.positions.len() > 2 * EDGE_PASS_CHUNK);
+        let mut bad = good.clone();
+        let nf = bad.triangles.len();
+        for k in 0..7 {
+            bad.triangles[(k * 25_013) % nf].swap(1, 2);
+        }
+        for k in 0..3 {
+            let f = (k * 61_337 + 5) % nf;
+            bad.triangles.push(bad.triangles[f]);
+            bad.labels.push(Label::OuterCortex);
+            bad.fragments.push(0);
+        }
+        let t = bad.triangles[12_345];
+        let extra = bad.positions.len() as u32;
+        bad.positions.push(DVec3::new(0.0, 0.0, 50.0));
+        bad.triangles.push([t[0], t[1], extra]);
+        bad.labels.push(Label::OuterCortex);
+        bad.fragments.push(0);
+        for f in [170_000, 90_000, 100] {
+            bad.triangles.remove(f);
+            bad.labels.remove(f);
+            bad.fragments.remove(f);
+        }
+        for m in [&good, &bad] {
+            let table = EdgeTable::new(m);
+            let nv = m.positions.len();
+            let serial = edge_pass_range(m, &table.start, 0, nv, &mut table.edges.clone());
+            assert_eq!(edge_pass(m, table), serial);
+        }
+        let r = check_mesh(&bad, &CheckOptions::default());
+        assert_eq!(r.problems.len(), 4, "{:?}", r.problems);
     }
 
     #[test]
