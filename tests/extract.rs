@@ -305,3 +305,44 @@ fn an_open_fragment_is_refused_with_its_boundary_counted() {
     }
     assert_eq!(bonefrac::extract::open_edges(&two), 4);
 }
+
+/// The depth cue's map of the intact cortex reads the bone's own cortical
+/// surfaces as outside the cortex's inside (deeper than 0.2 from the outer
+/// surface and from the canal: the extraction's margin) nearly everywhere
+/// along the diaphysis of real meshes, however long their faces and however
+/// fast the radius changes across a map cell. On the OpenSim femur's flaring
+/// proximal diaphysis a map of each cell's largest outer radius, sampled at
+/// vertices and centroids only, put the cortex 0.2–0.4 deep: a CT-like
+/// fragment's cortex there was taken for fracture surface and the height
+/// map's reference plane moved by 100 mm. A small overhang of the surface
+/// (a radius with two outer crossings) stays ambiguous, hence a share.
+#[test]
+fn the_intact_cortex_is_not_deep_in_its_own_depth_map() {
+    use bonefrac::mesh::{Label, sample_faces};
+    for name in ["opensim_femur_r", "opensim_tibia_r", "opensim_humerus_r"] {
+        let b = bone::resolve(name, &Library::embedded()).unwrap();
+        let frame = ShaftFrame::of_bone(&b);
+        let m = &b.mesh;
+        // Points on the faces at another spacing than the map's own samples.
+        let (pts, from) = sample_faces(m, |_| true, 0.7);
+        let (mut checked, mut deep) = (0usize, 0usize);
+        for (p, f) in pts.iter().zip(&from) {
+            let Some(a) = frame.locate(*p) else { continue };
+            if !(b.diaphysis[0]..=b.diaphysis[1]).contains(&a.v) {
+                continue;
+            }
+            let Some(d) = frame.depth(&a) else { continue };
+            checked += 1;
+            deep += match m.labels[*f as usize] {
+                Label::OuterCortex => usize::from(d > 0.2),
+                Label::Canal => usize::from(d < 0.8),
+                _ => 0,
+            };
+        }
+        assert!(checked > 10_000, "{name}: {checked} points checked");
+        assert!(
+            deep * 10_000 < checked,
+            "{name}: {deep} of {checked} points of the cortical surfaces read as inside the cortex"
+        );
+    }
+}

@@ -40,12 +40,17 @@ struct RadialMap {
     dv: f64,
     nv: usize,
     nphi: usize,
+    /// Per cell, the smallest radius of the outer surface's samples, mm.
     outer: Vec<f32>,
+    /// Per cell, the largest radius of the canal's samples, mm.
     inner: Vec<f32>,
 }
 
 const RADIAL_DV_MM: f64 = 1.0;
 const RADIAL_NPHI: usize = 120;
+/// Largest spacing of the radial map's samples over the intact bone's
+/// faces, mm (a cell is 1 mm by 3°: 0.6 mm at a 12 mm radius).
+const RADIAL_SAMPLE_MM: f64 = 0.4;
 
 impl RadialMap {
     fn new(bone: &Bone) -> Option<RadialMap> {
@@ -57,17 +62,35 @@ impl RadialMap {
         let mut outer = vec![f32::NAN; nv * RADIAL_NPHI];
         let mut inner = vec![f32::NAN; nv * RADIAL_NPHI];
         let m = &bone.mesh;
-        // Samples: every vertex (with the label of a face using it) and every face centroid.
-        let mut pts: Vec<(glam::DVec3, Label)> =
-            Vec::with_capacity(m.positions.len() + m.triangles.len());
+        // Samples: every vertex (with the label of a face using it), and
+        // points over every face near the diaphysis at most
+        // RADIAL_SAMPLE_MM apart, so that each cell holds samples of the
+        // surface across it however long the mesh's faces are (a cell
+        // filled from its neighbour around the ring takes a radius from
+        // elsewhere: beside a crest, the crest's, and the cortex there
+        // reads as deep inside it).
         let mut vlabel = vec![Label::Unlabelled; m.positions.len()];
         for (f, t) in m.triangles.iter().enumerate() {
-            let c = m.corners(f);
-            pts.push(((c[0] + c[1] + c[2]) / 3.0, m.labels[f]));
             for &i in t {
                 vlabel[i as usize] = m.labels[f];
             }
         }
+        let (c0, t0, _, _) = bone.centerline.frame_at(d0);
+        let (c1, t1, _, _) = bone.centerline.frame_at(d1);
+        let beyond =
+            |p: glam::DVec3| (p - c0).dot(t0) < -RADIAL_DV_MM || (p - c1).dot(t1) > RADIAL_DV_MM;
+        let (face_pts, from) = crate::mesh::sample_faces(
+            m,
+            |f| !m.corners(f).into_iter().all(beyond),
+            RADIAL_SAMPLE_MM,
+        );
+        let mut pts: Vec<(glam::DVec3, Label)> =
+            Vec::with_capacity(m.positions.len() + face_pts.len());
+        pts.extend(
+            face_pts
+                .into_iter()
+                .zip(from.iter().map(|&f| m.labels[f as usize])),
+        );
         pts.extend(m.positions.iter().copied().zip(vlabel));
         let located: Vec<Option<AxialCoord>> = {
             use rayon::prelude::*;
@@ -88,21 +111,11 @@ impl RadialMap {
                 (wrap01(a.phi / std::f64::consts::TAU) * RADIAL_NPHI as f64) as usize % RADIAL_NPHI;
             let k = iv as usize * RADIAL_NPHI + ip;
             let r = a.radius as f32;
+            // The innermost outer-cortex sample and the outermost canal
+            // sample of the cell (`f32::min` keeps the number over NaN).
             match label {
-                Label::OuterCortex => {
-                    outer[k] = if outer[k].is_nan() {
-                        r
-                    } else {
-                        outer[k].max(r)
-                    }
-                }
-                Label::Canal => {
-                    inner[k] = if inner[k].is_nan() {
-                        r
-                    } else {
-                        inner[k].min(r)
-                    }
-                }
+                Label::OuterCortex => outer[k] = outer[k].min(r),
+                Label::Canal => inner[k] = inner[k].max(r),
                 _ => {}
             }
         }
@@ -306,8 +319,11 @@ impl ShaftFrame {
         Some(s)
     }
 
-    /// Depth of a point in the intact cortex, 0 on the outer surface, 1 on
-    /// the canal, when the intact bone is known.
+    /// Depth of a point in the intact cortex, when the intact bone is known:
+    /// 0 at the innermost sample of the outer surface in the point's (v, φ)
+    /// cell, 1 at the outermost sample of the canal there, so a point on
+    /// either surface is at most 0 or at least 1 even where the radius
+    /// changes across a cell (a crest, a flaring metaphysis).
     pub fn depth(&self, a: &AxialCoord) -> Option<f64> {
         let (o, i) = self.radial.as_ref()?.at(a.v, a.phi)?;
         Some((o - a.radius) / (o - i))
