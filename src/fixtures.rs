@@ -10,6 +10,36 @@
 //!   directly — the benches' 100 k–1 M-triangle bones.
 //! - [`sample_transverse`]: the first A3 sampler, one closed irregular line
 //!   around the shaft on both layers.
+//! - [`octahedron`]: a small closed, irregular, outward solid subdivided
+//!   k × k per face, for the mesh tests.
 
 pub use crate::bone::shaft::{ShaftError, ShaftParams, shaft_bone};
 pub use crate::pattern::a3::{TransverseParams, sample_transverse};
+
+use crate::mesh::{Label, Mesh, subdivide};
+use glam::DVec3;
+
+/// An irregular octahedron (tips at z = −30 and 40 mm, a skewed waist),
+/// outward, labelled outer cortex, each face subdivided `k` × `k`
+/// ([`subdivide`]): a closed solid of 8 k² faces.
+pub fn octahedron(k: u32) -> Mesh {
+    let p = vec![
+        DVec3::new(0.0, 0.0, -30.0),
+        DVec3::new(0.0, 0.0, 40.0),
+        DVec3::new(10.0, 0.0, 0.0),
+        DVec3::new(0.0, 12.0, 3.0),
+        DVec3::new(-9.0, 0.0, -2.0),
+        DVec3::new(0.0, -11.0, 1.0),
+    ];
+    let t = vec![
+        [0, 3, 2],
+        [0, 4, 3],
+        [0, 5, 4],
+        [0, 2, 5],
+        [1, 2, 3],
+        [1, 3, 4],
+        [1, 4, 5],
+        [1, 5, 2],
+    ];
+    subdivide(&Mesh::new(p, t, Label::OuterCortex), k)
+}

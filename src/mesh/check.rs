@@ -620,30 +620,9 @@ pub fn check_solid(mesh: &Mesh) -> Result<MeshReport, MeshCheckError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mesh::{Label, subdivide};
+    use crate::fixtures::octahedron;
+    use crate::mesh::Label;
     use glam::DVec3;
-
-    fn octahedron(k: u32) -> Mesh {
-        let p = vec![
-            DVec3::new(0.0, 0.0, -30.0),
-            DVec3::new(0.0, 0.0, 40.0),
-            DVec3::new(10.0, 0.0, 0.0),
-            DVec3::new(0.0, 12.0, 3.0),
-            DVec3::new(-9.0, 0.0, -2.0),
-            DVec3::new(0.0, -11.0, 1.0),
-        ];
-        let t = vec![
-            [0, 3, 2],
-            [0, 4, 3],
-            [0, 5, 4],
-            [0, 2, 5],
-            [1, 2, 3],
-            [1, 3, 4],
-            [1, 4, 5],
-            [1, 5, 2],
-        ];
-        subdivide(&Mesh::new(p, t, Label::OuterCortex), k)
-    }
 
     #[test]
     fn the_edge_pass_in_chunks_is_the_serial_pass() {

@@ -279,29 +279,7 @@ pub(crate) fn sample_face(mesh: &Mesh, f: usize, spacing: f64, mut emit: impl Fn
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mesh::{Label, subdivide};
-
-    fn octahedron(k: u32) -> Mesh {
-        let p = vec![
-            DVec3::new(0.0, 0.0, -30.0),
-            DVec3::new(0.0, 0.0, 40.0),
-            DVec3::new(10.0, 0.0, 0.0),
-            DVec3::new(0.0, 12.0, 3.0),
-            DVec3::new(-9.0, 0.0, -2.0),
-            DVec3::new(0.0, -11.0, 1.0),
-        ];
-        let t = vec![
-            [0, 3, 2],
-            [0, 4, 3],
-            [0, 5, 4],
-            [0, 2, 5],
-            [1, 2, 3],
-            [1, 3, 4],
-            [1, 4, 5],
-            [1, 5, 2],
-        ];
-        subdivide(&Mesh::new(p, t, Label::OuterCortex), k)
-    }
+    use crate::fixtures::octahedron;
 
     fn brute(mesh: &Mesh, p: DVec3) -> (f64, u32) {
         let mut best = (f64::INFINITY, u32::MAX);

@@ -181,31 +181,12 @@ pub(super) fn pick_component(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mesh::{Label, subdivide};
 
     #[test]
     fn welding_without_the_map_is_welding_with_it() {
         use rand::{RngExt, SeedableRng};
         let mut rng = rand::rngs::StdRng::seed_from_u64(11);
-        let p = vec![
-            DVec3::new(0.0, 0.0, -30.0),
-            DVec3::new(0.0, 0.0, 40.0),
-            DVec3::new(10.0, 0.0, 0.0),
-            DVec3::new(0.0, 12.0, 3.0),
-            DVec3::new(-9.0, 0.0, -2.0),
-            DVec3::new(0.0, -11.0, 1.0),
-        ];
-        let t = vec![
-            [0, 3, 2],
-            [0, 4, 3],
-            [0, 5, 4],
-            [0, 2, 5],
-            [1, 2, 3],
-            [1, 3, 4],
-            [1, 4, 5],
-            [1, 5, 2],
-        ];
-        let base = subdivide(&Mesh::new(p, t, Label::OuterCortex), 6);
+        let base = crate::fixtures::octahedron(6);
         for case in 0..20 {
             let mut m = base.clone();
             // Some cases get copies of vertices a hair away (welded), and
