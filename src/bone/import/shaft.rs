@@ -990,6 +990,30 @@ mod tests {
     /// ray, even moved onto the crests, cuts across them by more than a
     /// millimetre; with the corners added, every vertex of the section is
     /// within the tolerance of the ring, and the ring's angles increase.
+    /// The closed polygon `section`'s segments, the radii of `n` evenly
+    /// spaced rays from the origin, the ring of (φ, r) samples with the
+    /// crests moved onto ([`crest_samples`]) and the crests.
+    #[allow(clippy::type_complexity)]
+    fn crest_ring(
+        section: &[DVec2],
+        n: usize,
+    ) -> (Vec<[DVec2; 2]>, Vec<f64>, Vec<(f64, f64)>, Vec<Crest>) {
+        let m = section.len();
+        let segs: Vec<[DVec2; 2]> = (0..m).map(|k| [section[k], section[(k + 1) % m]]).collect();
+        let r: Vec<f64> = (0..n)
+            .map(|j| {
+                let phi = j as f64 / n as f64 * TAU;
+                ray_hit(&segs, DVec2::new(phi.cos(), phi.sin())).unwrap()
+            })
+            .collect();
+        let mut ring: Vec<(f64, f64)> = (0..n).map(|j| (j as f64 / n as f64 * TAU, r[j])).collect();
+        let crests = crest_samples(&segs, &r, CREST_TOLERANCE_MM);
+        for c in &crests {
+            ring[c.j] = (c.phi, c.r);
+        }
+        (segs, r, ring, crests)
+    }
+
     #[test]
     fn rings_add_the_corners_their_samples_cannot_reach() {
         let mut section: Vec<DVec2> = Vec::new();
@@ -1011,20 +1035,7 @@ mod tests {
                 ]);
             }
         }
-        let m = section.len();
-        let segs: Vec<[DVec2; 2]> = (0..m).map(|k| [section[k], section[(k + 1) % m]]).collect();
-        let n = 24;
-        let r: Vec<f64> = (0..n)
-            .map(|j| {
-                let phi = j as f64 / n as f64 * TAU;
-                ray_hit(&segs, DVec2::new(phi.cos(), phi.sin())).unwrap()
-            })
-            .collect();
-        let mut ring: Vec<(f64, f64)> = (0..n).map(|j| (j as f64 / n as f64 * TAU, r[j])).collect();
-        let crests = crest_samples(&segs, &r, CREST_TOLERANCE_MM);
-        for c in &crests {
-            ring[c.j] = (c.phi, c.r);
-        }
+        let (segs, r, mut ring, crests) = crest_ring(&section, 24);
         let before = worst(&section, &ring);
         let corners = corner_samples(&segs, &r, &crests, CORNER_TOLERANCE_MM, CORNER_GAP_MM);
         ring.extend(corners.iter().map(|c| (c.phi, c.r)));
@@ -1065,20 +1076,7 @@ mod tests {
             at(252.0, 5.0),
         ]);
         section.extend((43..60).map(|k| at(k as f64 * 6.0, 5.0)));
-        let m = section.len();
-        let segs: Vec<[DVec2; 2]> = (0..m).map(|k| [section[k], section[(k + 1) % m]]).collect();
-        let n = 24;
-        let r: Vec<f64> = (0..n)
-            .map(|j| {
-                let phi = j as f64 / n as f64 * TAU;
-                ray_hit(&segs, DVec2::new(phi.cos(), phi.sin())).unwrap()
-            })
-            .collect();
-        let mut ring: Vec<(f64, f64)> = (0..n).map(|j| (j as f64 / n as f64 * TAU, r[j])).collect();
-        let crests = crest_samples(&segs, &r, CREST_TOLERANCE_MM);
-        for c in &crests {
-            ring[c.j] = (c.phi, c.r);
-        }
+        let (segs, r, mut ring, crests) = crest_ring(&section, 24);
         let corners = corner_samples(&segs, &r, &crests, CORNER_TOLERANCE_MM, CORNER_GAP_MM);
         ring.extend(corners.iter().map(|c| (c.phi, c.r)));
         ring.sort_by(|a, b| a.0.total_cmp(&b.0));
