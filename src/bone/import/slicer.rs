@@ -310,7 +310,6 @@ impl<'a> Slicer<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mesh::{Label, subdivide};
 
     /// Every segment of a pass over every face, in face order.
     fn slice_all(mesh: &Mesh, c: DVec3, n: DVec3) -> Vec<[DVec3; 2]> {
@@ -334,26 +333,12 @@ mod tests {
 
     #[test]
     fn bucketed_slices_are_the_full_pass() {
-        // A long, thin octahedron subdivided, long axis z.
-        let p = vec![
-            DVec3::new(0.0, 0.0, -100.0),
-            DVec3::new(0.0, 0.0, 100.0),
-            DVec3::new(10.0, 0.0, 0.0),
-            DVec3::new(0.0, 12.0, 3.0),
-            DVec3::new(-9.0, 0.0, -2.0),
-            DVec3::new(0.0, -11.0, 1.0),
-        ];
-        let t = vec![
-            [0, 3, 2],
-            [0, 4, 3],
-            [0, 5, 4],
-            [0, 2, 5],
-            [1, 2, 3],
-            [1, 3, 4],
-            [1, 4, 5],
-            [1, 5, 2],
-        ];
-        let mesh = subdivide(&Mesh::new(p, t, Label::OuterCortex), 9);
+        // A long, thin octahedron subdivided, long axis z: the fixture's
+        // tips (z = −30 and 40 mm) stretched to z = ±100 mm.
+        let mut mesh = crate::fixtures::octahedron(9);
+        for p in &mut mesh.positions {
+            p.z = (p.z + 30.0) * (200.0 / 70.0) - 100.0;
+        }
         let slicer = Slicer::new(&mesh, DVec3::Z);
         for k in 0..40 {
             let s = -99.0 + 5.0 * k as f64;
