@@ -211,13 +211,20 @@ fn convex_hull(pts: &[[f64; 2]]) -> Vec<u32> {
         .fold(0.0f64, |s, q| s.max(q[0].abs()).max(q[1].abs()));
     let margin = 1e-9 * scale.max(1e-300);
     let filter = InteriorFilter::new(pts, margin);
-    // (x, y, index), sorted by x, then y (total order), then index.
-    let mut p: Vec<([f64; 2], u32)> = pts
-        .iter()
-        .enumerate()
-        .filter(|(_, q)| filter.as_ref().is_none_or(|f| !f.inside(**q)))
-        .map(|(i, q)| (*q, i as u32))
-        .collect();
+    monotone_chain(
+        pts.iter()
+            .enumerate()
+            .filter(|(_, q)| filter.as_ref().is_none_or(|f| !f.inside(**q)))
+            .map(|(i, q)| (*q, i as u32))
+            .collect(),
+    )
+}
+
+/// Andrew's monotone chain over the candidate points `(point, index)`: the
+/// hull's indices counter-clockwise without collinear points (of equal
+/// points, the lowest index); empty when fewer than 3 distinct points.
+fn monotone_chain(mut p: Vec<([f64; 2], u32)>) -> Vec<u32> {
+    // Sorted by x, then y (total order), then index.
     p.sort_unstable_by(|a, b| {
         a.0[0]
             .total_cmp(&b.0[0])
@@ -1004,42 +1011,14 @@ mod tests {
         )
     }
 
-    /// The monotone chain over every point (no filter), as `convex_hull` orders it.
+    /// The monotone chain over every point (no filter).
     fn hull_of_every_point(pts: &[[f64; 2]]) -> Vec<u32> {
-        let mut p: Vec<([f64; 2], u32)> = pts
-            .iter()
-            .enumerate()
-            .map(|(i, q)| (*q, i as u32))
-            .collect();
-        p.sort_by(|a, b| {
-            a.0[0]
-                .total_cmp(&b.0[0])
-                .then(a.0[1].total_cmp(&b.0[1]))
-                .then(a.1.cmp(&b.1))
-        });
-        p.dedup_by(|b, a| a.0 == b.0);
-        if p.len() < 3 {
-            return Vec::new();
-        }
-        let mut hull: Vec<([f64; 2], u32)> = Vec::new();
-        for pass in 0..2 {
-            let start = hull.len();
-            let order: Vec<([f64; 2], u32)> = if pass == 0 {
-                p.clone()
-            } else {
-                p.iter().rev().copied().collect()
-            };
-            for q in order {
-                while hull.len() >= start + 2
-                    && cross(hull[hull.len() - 2].0, hull[hull.len() - 1].0, q.0) <= 0.0
-                {
-                    hull.pop();
-                }
-                hull.push(q);
-            }
-            hull.pop();
-        }
-        hull.into_iter().map(|h| h.1).collect()
+        monotone_chain(
+            pts.iter()
+                .enumerate()
+                .map(|(i, q)| (*q, i as u32))
+                .collect(),
+        )
     }
 
     #[test]
