@@ -62,9 +62,24 @@ pub(crate) struct AxisIndex {
 }
 
 impl AxisIndex {
-    /// Sort `bone` along its centerline. Fails when a face is not on one of
-    /// the two cortical shells.
+    /// Sort `bone` along its centerline, and check it whole once so that
+    /// each case's check looks at the bulk copies only as far as that
+    /// allows ([`super::verify::Intact`]). Fails when a face is not on one
+    /// of the two cortical shells.
     pub fn new(bone: &Bone) -> Result<AxisIndex, FractureError> {
+        AxisIndex::build(bone, true)
+    }
+
+    /// [`AxisIndex::new`] for one case: the bone is not checked whole
+    /// (`intact` is `None`), and the case's check then checks its fragments
+    /// whole instead, which costs less than the bone's check and the
+    /// per-case check together. Everything else is the same, bit for bit.
+    pub fn for_one_case(bone: &Bone) -> Result<AxisIndex, FractureError> {
+        AxisIndex::build(bone, false)
+    }
+
+    /// Sort `bone`; with `check_whole`, check it whole too.
+    fn build(bone: &Bone, check_whole: bool) -> Result<AxisIndex, FractureError> {
         let mesh = &bone.mesh;
         if let Some(f) = mesh
             .labels
@@ -140,9 +155,12 @@ impl AxisIndex {
         for (n, &o) in order.iter().enumerate() {
             new_id[o as usize] = n as u32;
         }
-        let positions: Vec<DVec3> = order.iter().map(|&o| mesh.positions[o as usize]).collect();
-        let skey: Vec<f64> = order.iter().map(|&o| key[o as usize]).collect();
-        let sphi: Vec<f64> = order.iter().map(|&o| phi[o as usize]).collect();
+        let positions: Vec<DVec3> = order
+            .par_iter()
+            .map(|&o| mesh.positions[o as usize])
+            .collect();
+        let skey: Vec<f64> = order.par_iter().map(|&o| key[o as usize]).collect();
+        let sphi: Vec<f64> = order.par_iter().map(|&o| phi[o as usize]).collect();
         let mut unlocated: Vec<u32> = unlocated_orig
             .iter()
             .map(|&o| new_id[o])
@@ -153,11 +171,9 @@ impl AxisIndex {
         let nf = mesh.triangles.len();
         let tris: Vec<[u32; 3]> = mesh
             .triangles
-            .iter()
+            .par_iter()
             .map(|t| t.map(|v| new_id[v as usize]))
             .collect();
-        // Corner ids are sorted by key, so the smallest id has the smallest key.
-        let fmin = |t: &[u32; 3]| skey[*t.iter().min().unwrap() as usize];
         // Faces by their smallest corner id (a counting sort; ids are sorted by
         // key, so this sorts by the smallest key), then by corner ids: also
         // independent of the face order.
@@ -179,11 +195,18 @@ impl AxisIndex {
         for v in 0..nvs {
             forder[start[v] as usize..start[v + 1] as usize].sort_by_key(|&f| tris[f as usize]);
         }
-        let triangles: Vec<[u32; 3]> = forder.iter().map(|&f| tris[f as usize]).collect();
-        let labels: Vec<Label> = forder.iter().map(|&f| mesh.labels[f as usize]).collect();
-        let face_min: Vec<f64> = triangles.iter().map(fmin).collect();
+        let triangles: Vec<[u32; 3]> = forder.par_iter().map(|&f| tris[f as usize]).collect();
+        let labels: Vec<Label> = forder
+            .par_iter()
+            .map(|&f| mesh.labels[f as usize])
+            .collect();
+        // Corner ids are sorted by key, so the smallest id has the smallest key.
+        let face_min: Vec<f64> = triangles
+            .par_iter()
+            .map(|t| skey[*t.iter().min().unwrap() as usize])
+            .collect();
         let face_max: Vec<f64> = triangles
-            .iter()
+            .par_iter()
             .map(|t| skey[*t.iter().max().unwrap() as usize])
             .collect();
         let mut reach = Vec::with_capacity(nf + 1);
@@ -202,16 +225,20 @@ impl AxisIndex {
         let origin = cl.frame_at(0.5 * (d0 + d1)).0;
         // The whole-bone check and adjacency beside the prefix sums and
         // measures: independent, one on each core.
-        let (intact, (volume6, area_outer, area_canal, long_edge, intact_volume)) = rayon::join(
-            || super::verify::Intact::new(&sorted),
-            || {
-                let (v6, ao, ac) = prefix_sums(&sorted, origin);
+        let sums = || {
+            let ((v6, ao, ac), (long_edge, volume)) = rayon::join(
+                || prefix_sums(&sorted, origin),
                 // Of the sorted mesh, so it too is independent of the input
                 // order (callers take it from `PreparedBone::long_edge_mm`).
-                let long_edge = super::long_edge(&sorted);
-                (v6, ao, ac, long_edge, crate::mesh::signed_volume(mesh))
-            },
-        );
+                || (super::long_edge(&sorted), crate::mesh::signed_volume(mesh)),
+            );
+            (v6, ao, ac, long_edge, volume)
+        };
+        let (intact, (volume6, area_outer, area_canal, long_edge, intact_volume)) =
+            match check_whole {
+                true => rayon::join(|| super::verify::Intact::new(&sorted), sums),
+                false => (None, sums()),
+            };
         let min_face_area_mm2 = crate::mesh::CheckOptions::default().degenerate_area_fraction
             * sorted
                 .bounding_box()
@@ -244,14 +271,25 @@ fn prefix_sums(sorted: &Mesh, origin: DVec3) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
     let mut volume6 = Vec::with_capacity(nf + 1);
     let mut area_outer = Vec::with_capacity(nf + 1);
     let mut area_canal = Vec::with_capacity(nf + 1);
+    // Each face's terms in parallel; the sums in face order, as one loop
+    // would add them (the same values, bit for bit).
+    let terms: Vec<(f64, f64)> = sorted
+        .triangles
+        .par_iter()
+        .map(|t| {
+            let p = t.map(|v| sorted.positions[v as usize]);
+            (
+                volume6_term(p, origin),
+                0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length(),
+            )
+        })
+        .collect();
     let (mut v6, mut ao, mut ac) = (0.0, 0.0, 0.0);
     volume6.push(0.0);
     area_outer.push(0.0);
     area_canal.push(0.0);
-    for (t, l) in sorted.triangles.iter().zip(&sorted.labels) {
-        let p = t.map(|v| sorted.positions[v as usize]);
-        v6 += volume6_term(p, origin);
-        let a = 0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length();
+    for (&(v, a), l) in terms.iter().zip(&sorted.labels) {
+        v6 += v;
         if *l == Label::OuterCortex {
             ao += a;
         } else {

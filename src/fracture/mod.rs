@@ -245,7 +245,8 @@ pub fn fracture(
     opts: &FractureOptions,
     seed: u64,
 ) -> Result<Fractured, FractureError> {
-    fracture_indexed(bone, &AxisIndex::new(bone)?, pattern, placement, opts, seed)
+    let index = AxisIndex::for_one_case(bone)?;
+    fracture_indexed(bone, &index, pattern, placement, opts, seed)
 }
 
 /// Fracture `bone` (sorted in `idx`) along `pattern` at `placement`; the

@@ -344,32 +344,40 @@ pub(super) fn check_indexed(
     f: &Fractured,
     tolerance: f64,
 ) -> Result<(), FractureError> {
+    use rayon::prelude::*;
     let (nf, nv) = (idx.mesh.triangles.len(), idx.mesh.positions.len());
-    for (i, frag) in f.fragments.iter().enumerate() {
-        let bulk = match (i, &idx.intact) {
-            // The proximal copy's faces may touch only the zone's faces.
-            (0, Some(t)) if (t.prefix_reach[range.fp] as usize) < range.fq => Some(Bulk {
-                faces: range.fp,
-                src: 0,
-                kept: range.zlo,
-                vertex0: 0,
-                zone: range.fp..range.fq,
-            }),
-            // The distal copy's faces likewise.
-            (1, Some(t)) if t.suffix_reach[range.fq] as usize >= range.fp => Some(Bulk {
-                faces: nf - range.fq,
-                src: range.fq,
-                kept: nv - range.zhi,
-                vertex0: range.zhi,
-                zone: range.fp..range.fq,
-            }),
-            _ => None,
-        };
-        match (bulk, &idx.intact) {
-            (Some(b), Some(t)) => check_bulk(idx, t, frag, &b, tolerance)?,
-            _ => check_full(frag, tolerance)?,
-        }
-    }
+    // The fragments are checked independently, in parallel; the first
+    // failing fragment (in order) is the error.
+    let checked: Vec<Result<(), FractureError>> = (0..f.fragments.len())
+        .into_par_iter()
+        .map(|i| {
+            let frag = &f.fragments[i];
+            let bulk = match (i, &idx.intact) {
+                // The proximal copy's faces may touch only the zone's faces.
+                (0, Some(t)) if (t.prefix_reach[range.fp] as usize) < range.fq => Some(Bulk {
+                    faces: range.fp,
+                    src: 0,
+                    kept: range.zlo,
+                    vertex0: 0,
+                    zone: range.fp..range.fq,
+                }),
+                // The distal copy's faces likewise.
+                (1, Some(t)) if t.suffix_reach[range.fq] as usize >= range.fp => Some(Bulk {
+                    faces: nf - range.fq,
+                    src: range.fq,
+                    kept: nv - range.zhi,
+                    vertex0: range.zhi,
+                    zone: range.fp..range.fq,
+                }),
+                _ => None,
+            };
+            match (bulk, &idx.intact) {
+                (Some(b), Some(t)) => check_bulk(idx, t, frag, &b, tolerance),
+                _ => check_full(frag, tolerance),
+            }
+        })
+        .collect();
+    checked.into_iter().collect::<Result<(), _>>()?;
     let total: f64 = f.fragments.iter().map(|g| g.volume).sum();
     let rel = (total - f.intact_volume).abs() / f.intact_volume.abs().max(1e-300);
     if rel > tolerance {
