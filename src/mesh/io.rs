@@ -11,6 +11,7 @@ use super::{Label, Mesh};
 use crate::fsutil::write_atomic;
 use glam::DVec3;
 use ply_rs_bw::ply::{self, Property, PropertyAccessResult};
+use rustc_hash::FxHashMap;
 use std::io::{BufReader, Cursor, Write};
 use std::path::{Path, PathBuf};
 
@@ -192,13 +193,55 @@ fn binary_stl_faces(bytes: &[u8]) -> Option<usize> {
 /// then refused by [`parse_mesh`]), at a fraction of its cost: a map from
 /// 12 key bytes to a vertex id with a multiplicative hash (FxHash), not
 /// SipHash, behind a small cache of the corners seen last, and no reader in
-/// between.
+/// between. The file is read in one piece per thread (at least
+/// [`STL_PIECE_FACES`] faces each), in parallel, and the pieces joined in
+/// file order ([`join_stl_pieces`]).
 fn read_binary_stl(bytes: &[u8], n: usize, path: &Path) -> Result<Mesh, MeshIoError> {
+    let piece = STL_PIECE_FACES.max(n.div_ceil(rayon::current_num_threads().max(1)));
+    read_binary_stl_in_pieces(bytes, n, piece, path)
+}
+
+/// Faces in a piece of a binary STL read in parallel, at least.
+const STL_PIECE_FACES: usize = 1 << 15;
+
+/// One piece of a binary STL: its distinct corners (key bits) in the order
+/// they first appear in it, its faces in those local ids, and the map from
+/// a corner's key to its local id.
+type StlPiece = (Vec<[u32; 3]>, Vec<[u32; 3]>, FxHashMap<[u32; 3], u32>);
+
+/// [`read_binary_stl`] in pieces of `piece` faces.
+fn read_binary_stl_in_pieces(
+    bytes: &[u8],
+    n: usize,
+    piece: usize,
+    path: &Path,
+) -> Result<Mesh, MeshIoError> {
+    use rayon::prelude::*;
     let body = &bytes[84..84 + 50 * n];
+    // (at most 2³⁰ faces a piece, so that its local ids fit in u32)
+    let piece = piece.clamp(1, 1 << 30);
+    let pieces: Vec<StlPiece> = body.par_chunks(50 * piece).map(read_stl_piece).collect();
+    let (keys, triangles) = join_stl_pieces(pieces).ok_or_else(|| {
+        parse_err(
+            path,
+            None,
+            format!("binary STL of {n} faces has more than 2³² distinct vertices"),
+        )
+    })?;
+    let positions: Vec<DVec3> = keys
+        .par_iter()
+        .map(|k| k.map(|b| f32::from_bits(b) as f64).into())
+        .collect();
+    Ok(Mesh::new(positions, triangles, Label::Unlabelled))
+}
+
+/// The corners and faces of the 50-byte records `body` ([`StlPiece`]).
+fn read_stl_piece(body: &[u8]) -> StlPiece {
+    let n = body.len() / 50;
     // A closed triangle mesh has about half as many vertices as faces.
-    let mut ids: rustc_hash::FxHashMap<[u32; 3], u32> =
-        rustc_hash::FxHashMap::with_capacity_and_hasher(n / 2 + 4, Default::default());
-    let mut positions: Vec<DVec3> = Vec::with_capacity(n / 2 + 4);
+    let mut ids: FxHashMap<[u32; 3], u32> =
+        FxHashMap::with_capacity_and_hasher(n / 2 + 4, Default::default());
+    let mut keys: Vec<[u32; 3]> = Vec::with_capacity(n / 2 + 4);
     let mut triangles: Vec<[u32; 3]> = Vec::with_capacity(n);
     let word = |b: &[u8], o: usize| u32::from_le_bytes([b[o], b[o + 1], b[o + 2], b[o + 3]]);
     // The corners seen last, by a hash of their key (direct-mapped, 64 KiB):
@@ -220,26 +263,47 @@ fn read_binary_stl(bytes: &[u8], n: usize, path: &Path) -> Result<Mesh, MeshIoEr
                 *id = slot.1;
                 continue;
             }
-            let next = positions.len();
-            *id = match ids.entry(key) {
-                std::collections::hash_map::Entry::Occupied(e) => *e.get(),
-                std::collections::hash_map::Entry::Vacant(e) => {
-                    let Ok(next) = u32::try_from(next) else {
-                        return Err(parse_err(
-                            path,
-                            None,
-                            format!("binary STL of {n} faces has more than 2³² distinct vertices"),
-                        ));
-                    };
-                    positions.push(key.map(|b| f32::from_bits(b) as f64).into());
-                    *e.insert(next)
-                }
-            };
+            // (fewer than 3 · 2³⁰ corners a piece: the id fits)
+            let next = keys.len() as u32;
+            *id = *ids.entry(key).or_insert_with(|| {
+                keys.push(key);
+                next
+            });
             *slot = (key, *id);
         }
         triangles.push(t);
     }
-    Ok(Mesh::new(positions, triangles, Label::Unlabelled))
+    (keys, triangles, ids)
+}
+
+/// The pieces of a file joined in file order: a corner an earlier piece
+/// has keeps that piece's number, the others are numbered on in the order
+/// they first appear, which is the numbering one pass over the whole file
+/// gives. `None` past 2³² distinct corners.
+fn join_stl_pieces(pieces: Vec<StlPiece>) -> Option<(Vec<[u32; 3]>, Vec<[u32; 3]>)> {
+    let mut pieces = pieces.into_iter();
+    let Some((mut keys, mut triangles, mut ids)) = pieces.next() else {
+        return Some((Vec::new(), Vec::new()));
+    };
+    for (piece_keys, piece_triangles, _) in pieces {
+        let mut global = Vec::with_capacity(piece_keys.len());
+        for k in piece_keys {
+            global.push(match ids.entry(k) {
+                std::collections::hash_map::Entry::Occupied(e) => *e.get(),
+                std::collections::hash_map::Entry::Vacant(e) => {
+                    let next = u32::try_from(keys.len()).ok()?;
+                    keys.push(k);
+                    *e.insert(next)
+                }
+            });
+        }
+        triangles.extend(
+            piece_triangles
+                .iter()
+                .map(|t| t.map(|v| global[v as usize])),
+        );
+    }
+    Some((keys, triangles))
 }
 
 /// An STL read by stl_io: ASCII files, and the files stl_io itself decides
@@ -985,6 +1049,16 @@ mod tests {
             };
             let bytes = binary_stl(header, &faces);
             same_as_stl_io(&bytes, &format!("case {case}"));
+            // Read in pieces of a few faces, joined: the same mesh.
+            if case % 3 != 0 && !faces.is_empty() {
+                let want = via_stl_io(&bytes, Path::new("t.stl")).unwrap();
+                for piece in [1, 2, 7] {
+                    let m =
+                        read_binary_stl_in_pieces(&bytes, faces.len(), piece, Path::new("t.stl"))
+                            .unwrap();
+                    assert_eq!(exact(&m), exact(&want), "case {case} in pieces of {piece}");
+                }
+            }
             // Bytes after the declared faces are ignored (not by a 'solid' header: ASCII then).
             let mut longer = bytes.clone();
             longer.extend_from_slice(&[7; 23]);
@@ -992,10 +1066,19 @@ mod tests {
         }
         // A real mesh, and one of the library written as binary STL.
         let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("bones");
-        same_as_stl_io(
-            &std::fs::read(root.join("opensim_femur_r.stl")).unwrap(),
-            "opensim femur",
-        );
+        let femur = std::fs::read(root.join("opensim_femur_r.stl")).unwrap();
+        same_as_stl_io(&femur, "opensim femur");
+        // In pieces (more than one at any thread count): the same mesh.
+        let n = binary_stl_faces(&femur).unwrap();
+        let whole = read_binary_stl_in_pieces(&femur, n, n, Path::new("f.stl")).unwrap();
+        for piece in [n / 2 + 1, n / 5, 1000] {
+            let m = read_binary_stl_in_pieces(&femur, n, piece, Path::new("f.stl")).unwrap();
+            assert_eq!(
+                exact(&m),
+                exact(&whole),
+                "opensim femur in pieces of {piece}"
+            );
+        }
         let ply = read_mesh(&root.join("llp26_femur_l_mean.ply")).unwrap();
         same_as_stl_io(&stl_bytes(&ply), "llp26 femur");
     }
