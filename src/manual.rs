@@ -262,27 +262,36 @@ pub fn write_result(
         path: dir.to_path_buf(),
         source,
     })?;
-    // Each fragment file encoded and written on its own (in parallel; the
-    // list keeps the fragments' and formats' order).
+    // Each fragment file encoded and written on its own, and the pattern
+    // drawing beside them (in parallel; the list keeps the fragments' and
+    // formats' order). The summary comes last: once it is there, so is
+    // everything it lists.
+    let svg = dir.join("pattern.svg");
     let jobs: Vec<(&crate::fracture::Fragment, OutputFormat)> = f
         .fragments
         .iter()
         .flat_map(|g| out.formats.iter().map(move |&fmt| (g, fmt)))
         .collect();
-    let written: Vec<(String, PathBuf)> = jobs
-        .par_iter()
-        .map(|&(g, fmt)| {
-            let what = format!("fragment {} {}", g.region, g.role.name());
-            let name = fragment_file_name(g.region, &g.role.name(), fmt);
-            let p = dir.join(&name);
-            let bytes = fragment_bytes(&g.mesh, fmt, out.case_id, &what)
-                .map_err(|e| encode(&p, e.into()))?;
-            write(&p, &bytes)?;
-            Ok((name, p))
-        })
-        .collect::<Vec<Result<_, ManualError>>>()
-        .into_iter()
-        .collect::<Result<_, _>>()?;
+    let (written, svg_written) = rayon::join(
+        || {
+            jobs.par_iter()
+                .map(|&(g, fmt)| {
+                    let what = format!("fragment {} {}", g.region, g.role.name());
+                    let name = fragment_file_name(g.region, &g.role.name(), fmt);
+                    let p = dir.join(&name);
+                    let bytes = fragment_bytes(&g.mesh, fmt, out.case_id, &what)
+                        .map_err(|e| encode(&p, e.into()))?;
+                    write(&p, &bytes)?;
+                    Ok((name, p))
+                })
+                .collect::<Vec<Result<_, ManualError>>>()
+                .into_iter()
+                .collect::<Result<Vec<(String, PathBuf)>, _>>()
+        },
+        || write(&svg, pattern_svg(pattern, placement.radius).as_bytes()),
+    );
+    let written = written?;
+    svg_written?;
     let mut files = Vec::with_capacity(written.len() + 2);
     let mut frags = Vec::with_capacity(f.fragments.len());
     let mut written = written.into_iter();
@@ -302,8 +311,6 @@ pub fn write_result(
             files: names,
         });
     }
-    let svg = dir.join("pattern.svg");
-    write(&svg, pattern_svg(pattern, placement.radius).as_bytes())?;
     files.push(svg);
     let summary = Summary {
         bone: &bone.meta,

@@ -283,50 +283,59 @@ impl<'a> OuterIndex<'a> {
         let at = |x: i64, y: i64, z: i64| {
             (((x - lo[0]) * dims[1] + (y - lo[1])) * dims[2] + (z - lo[2])) as usize
         };
-        let mut start = vec![0u32; ncell + 1];
         let ranges: Vec<Option<([i64; 3], [i64; 3])>> = (0..mesh.triangles.len())
             .into_par_iter()
             .map(range)
             .collect();
-        for (l, h) in ranges.iter().flatten() {
-            for x in l[0]..=h[0] {
-                for y in l[1]..=h[1] {
-                    for z in l[2]..=h[2] {
-                        start[at(x, y, z) + 1] += 1;
-                    }
-                }
-            }
-        }
-        for i in 0..ncell {
-            start[i + 1] += start[i];
-        }
-        let mut fill = start.clone();
-        let mut faces = vec![0u32; start[ncell] as usize];
-        for (f, r) in ranges.iter().enumerate() {
-            if let Some((l, h)) = r {
-                for x in l[0]..=h[0] {
-                    for y in l[1]..=h[1] {
-                        for z in l[2]..=h[2] {
-                            let i = at(x, y, z);
-                            faces[fill[i] as usize] = f as u32;
-                            fill[i] += 1;
+        // The faces of each cell (a counting sort, in face order) beside
+        // the faces' spheres.
+        let ((start, faces), spheres) = rayon::join(
+            || {
+                let mut start = vec![0u32; ncell + 1];
+                for (l, h) in ranges.iter().flatten() {
+                    for x in l[0]..=h[0] {
+                        for y in l[1]..=h[1] {
+                            for z in l[2]..=h[2] {
+                                start[at(x, y, z) + 1] += 1;
+                            }
                         }
                     }
                 }
-            }
-        }
-        let spheres = ranges
-            .par_iter()
-            .enumerate()
-            .map(|(f, r)| {
-                if r.is_none() {
-                    return (DVec3::ZERO, 0.0);
+                for i in 0..ncell {
+                    start[i + 1] += start[i];
                 }
-                let [a, b, c] = mesh.corners(f);
-                let m = 0.5 * (a.min(b).min(c) + a.max(b).max(c));
-                (m, a.distance(m).max(b.distance(m)).max(c.distance(m)))
-            })
-            .collect();
+                let mut fill = start.clone();
+                let mut faces = vec![0u32; start[ncell] as usize];
+                for (f, r) in ranges.iter().enumerate() {
+                    if let Some((l, h)) = r {
+                        for x in l[0]..=h[0] {
+                            for y in l[1]..=h[1] {
+                                for z in l[2]..=h[2] {
+                                    let i = at(x, y, z);
+                                    faces[fill[i] as usize] = f as u32;
+                                    fill[i] += 1;
+                                }
+                            }
+                        }
+                    }
+                }
+                (start, faces)
+            },
+            || {
+                ranges
+                    .par_iter()
+                    .enumerate()
+                    .map(|(f, r)| {
+                        if r.is_none() {
+                            return (DVec3::ZERO, 0.0);
+                        }
+                        let [a, b, c] = mesh.corners(f);
+                        let m = 0.5 * (a.min(b).min(c) + a.max(b).max(c));
+                        (m, a.distance(m).max(b.distance(m)).max(c.distance(m)))
+                    })
+                    .collect()
+            },
+        );
         OuterIndex {
             mesh,
             search,
