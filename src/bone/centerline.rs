@@ -282,18 +282,20 @@ impl Locator<'_> {
                 fa = fb;
             }
         };
-        let first = (k0..=k1)
-            .min_by(|&a, &b| lower(a).total_cmp(&lower(b)))
-            .unwrap_or(k0);
-        scan(first, &mut best);
-        for k in (k0..=k1).filter(|&k| k != first) {
-            if let Some((bd, _, _)) = best {
-                let l = lower(k);
-                if l * l > bd {
-                    continue;
-                }
+        // Each block's lower bound once; the nearest block first (the first
+        // of equal ones).
+        let lowers: Vec<f64> = (k0..=k1).map(lower).collect();
+        let first = (0..lowers.len())
+            .min_by(|&a, &b| lowers[a].total_cmp(&lowers[b]))
+            .unwrap_or(0);
+        scan(k0 + first, &mut best);
+        for (i, &l) in lowers.iter().enumerate().filter(|&(i, _)| i != first) {
+            if let Some((bd, _, _)) = best
+                && l * l > bd
+            {
+                continue;
             }
-            scan(k, &mut best);
+            scan(k0 + i, &mut best);
         }
         Some(cl.coord(p, best?.2))
     }

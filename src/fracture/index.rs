@@ -192,9 +192,11 @@ impl AxisIndex {
             forder[fill[m] as usize] = f as u32;
             fill[m] += 1;
         }
-        for v in 0..nvs {
-            forder[start[v] as usize..start[v + 1] as usize].sort_by_key(|&f| tris[f as usize]);
-        }
+        // (each smallest corner's faces by their corner ids, in parallel)
+        let smallest = |f: &u32| *tris[*f as usize].iter().min().unwrap();
+        forder
+            .par_chunk_by_mut(|a, b| smallest(a) == smallest(b))
+            .for_each(|group| group.sort_by_key(|&f| tris[f as usize]));
         let triangles: Vec<[u32; 3]> = forder.par_iter().map(|&f| tris[f as usize]).collect();
         let labels: Vec<Label> = forder
             .par_iter()

@@ -243,7 +243,7 @@ fn read_stl_piece(body: &[u8]) -> StlPiece {
         FxHashMap::with_capacity_and_hasher(n / 2 + 4, Default::default());
     let mut keys: Vec<[u32; 3]> = Vec::with_capacity(n / 2 + 4);
     let mut triangles: Vec<[u32; 3]> = Vec::with_capacity(n);
-    let word = |b: &[u8], o: usize| u32::from_le_bytes([b[o], b[o + 1], b[o + 2], b[o + 3]]);
+    let word = |b: &[u8; 50], o: usize| u32::from_le_bytes([b[o], b[o + 1], b[o + 2], b[o + 3]]);
     // The corners seen last, by a hash of their key (direct-mapped, 64 KiB):
     // a vertex's faces are mostly near each other in the file, and a hit
     // here saves a lookup in a map far larger than the caches. An entry
@@ -251,6 +251,8 @@ fn read_stl_piece(body: &[u8]) -> StlPiece {
     const RECENT_BITS: u32 = 12;
     let mut recent = vec![([0u32; 3], u32::MAX); 1 << RECENT_BITS];
     for rec in body.chunks_exact(50) {
+        // (a record of known length: the reads below need no bounds checks)
+        let rec: &[u8; 50] = rec.try_into().expect("chunks of 50 bytes");
         let mut t = [0u32; 3];
         for (k, id) in t.iter_mut().enumerate() {
             let o = 12 + 12 * k;
@@ -287,6 +289,7 @@ fn join_stl_pieces(pieces: Vec<StlPiece>) -> Option<(Vec<[u32; 3]>, Vec<[u32; 3]
     };
     for (piece_keys, piece_triangles, _) in pieces {
         let mut global = Vec::with_capacity(piece_keys.len());
+        ids.reserve(piece_keys.len());
         for k in piece_keys {
             global.push(match ids.entry(k) {
                 std::collections::hash_map::Entry::Occupied(e) => *e.get(),

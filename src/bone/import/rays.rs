@@ -30,6 +30,32 @@ fn segment_hit(s: &[DVec2; 2], d: DVec2) -> Option<f64> {
     (t > 1e-9 && (-1e-12..=1.0 + 1e-12).contains(&u)).then_some(t)
 }
 
+/// A segment of a section seen from the origin: the angle it turns
+/// through (signed, radians: `atan2(p × q, p · q)`) and the polar angles of
+/// its two ends in [0, 2π). Computed once per segment for the rays
+/// ([`ray_hits_given`]) and the section's vertices (`shaft::section_by_angle`).
+#[derive(Clone, Copy, Debug)]
+pub(super) struct SegmentAngles {
+    pub turn: f64,
+    pub ends: [f64; 2],
+}
+
+/// The [`SegmentAngles`] of each of `segs`.
+pub(super) fn segment_angles(segs: &[[DVec2; 2]]) -> Vec<SegmentAngles> {
+    segs.iter()
+        .map(|&[p, q]| SegmentAngles {
+            turn: p.perp_dot(q).atan2(p.dot(q)),
+            ends: [p, q].map(|e| e.y.atan2(e.x).rem_euclid(TAU)),
+        })
+        .collect()
+}
+
+/// [`ray_hits_given`] computing the segments' angles itself.
+#[cfg(test)]
+pub(super) fn ray_hits(segs: &[[DVec2; 2]], n: usize) -> Vec<Option<f64>> {
+    ray_hits_given(segs, &segment_angles(segs), n)
+}
+
 /// For each of the `n` rays from the origin along [`ray_dir`]`(j, n)`, the
 /// radius of its first crossing with the 2D segments `segs` (mm), `None`
 /// where it meets none: bit for bit what `ray_hit(segs, ray_dir(j, n))`
@@ -38,8 +64,12 @@ fn segment_hit(s: &[DVec2; 2], d: DVec2) -> Option<f64> {
 /// the origin, unless it spans more than a quarter turn or an end lies
 /// within 1/1000 of its length of the origin (then against every ray):
 /// the rays it leaves out miss it by far more than the crossing test's
-/// tolerance.
-pub(super) fn ray_hits(segs: &[[DVec2; 2]], n: usize) -> Vec<Option<f64>> {
+/// tolerance. `angles` are the segments' [`segment_angles`].
+pub(super) fn ray_hits_given(
+    segs: &[[DVec2; 2]],
+    angles: &[SegmentAngles],
+    n: usize,
+) -> Vec<Option<f64>> {
     let dirs: Vec<DVec2> = (0..n).map(|j| ray_dir(j, n)).collect();
     let mut best: Vec<Option<f64>> = vec![None; n];
     let step = TAU / n.max(1) as f64;
@@ -50,10 +80,10 @@ pub(super) fn ray_hits(segs: &[[DVec2; 2]], n: usize) -> Vec<Option<f64>> {
             best[j] = Some(t);
         }
     };
-    for s in segs {
+    for (s, angle) in segs.iter().zip(angles) {
         let (p, q) = (s[0], s[1]);
         let len = (q - p).length();
-        let turn = p.perp_dot(q).atan2(p.dot(q));
+        let turn = angle.turn;
         if !(p.length() > 1e-3 * len && q.length() > 1e-3 * len && turn.abs() <= FRAC_PI_2) {
             for j in 0..n {
                 try_ray(s, j);
@@ -61,8 +91,8 @@ pub(super) fn ray_hits(segs: &[[DVec2; 2]], n: usize) -> Vec<Option<f64>> {
             continue;
         }
         // The extent from the end the segment starts at counter-clockwise.
-        let from = if turn >= 0.0 { p } else { q };
-        let a0 = from.y.atan2(from.x).rem_euclid(TAU);
+        // (the angle of the end it turns from)
+        let a0 = angle.ends[usize::from(turn < 0.0)];
         let lo = floor_i64((a0 - step) / step);
         let hi = floor_i64((a0 + turn.abs() + step) / step) + 1;
         for k in lo..=hi.min(lo + n as i64 - 1) {

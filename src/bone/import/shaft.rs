@@ -59,7 +59,8 @@ fn ring_at(
         .into_iter()
         .map(|s| s.map(|p| DVec2::new((p - c).dot(a), (p - c).dot(b))))
         .collect();
-    let r = super::rays::ray_hits(&segs, n)
+    let angles = super::rays::segment_angles(&segs);
+    let r = super::rays::ray_hits_given(&segs, &angles, n)
         .into_iter()
         .map(|hit| {
             hit.ok_or_else(|| {
@@ -71,7 +72,7 @@ fn ring_at(
             })
         })
         .collect::<Result<Vec<f64>, ImportError>>()?;
-    let section = section_by_angle(&segs);
+    let section = section_by_angle_given(&segs, &angles);
     let crests = crests_of(section.as_ref(), &r, CREST_TOLERANCE_MM);
     let corners = corners_of(
         section.as_ref(),
@@ -204,10 +205,19 @@ type Section = (Vec<(f64, DVec2)>, Vec<(f64, DVec2)>);
 /// (a second curve, or a curve that turns back, adds more). Where it
 /// overhangs, the vertices are those of what the rays see
 /// ([`visible_envelope`]).
+#[cfg(test)]
 fn section_by_angle(segs: &[[DVec2; 2]]) -> Option<Section> {
+    section_by_angle_given(segs, &super::rays::segment_angles(segs))
+}
+
+/// [`section_by_angle`] with the segments' [`super::rays::segment_angles`].
+fn section_by_angle_given(
+    segs: &[[DVec2; 2]],
+    angles: &[super::rays::SegmentAngles],
+) -> Option<Section> {
     let mut turn = 0.0;
-    for s in segs {
-        let d = s[0].perp_dot(s[1]).atan2(s[0].dot(s[1])).abs();
+    for a in angles {
+        let d = a.turn.abs();
         if !(d > 1e-12) {
             return None; // a segment pointing at the centerline
         }
@@ -218,8 +228,8 @@ fn section_by_angle(segs: &[[DVec2; 2]]) -> Option<Section> {
     }
     let mut pts: Vec<(f64, DVec2)> = segs
         .iter()
-        .flat_map(|s| s.iter())
-        .map(|p| (p.y.atan2(p.x).rem_euclid(TAU), *p))
+        .zip(angles)
+        .flat_map(|(s, a)| [(a.ends[0], s[0]), (a.ends[1], s[1])])
         .collect();
     pts.sort_unstable_by(|a, b| {
         (a.0.total_cmp(&b.0))
