@@ -14,9 +14,9 @@ that STL (numpy), builds a Manifold, splits it by the plane through the
 middle of its long axis (split_by_plane) and writes both halves as binary
 STL. bonefrac fractures it with an A3 transverse pattern at the middle of
 the diaphysis (import, canal, cut both shells, close, two fragment PLYs and
-case files). Each command runs `--runs` times; the medians of wall time and
-of CPU time (user + system, every thread; steadier on a loaded machine) are
-printed with their ratios (Manifold / bonefrac: above 1, bonefrac is faster).
+case files). The two commands take turns, `--runs` rounds; the medians of wall time
+and of CPU time (user + system, every thread; steadier on a loaded machine)
+are printed with their ratios (Manifold / bonefrac: above 1, bonefrac is faster).
 A `--cache DIR` is not used, so every bonefrac run imports the mesh.
 """
 
@@ -70,17 +70,25 @@ for part, name in ((a, "proximal.stl"), (b, "distal.stl")):
 '''
 
 
-def median_s(cmd, runs):
-    """Median wall and CPU (user + system, all threads) seconds of `runs` runs."""
-    wall, cpu = [], []
+def run_s(cmd):
+    """Wall and CPU (user + system, all threads) seconds of one run of `cmd`."""
+    r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t0 = time.perf_counter()
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    wall = time.perf_counter() - t0
+    r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime
+
+
+def median_s(cmds, runs):
+    """Median wall and CPU seconds of each of `cmds` over `runs` rounds. The
+    commands take turns within a round, so that a machine whose speed
+    drifts (a shared VM's does, by a third over minutes) slows both alike."""
+    times = [[] for _ in cmds]
     for _ in range(runs):
-        r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-        t0 = time.perf_counter()
-        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        wall.append(time.perf_counter() - t0)
-        r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
-        cpu.append(r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime)
-    return statistics.median(wall), statistics.median(cpu)
+        for t, cmd in zip(times, cmds):
+            t.append(run_s(cmd))
+    return [(statistics.median(w for w, _ in t), statistics.median(c for _, c in t)) for t in times]
 
 
 def main():
@@ -103,12 +111,13 @@ def main():
             faces = (mesh.stat().st_size - 84) // 50
             out_m, out_b = tmp / f"m{k}", tmp / f"b{k}"
             out_m.mkdir()
-            t_m = median_s([sys.executable, str(peer), str(mesh), str(out_m)], args.runs)
-            t_b = median_s(
-                [args.bonefrac, "fracture", "--bone", f"{mesh}:kind=femur:side=left", "--pattern", str(pattern), "--out", str(out_b)],
+            (wm, cm), (wb, cb) = median_s(
+                [
+                    [sys.executable, str(peer), str(mesh), str(out_m)],
+                    [args.bonefrac, "fracture", "--bone", f"{mesh}:kind=femur:side=left", "--pattern", str(pattern), "--out", str(out_b)],
+                ],
                 args.runs,
             )
-            (wm, cm), (wb, cb) = t_m, t_b
             print(f"{faces:>9} {wm:>16.3f} {wb:>16.3f} {wm / wb:>6.2f}   {cm:>15.3f} {cb:>15.3f} {cm / cb:>6.2f}", flush=True)
 
 

@@ -11,7 +11,7 @@ use crate::bone::{Bone, BoneMeta};
 use crate::config::OutputFormat;
 use crate::export::{CaseRecord, fragment_bytes, fragment_file_name};
 use crate::fracture::{FractureError, FractureOptions, Fractured, Placement, Quality, fracture};
-use crate::fsutil::write_atomic;
+use crate::fsutil::write_atomic_sync;
 use crate::pattern::{Pattern, pattern_svg};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -196,6 +196,11 @@ pub struct OutputOptions {
     /// Label the files as case N of a dataset (the PLY comment, the GLB
     /// name), as its case folder does. Default value: none.
     pub case_id: Option<u32>,
+    /// Flush each file to the disk (fsync) before it is renamed into place,
+    /// so that a power loss cannot leave it short (a dataset's
+    /// `output.fsync`). Off, a kill still leaves no half-written file
+    /// visible. Default value: false.
+    pub fsync: bool,
 }
 
 impl Default for OutputOptions {
@@ -203,6 +208,7 @@ impl Default for OutputOptions {
         OutputOptions {
             formats: vec![OutputFormat::Ply],
             case_id: None,
+            fsync: false,
         }
     }
 }
@@ -237,8 +243,9 @@ struct FragmentSummary {
 
 /// Write the fragments (`fragment_KK_<role>.<ext>` in each of
 /// `out.formats`, encoded as a dataset's case folder encodes them), the
-/// pattern drawing and a summary `fracture.json` into `dir`; returns the
-/// files written.
+/// pattern drawing and a summary `fracture.json` into `dir`, each
+/// written to a temporary file and renamed into place (flushed to the disk
+/// first with `out.fsync`), the summary last; returns the files written.
 pub fn write_result(
     dir: &Path,
     bone: &Bone,
@@ -249,7 +256,7 @@ pub fn write_result(
     out: &OutputOptions,
 ) -> Result<Vec<PathBuf>, ManualError> {
     let write = |p: &Path, bytes: &[u8]| {
-        write_atomic(p, bytes).map_err(|source| ManualError::Write {
+        write_atomic_sync(p, bytes, out.fsync).map_err(|source| ManualError::Write {
             path: p.to_path_buf(),
             source,
         })
@@ -262,36 +269,48 @@ pub fn write_result(
         path: dir.to_path_buf(),
         source,
     })?;
-    // Each fragment file encoded and written on its own, and the pattern
-    // drawing beside them (in parallel; the list keeps the fragments' and
-    // formats' order). The summary comes last: once it is there, so is
+    // Each fragment file encoded on its own (in parallel; the list keeps
+    // the fragments' and formats' order), then every file, the pattern
+    // drawing too, written on a thread of its own: writing waits on the
+    // disk, not the cores. The summary comes last: once it is there, so is
     // everything it lists.
-    let svg = dir.join("pattern.svg");
     let jobs: Vec<(&crate::fracture::Fragment, OutputFormat)> = f
         .fragments
         .iter()
         .flat_map(|g| out.formats.iter().map(move |&fmt| (g, fmt)))
         .collect();
-    let (written, svg_written) = rayon::join(
-        || {
-            jobs.par_iter()
-                .map(|&(g, fmt)| {
-                    let what = format!("fragment {} {}", g.region, g.role.name());
-                    let name = fragment_file_name(g.region, &g.role.name(), fmt);
-                    let p = dir.join(&name);
-                    let bytes = fragment_bytes(&g.mesh, fmt, out.case_id, &what)
-                        .map_err(|e| encode(&p, e.into()))?;
-                    write(&p, &bytes)?;
-                    Ok((name, p))
-                })
-                .collect::<Vec<Result<_, ManualError>>>()
-                .into_iter()
-                .collect::<Result<Vec<(String, PathBuf)>, _>>()
-        },
-        || write(&svg, pattern_svg(pattern, placement.radius).as_bytes()),
-    );
-    let written = written?;
-    svg_written?;
+    let mut encoded: Vec<(String, PathBuf, Vec<u8>)> = jobs
+        .par_iter()
+        .map(|&(g, fmt)| {
+            let what = format!("fragment {} {}", g.region, g.role.name());
+            let name = fragment_file_name(g.region, &g.role.name(), fmt);
+            let p = dir.join(&name);
+            let bytes = fragment_bytes(&g.mesh, fmt, out.case_id, &what)
+                .map_err(|e| encode(&p, e.into()))?;
+            Ok((name, p, bytes))
+        })
+        .collect::<Vec<Result<_, ManualError>>>()
+        .into_iter()
+        .collect::<Result<_, _>>()?;
+    let svg = dir.join("pattern.svg");
+    encoded.push((
+        "pattern.svg".into(),
+        svg.clone(),
+        pattern_svg(pattern, placement.radius).into_bytes(),
+    ));
+    std::thread::scope(|scope| {
+        let writers: Vec<_> = encoded
+            .iter()
+            .map(|(_, p, bytes)| scope.spawn(move || write(p, bytes)))
+            .collect();
+        // (the first failing file, in order, is the error)
+        writers
+            .into_iter()
+            .map(|w| w.join().expect("a file writer does not panic"))
+            .collect::<Result<Vec<()>, ManualError>>()
+    })?;
+    encoded.pop();
+    let written: Vec<(String, PathBuf)> = encoded.into_iter().map(|(n, p, _)| (n, p)).collect();
     let mut files = Vec::with_capacity(written.len() + 2);
     let mut frags = Vec::with_capacity(f.fragments.len());
     let mut written = written.into_iter();

@@ -42,8 +42,10 @@ pub struct FractureArgs {
     /// Seed of the roughness field (a case's `roughness_seed`).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// A run config (a dataset's `config.toml`): its `[fracture]` options
-    /// and `output.formats` apply. Default: the default options, PLY.
+    /// A run config (a dataset's `config.toml`): its `[fracture]` options,
+    /// `output.formats` and `output.fsync` apply. Default: the default
+    /// options, PLY, files renamed into place (never seen half-written)
+    /// without an fsync first.
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Label the files as case N of a dataset (PLY comment, GLB name), as
@@ -105,12 +107,15 @@ pub fn run_fracture(args: FractureArgs) -> Result<ExitCode> {
     if !(0.0..=1.0).contains(&share) {
         bail!("--at {share}: expected a share of the diaphysis in [0, 1]");
     }
-    let (opts, formats) = match &config {
+    let (opts, formats, fsync) = match &config {
         Some(p) => {
             let cfg = Config::load(p)?;
-            (cfg.fracture, cfg.output.formats)
+            (cfg.fracture, cfg.output.formats, cfg.output.fsync)
         }
-        None => (FractureOptions::default(), OutputOptions::default().formats),
+        None => {
+            let out = OutputOptions::default();
+            (FractureOptions::default(), out.formats, out.fsync)
+        }
     };
     let library = bonefrac::bone::Library::embedded();
     let (bone, _) = bonefrac::bone::cache::resolve_cached(&spec, &library, cache.as_deref())
@@ -132,7 +137,11 @@ pub fn run_fracture(args: FractureArgs) -> Result<ExitCode> {
                 &placement,
                 seed,
                 &fractured,
-                &OutputOptions { formats, case_id },
+                &OutputOptions {
+                    formats,
+                    case_id,
+                    fsync,
+                },
             )?;
             eprintln!(
                 "{}: {} fragments, {} files",
