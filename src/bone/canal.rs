@@ -456,8 +456,8 @@ pub(crate) fn enforce_wall(
     let cap = target.min(outer.search);
     // (in groups that can hold such a vertex; every vertex when the cap is
     // below the target)
-    let mut active: Vec<usize> = if cap < target {
-        (0..canal.positions.len()).collect()
+    let (mut active, groups): (Vec<usize>, Option<PointGroups>) = if cap < target {
+        ((0..canal.positions.len()).collect(), None)
     } else {
         let groups = PointGroups::new(&canal.positions);
         let mut a: Vec<usize> = groups
@@ -465,7 +465,7 @@ pub(crate) fn enforce_wall(
             .filter(|&i| outer.distance_capped(canal.positions[i], cap) < target)
             .collect();
         a.sort_unstable();
-        a
+        (a, Some(groups))
     };
     // The vertices that start thin are where the thinnest wall will be: the
     // final search starts from their distances.
@@ -499,7 +499,9 @@ pub(crate) fn enforce_wall(
         }
         active = moved.into_iter().map(|(i, _)| i).collect();
     }
-    nearest_point(outer, &canal.positions, &thin)
+    // (no vertex moved: the groups still hold)
+    let groups = groups.filter(|_| thin.is_empty());
+    nearest_point(outer, &canal.positions, &thin, groups)
 }
 
 /// Points grouped by the cube of [`GROUP_MM`] they lie in, so that a query
@@ -589,8 +591,14 @@ impl PointGroups {
 /// just above the smallest distance found so far (the exact minimum and
 /// every point at it are still found, so the result does not depend on the
 /// order the queries ran in). The points `hint` (indices) and every 61st
-/// give the first bound.
-fn nearest_point(outer: &OuterIndex, points: &[DVec3], hint: &[usize]) -> (f64, DVec3) {
+/// give the first bound. `groups` are the points' [`PointGroups`] when
+/// they are at hand (else they are made here).
+fn nearest_point(
+    outer: &OuterIndex,
+    points: &[DVec3],
+    hint: &[usize],
+    groups: Option<PointGroups>,
+) -> (f64, DVec3) {
     use std::sync::atomic::{AtomicU64, Ordering};
     let seed = points
         .par_iter()
@@ -603,7 +611,7 @@ fn nearest_point(outer: &OuterIndex, points: &[DVec3], hint: &[usize]) -> (f64, 
     let cap_now = || (f64::from_bits(best.load(Ordering::Relaxed)) + 1e-9).min(outer.search);
     // A group whose every point is at least the cap away is passed over
     // whole (its points would all return the cap).
-    let groups = PointGroups::new(points);
+    let groups = groups.unwrap_or_else(|| PointGroups::new(points));
     (0..groups.groups.len())
         .into_par_iter()
         .filter(|&g| groups.may_be_near(outer, g, cap_now()))
@@ -650,7 +658,7 @@ pub fn thinnest_wall(mesh: &Mesh, search_mm: f64) -> (f64, DVec3) {
     };
     let idx = OuterIndex::new(mesh, search_mm, points_box(canal_points()));
     let points: Vec<DVec3> = canal_points().collect();
-    nearest_point(&idx, &points, &[])
+    nearest_point(&idx, &points, &[], None)
 }
 
 #[cfg(test)]

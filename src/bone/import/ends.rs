@@ -6,6 +6,7 @@ use super::{ImportError, shaft_error};
 use crate::bone::Centerline;
 use crate::mesh::Mesh;
 use glam::DVec3;
+use rayon::prelude::*;
 use rustc_hash::FxHashMap;
 use std::f64::consts::TAU;
 use std::path::Path;
@@ -54,7 +55,7 @@ fn cut_part(
     let (c, n, a, b) = (f.c, f.t, f.a, f.b);
     let d: Vec<f64> = mesh
         .positions
-        .iter()
+        .par_iter()
         .map(|p| keep_sign * (*p - c).dot(n))
         .collect();
     let mut edge_vid: FxHashMap<(u32, u32), u32> = FxHashMap::default();

@@ -563,10 +563,12 @@ pub(super) fn remesh_shaft(
     // bridge concavities (a trochanter, the trochlear notch) and leave the
     // input's surface; the original ends are kept there instead.
     let room = 0.025 * arc;
-    let star = [
-        star_shaped_from(slicer, cl, band[0], diaphysis[0] - room),
-        star_shaped_from(slicer, cl, band[1], diaphysis[1] + room),
-    ];
+    // (the two ends' searches are independent: one on each core)
+    let star = rayon::join(
+        || star_shaped_from(slicer, cl, band[0], diaphysis[0] - room),
+        || star_shaped_from(slicer, cl, band[1], diaphysis[1] + room),
+    );
+    let star = [star.0, star.1];
     // (the cut planes' own check is on the cut curve: where it disagrees,
     // the band the bone kind gives)
     let ends = match cut_ends(mesh, cl, star, diaphysis, path) {
