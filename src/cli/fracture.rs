@@ -64,6 +64,9 @@ pub struct FractureArgs {
 
 /// `bonefrac fracture`.
 pub fn run_fracture(args: FractureArgs) -> Result<ExitCode> {
+    // Start rayon's worker threads now, while the pattern and the mesh are
+    // read, rather than at the first parallel step (the mesh's parse).
+    let _ = rayon::current_num_threads();
     let FractureArgs {
         bone,
         pattern,

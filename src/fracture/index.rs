@@ -125,15 +125,19 @@ impl AxisIndex {
                 }
             })
             .collect();
-        let key: Vec<f64> = located.iter().map(|l| l.0).collect();
-        let phi: Vec<f64> = located.iter().map(|l| l.1).collect();
-        let unlocated_orig: Vec<usize> = (0..nv).filter(|&i| located[i].2).collect();
-        let mut used = vec![false; nv];
-        for t in &mesh.triangles {
-            for &v in t {
-                used[v as usize] = true;
-            }
-        }
+        let key: Vec<f64> = located.par_iter().map(|l| l.0).collect();
+        let phi: Vec<f64> = located.par_iter().map(|l| l.1).collect();
+        let unlocated_orig: Vec<usize> =
+            (0..nv).into_par_iter().filter(|&i| located[i].2).collect();
+        // (each face marks its corners; the marks are the same in any order)
+        let used: Vec<std::sync::atomic::AtomicBool> = (0..nv)
+            .map(|_| std::sync::atomic::AtomicBool::new(false))
+            .collect();
+        mesh.triangles
+            .par_iter()
+            .flatten()
+            .for_each(|&v| used[v as usize].store(true, std::sync::atomic::Ordering::Relaxed));
+        let used: Vec<bool> = used.into_iter().map(|u| u.into_inner()).collect();
         // Sorted by key; ties (the ±∞ keys beyond the diaphysis) broken by
         // position, so the index, and every fracture, is the same whatever the
         // vertex order (the original index only separates exact duplicates).

@@ -220,7 +220,12 @@ fn read_binary_stl_in_pieces(
     let body = &bytes[84..84 + 50 * n];
     // (at most 2³⁰ faces a piece, so that its local ids fit in u32)
     let piece = piece.clamp(1, 1 << 30);
-    let pieces: Vec<StlPiece> = body.par_chunks(50 * piece).map(read_stl_piece).collect();
+    // (the first piece's map is sized for the whole file: the others join it)
+    let pieces: Vec<StlPiece> = body
+        .par_chunks(50 * piece)
+        .enumerate()
+        .map(|(i, b)| read_stl_piece(b, if i == 0 { n } else { b.len() / 50 }))
+        .collect();
     let (keys, triangles) = join_stl_pieces(pieces).ok_or_else(|| {
         parse_err(
             path,
@@ -235,12 +240,13 @@ fn read_binary_stl_in_pieces(
     Ok(Mesh::new(positions, triangles, Label::Unlabelled))
 }
 
-/// The corners and faces of the 50-byte records `body` ([`StlPiece`]).
-fn read_stl_piece(body: &[u8]) -> StlPiece {
+/// The corners and faces of the 50-byte records `body` ([`StlPiece`]), the
+/// map sized for the corners of `faces` faces.
+fn read_stl_piece(body: &[u8], faces: usize) -> StlPiece {
     let n = body.len() / 50;
     // A closed triangle mesh has about half as many vertices as faces.
     let mut ids: FxHashMap<[u32; 3], u32> =
-        FxHashMap::with_capacity_and_hasher(n / 2 + 4, Default::default());
+        FxHashMap::with_capacity_and_hasher(faces / 2 + 4, Default::default());
     let mut keys: Vec<[u32; 3]> = Vec::with_capacity(n / 2 + 4);
     let mut triangles: Vec<[u32; 3]> = Vec::with_capacity(n);
     let word = |b: &[u8; 50], o: usize| u32::from_le_bytes([b[o], b[o + 1], b[o + 2], b[o + 3]]);

@@ -563,12 +563,17 @@ pub(super) fn remesh_shaft(
     // bridge concavities (a trochanter, the trochlear notch) and leave the
     // input's surface; the original ends are kept there instead.
     let room = 0.025 * arc;
-    // (the two ends' searches are independent: one on each core)
-    let star = rayon::join(
-        || star_shaped_from(slicer, cl, band[0], diaphysis[0] - room),
-        || star_shaped_from(slicer, cl, band[1], diaphysis[1] + room),
+    // (the two ends' searches and the input's mean edge are independent)
+    let ((star0, star1), e0) = rayon::join(
+        || {
+            rayon::join(
+                || star_shaped_from(slicer, cl, band[0], diaphysis[0] - room),
+                || star_shaped_from(slicer, cl, band[1], diaphysis[1] + room),
+            )
+        },
+        || mean_edge(mesh),
     );
-    let star = [star.0, star.1];
+    let star = [star0, star1];
     // (the cut planes' own check is on the cut curve: where it disagrees,
     // the band the bone kind gives)
     let ends = match cut_ends(mesh, cl, star, diaphysis, path) {
@@ -576,7 +581,6 @@ pub(super) fn remesh_shaft(
         Err(_) => cut_ends(mesh, cl, band, diaphysis, path)?,
     };
     let n_rings = (((ends.vb - ends.va) / hv).round() as usize).max(4);
-    let e0 = mean_edge(mesh);
     let mut rings = ring_grid(
         slicer,
         cl,

@@ -27,12 +27,26 @@ pub(super) fn weld(mesh: &Mesh, tol: f64) -> (Mesh, usize, usize) {
         ]
     };
     let keys: Vec<[i64; 3]> = mesh.positions.par_iter().map(|p| key(*p)).collect();
-    let distinct = {
-        let mut sorted = keys.clone();
+    weld_keyed(mesh, &keys, all_distinct(&keys))
+}
+
+/// Whether no two of `keys` are equal. Their 64-bit hashes are sorted (a
+/// third of the bytes of the keys): distinct hashes are distinct keys; only
+/// when two hashes are equal are the keys themselves sorted to decide.
+fn all_distinct(keys: &[[i64; 3]]) -> bool {
+    use rayon::prelude::*;
+    let hash = |k: &[i64; 3]| {
+        let mut h = rustc_hash::FxHasher::default();
+        std::hash::Hash::hash(k, &mut h);
+        std::hash::Hasher::finish(&h)
+    };
+    let mut hashes: Vec<u64> = keys.par_iter().map(hash).collect();
+    hashes.par_sort_unstable();
+    hashes.windows(2).all(|w| w[0] != w[1]) || {
+        let mut sorted = keys.to_vec();
         sorted.par_sort_unstable();
         sorted.windows(2).all(|w| w[0] != w[1])
-    };
-    weld_keyed(mesh, &keys, distinct)
+    }
 }
 
 /// [`weld`] with each vertex's grid key `keys`, `distinct` when no two are
@@ -221,6 +235,23 @@ mod tests {
             assert_eq!(a.triangles, b.triangles, "case {case}");
             assert_eq!(a.labels, b.labels, "case {case}");
             assert_eq!(a.fragments, b.fragments, "case {case}");
+        }
+    }
+
+    #[test]
+    fn distinct_keys_are_found_as_a_sort_finds_them() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(12);
+        for case in 0..200 {
+            let n = rng.random_range(0..300usize);
+            let span = [2i64, 50, 1 << 40][case % 3];
+            let keys: Vec<[i64; 3]> = (0..n)
+                .map(|_| [0; 3].map(|_| rng.random_range(-span..span)))
+                .collect();
+            let mut sorted = keys.clone();
+            sorted.sort_unstable();
+            let want = sorted.windows(2).all(|w| w[0] != w[1]);
+            assert_eq!(all_distinct(&keys), want, "case {case}");
         }
     }
 }
