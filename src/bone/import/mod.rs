@@ -446,23 +446,32 @@ pub fn import_mesh(
     // Two nested shells: the outer one and its canal (unless a component is
     // chosen), or the canal from its own file.
     // (the components found once: a split's outer shell is one)
-    let (welded, canal, comps) = match (&opts.canal_file, opts.component) {
+    // (with no choice to make, the long axis of the whole welded mesh beside
+    // its components: it is the picked mesh's when the mesh is one shell)
+    let (welded, canal, comps, long_early) = match (&opts.canal_file, opts.component) {
         (Some(file), _) => (
             welded,
             Some(read_canal(path, file, opts, &mut repairs)?),
             None,
+            None,
         ),
         (None, None) => {
-            let comps = connected_components(&welded);
+            let (comps, long_whole) = rayon::join(
+                || connected_components(&welded),
+                || axis::long_axis(&welded),
+            );
             match layers::split_layers_given(&welded, &comps) {
                 Some((outer, canal)) => {
                     let one = (vec![0; outer.face_count()], 1);
-                    (outer, Some(canal), Some(one))
+                    (outer, Some(canal), Some(one), None)
                 }
-                None => (welded, None, Some(comps)),
+                None => {
+                    let long = (comps.1 == 1).then_some(long_whole);
+                    (welded, None, Some(comps), long)
+                }
             }
         }
-        (None, Some(_)) => (welded, None, None),
+        (None, Some(_)) => (welded, None, None, None),
     };
     let weld::Picked {
         mut mesh,
@@ -474,7 +483,7 @@ pub fn import_mesh(
     // the slicer, the centerline and the shape. They are done again after
     // a repair, and not at all (until after the check) on unsound buffers
     // or an absurd size.
-    let long = axis::long_axis(&mesh);
+    let long = long_early.unwrap_or_else(|| axis::long_axis(&mesh));
     let units = choose_unit(path, opts.unit, long.s1 - long.s0);
     let spec_mm = match (&units, mesh.validate_buffers()) {
         (Ok(u), Ok(())) => Some(centred_mm(&mesh, long.mean, u.unit.to_mm())),
