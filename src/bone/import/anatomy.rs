@@ -287,21 +287,10 @@ pub(crate) struct Shape {
     pub ends: [Zone; 2],
 }
 
-/// Two unit vectors normal to `axis` and to each other (e1 from the world
-/// axis least aligned with `axis`): the plane of a zone's 72 directions.
-fn zone_basis(axis: DVec3) -> (DVec3, DVec3) {
-    let e1 = [DVec3::X, DVec3::Y, DVec3::Z]
-        .into_iter()
-        .min_by(|a, b| a.dot(axis).abs().total_cmp(&b.dot(axis).abs()))
-        .unwrap();
-    let e1 = (e1 - axis * e1.dot(axis)).normalize();
-    (e1, axis.cross(e1))
-}
-
 /// Offsets (normal to `axis`) of points at axial positions `s`, with the
 /// extents along 72 directions: the zone's measures.
 fn zone(offsets: &[(DVec3, f64)], axis: DVec3, tip_of: impl Fn(f64) -> bool) -> Zone {
-    let (e1, e2) = zone_basis(axis);
+    let (e1, e2) = super::axis::normal_basis(axis);
     let dir = |k: usize| {
         let a = k as f64 / 72.0 * PI;
         e1 * a.cos() + e2 * a.sin()
@@ -948,7 +937,7 @@ mod tests {
         offsets: &[(DVec3, f64)],
         axis: DVec3,
     ) -> (f64, f64, DVec3, (DVec3, f64)) {
-        let (e1, e2) = zone_basis(axis);
+        let (e1, e2) = crate::bone::import::axis::normal_basis(axis);
         let dir = |k: usize| {
             let a = k as f64 / 72.0 * PI;
             e1 * a.cos() + e2 * a.sin()

@@ -128,12 +128,7 @@ pub(super) fn fit_centerline(
     path: &Path,
 ) -> Result<Centerline, ImportError> {
     let [s0, s1] = s;
-    let perp0 = [DVec3::X, DVec3::Y, DVec3::Z]
-        .into_iter()
-        .min_by(|a, b| a.dot(axis).abs().total_cmp(&b.dot(axis).abs()))
-        .unwrap();
-    let e1 = (perp0 - axis * perp0.dot(axis)).normalize();
-    let e2 = axis.cross(e1);
+    let (e1, e2) = normal_basis(axis);
     let (mut xs, mut c1s, mut c2s) = (Vec::new(), Vec::new(), Vec::new());
     for k in 0..=24 {
         let s = s0 + length * (0.2 + 0.6 * k as f64 / 24.0);
@@ -167,4 +162,17 @@ pub(super) fn fit_centerline(
         })
         .collect();
     Centerline::new(pts, e1).ok_or_else(|| shaft_error(path, 0.0, "degenerate centerline".into()))
+}
+
+/// Two unit vectors normal to the unit `axis` and to each other: e1 from
+/// the world axis least aligned with `axis`, e2 = axis × e1 (the radial
+/// plane of the slicer's octants, the centerline fit's offsets and the
+/// shape's zone directions).
+pub(super) fn normal_basis(axis: DVec3) -> (DVec3, DVec3) {
+    let e1 = [DVec3::X, DVec3::Y, DVec3::Z]
+        .into_iter()
+        .min_by(|a, b| a.dot(axis).abs().total_cmp(&b.dot(axis).abs()))
+        .unwrap();
+    let e1 = (e1 - axis * e1.dot(axis)).normalize();
+    (e1, axis.cross(e1))
 }

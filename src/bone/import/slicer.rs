@@ -82,12 +82,7 @@ impl<'a> Slicer<'a> {
         let nb = ((length / width) as usize + 1).max(1);
         let bucket = |x: f64| (((x - s0) / width) as usize).min(nb - 1);
         // The radial coordinates of each vertex, and each face's sector.
-        let e1 = [DVec3::X, DVec3::Y, DVec3::Z]
-            .into_iter()
-            .min_by(|a, b| a.dot(axis).abs().total_cmp(&b.dot(axis).abs()))
-            .unwrap();
-        let e1 = (e1 - axis * e1.dot(axis)).normalize();
-        let e2 = axis.cross(e1);
+        let (e1, e2) = super::axis::normal_basis(axis);
         let xy: Vec<[f64; 2]> = mesh
             .positions
             .par_iter()
