@@ -460,6 +460,12 @@ pub(crate) fn enforce_wall(
         ((0..canal.positions.len()).collect(), None)
     } else {
         let groups = PointGroups::new(&canal.positions);
+        // The thinnest wall first: where it is at least `target` no vertex
+        // is pulled, and it is what the rounds below would end with.
+        let thinnest = nearest_point(outer, &canal.positions, &[], &groups);
+        if thinnest.0 >= target {
+            return thinnest;
+        }
         let mut a: Vec<usize> = groups
             .near(outer, target)
             .filter(|&i| outer.distance_capped(canal.positions[i], cap) < target)
@@ -500,8 +506,10 @@ pub(crate) fn enforce_wall(
         active = moved.into_iter().map(|(i, _)| i).collect();
     }
     // (no vertex moved: the groups still hold)
-    let groups = groups.filter(|_| thin.is_empty());
-    nearest_point(outer, &canal.positions, &thin, groups)
+    let groups = groups
+        .filter(|_| thin.is_empty())
+        .unwrap_or_else(|| PointGroups::new(&canal.positions));
+    nearest_point(outer, &canal.positions, &thin, &groups)
 }
 
 /// Points grouped by the cube of [`GROUP_MM`] they lie in, so that a query
@@ -591,13 +599,12 @@ impl PointGroups {
 /// just above the smallest distance found so far (the exact minimum and
 /// every point at it are still found, so the result does not depend on the
 /// order the queries ran in). The points `hint` (indices) and every 61st
-/// give the first bound. `groups` are the points' [`PointGroups`] when
-/// they are at hand (else they are made here).
+/// give the first bound. `groups` are the points' [`PointGroups`].
 fn nearest_point(
     outer: &OuterIndex,
     points: &[DVec3],
     hint: &[usize],
-    groups: Option<PointGroups>,
+    groups: &PointGroups,
 ) -> (f64, DVec3) {
     use std::sync::atomic::{AtomicU64, Ordering};
     let seed = points
@@ -611,7 +618,6 @@ fn nearest_point(
     let cap_now = || (f64::from_bits(best.load(Ordering::Relaxed)) + 1e-9).min(outer.search);
     // A group whose every point is at least the cap away is passed over
     // whole (its points would all return the cap).
-    let groups = groups.unwrap_or_else(|| PointGroups::new(points));
     (0..groups.groups.len())
         .into_par_iter()
         .filter(|&g| groups.may_be_near(outer, g, cap_now()))
@@ -658,12 +664,57 @@ pub fn thinnest_wall(mesh: &Mesh, search_mm: f64) -> (f64, DVec3) {
     };
     let idx = OuterIndex::new(mesh, search_mm, points_box(canal_points()));
     let points: Vec<DVec3> = canal_points().collect();
-    nearest_point(&idx, &points, &[], None)
+    nearest_point(&idx, &points, &[], &PointGroups::new(&points))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `enforce_wall` returns what a fresh search of the canal it leaves
+    /// finds, whether it stops at its first measure (the wall already thick
+    /// enough) or pulls vertices in first (a canal widened towards the
+    /// outer shell).
+    #[test]
+    fn the_wall_left_is_what_a_fresh_search_finds() {
+        use crate::bone::{BoneKind, ProceduralSpec, Resolution, procedural_bone};
+        let mut spec = ProceduralSpec::new(BoneKind::Femur);
+        spec.resolution = Resolution::Triangles(20_000);
+        let bone = procedural_bone(&spec).unwrap();
+        let outer = bone
+            .mesh
+            .select_faces(|f| bone.mesh.labels[f] == Label::OuterCortex);
+        let canal = bone
+            .mesh
+            .select_faces(|f| bone.mesh.labels[f] == Label::Canal);
+        let cl = &bone.centerline;
+        let locator = cl.locator();
+        for (widen, target, pulled) in [(1.0, 0.2, false), (1.6, 1.25, true)] {
+            let mut c = canal.clone();
+            for p in &mut c.positions {
+                if let Some(a) = locator.locate(*p, 0.0, cl.length()) {
+                    let (m, _, _, _) = cl.frame_at(a.v);
+                    *p = m + (*p - m) * widen;
+                }
+            }
+            let before = c.positions.clone();
+            let idx = OuterIndex::new(
+                &outer,
+                WALL_SEARCH_MM,
+                points_box(c.positions.iter().copied()),
+            );
+            let (wall, at) = enforce_wall(cl, &mut c, &idx, target);
+            assert_eq!(c.positions != before, pulled, "widened {widen}");
+            let fresh = nearest_point(&idx, &c.positions, &[], &PointGroups::new(&c.positions));
+            assert_eq!((wall, at), fresh, "widened {widen}");
+            if pulled {
+                assert!(
+                    wall >= target,
+                    "widened {widen}: wall {wall} mm after the pull"
+                );
+            }
+        }
+    }
 
     #[test]
     fn floor_i64_is_floor_as_i64() {

@@ -284,7 +284,18 @@ impl Locator<'_> {
         };
         // Each block's lower bound once; the nearest block first (the first
         // of equal ones).
-        let lowers: Vec<f64> = (k0..=k1).map(lower).collect();
+        // (on the stack for up to 64 blocks: no allocation per query)
+        let mut stack = [0.0f64; 64];
+        let mut heap = Vec::new();
+        let lowers: &[f64] = if k1 - k0 < stack.len() {
+            for (l, k) in stack.iter_mut().zip(k0..=k1) {
+                *l = lower(k);
+            }
+            &stack[..=k1 - k0]
+        } else {
+            heap.extend((k0..=k1).map(lower));
+            &heap
+        };
         let first = (0..lowers.len())
             .min_by(|&a, &b| lowers[a].total_cmp(&lowers[b]))
             .unwrap_or(0);

@@ -105,7 +105,8 @@ impl AxisIndex {
         let nv = mesh.positions.len();
         // (key, φ, unlocated) per vertex: independent, so in parallel.
         let locator = cl.locator();
-        let located: Vec<(f64, f64, bool)> = mesh
+        // (straight into their own vectors: no list of triples first)
+        let (key, (phi, unlocated_flag)): (Vec<f64>, (Vec<f64>, Vec<bool>)) = mesh
             .positions
             .par_iter()
             .map(|p| {
@@ -124,36 +125,49 @@ impl AxisIndex {
                     None => (f64::INFINITY, f64::NAN, true),
                 }
             })
+            .map(|(k, f, u)| (k, (f, u)))
+            .unzip();
+        let unlocated_orig: Vec<usize> = (0..nv)
+            .into_par_iter()
+            .filter(|&i| unlocated_flag[i])
             .collect();
-        let key: Vec<f64> = located.par_iter().map(|l| l.0).collect();
-        let phi: Vec<f64> = located.par_iter().map(|l| l.1).collect();
-        let unlocated_orig: Vec<usize> =
-            (0..nv).into_par_iter().filter(|&i| located[i].2).collect();
         // (each face marks its corners; the marks are the same in any order)
         let used: Vec<std::sync::atomic::AtomicBool> = (0..nv)
             .map(|_| std::sync::atomic::AtomicBool::new(false))
             .collect();
-        mesh.triangles
-            .par_iter()
-            .flatten()
-            .for_each(|&v| used[v as usize].store(true, std::sync::atomic::Ordering::Relaxed));
+        // (per face: rayon's `.flatten()` of the corner arrays took 6 ms of
+        // a 166 k-face import's index)
+        mesh.triangles.par_iter().for_each(|t| {
+            for &v in t {
+                used[v as usize].store(true, std::sync::atomic::Ordering::Relaxed);
+            }
+        });
         let used: Vec<bool> = used.into_iter().map(|u| u.into_inner()).collect();
         // Sorted by key; ties (the ±∞ keys beyond the diaphysis) broken by
         // position, so the index, and every fracture, is the same whatever the
         // vertex order (the original index only separates exact duplicates).
-        // (key, x, y, z, id) as integers in `total_cmp` order: the comparisons
-        // touch no other memory, and the order is total (ids last), so the
-        // parallel sort is deterministic.
-        let mut keyed: Vec<([u64; 4], u32)> = (0..nv as u32)
+        // (key, x, y, z, id) as integers in `total_cmp` order, and the order
+        // total (ids last), so the parallel sort is deterministic. (key, x)
+        // are in the sorted items, which most comparisons decide on; y, z
+        // and the id are looked up on a tie (24-byte items instead of 40).
+        let mut keyed: Vec<([u64; 2], u32)> = (0..nv as u32)
             .into_par_iter()
             .filter(|&v| used[v as usize])
             .map(|v| {
-                let p = mesh.positions[v as usize];
-                let k = [key[v as usize], p.x, p.y, p.z].map(ordered_bits);
-                (k, v)
+                (
+                    [
+                        ordered_bits(key[v as usize]),
+                        ordered_bits(mesh.positions[v as usize].x),
+                    ],
+                    v,
+                )
             })
             .collect();
-        keyed.par_sort_unstable();
+        let rest = |v: u32| {
+            let p = mesh.positions[v as usize];
+            ([ordered_bits(p.y), ordered_bits(p.z)], v)
+        };
+        keyed.par_sort_unstable_by(|a, b| a.0.cmp(&b.0).then_with(|| rest(a.1).cmp(&rest(b.1))));
         let order: Vec<u32> = keyed.into_iter().map(|k| k.1).collect();
         let mut new_id = vec![u32::MAX; nv];
         for (n, &o) in order.iter().enumerate() {
@@ -215,11 +229,7 @@ impl AxisIndex {
             .par_iter()
             .map(|t| skey[*t.iter().max().unwrap() as usize])
             .collect();
-        let mut reach = Vec::with_capacity(nf + 1);
-        reach.push(f64::NEG_INFINITY);
-        for &m in &face_max {
-            reach.push(reach.last().copied().unwrap_or(m).max(m));
-        }
+        let reach = prefix_max(&face_max);
 
         let fragments = vec![0u16; nf];
         let sorted = Mesh {
@@ -290,26 +300,93 @@ fn prefix_sums(sorted: &Mesh, origin: DVec3) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
             )
         })
         .collect();
-    let (mut v6, mut ao, mut ac) = (0.0, 0.0, 0.0);
-    volume6.push(0.0);
-    area_outer.push(0.0);
-    area_canal.push(0.0);
-    for (&(v, a), l) in terms.iter().zip(&sorted.labels) {
-        v6 += v;
-        if *l == Label::OuterCortex {
-            ao += a;
-        } else {
-            ac += a;
-        }
-        volume6.push(v6);
-        area_outer.push(ao);
-        area_canal.push(ac);
-    }
+    // (the volume's sums beside the areas')
+    rayon::join(
+        || {
+            let mut v6 = 0.0;
+            volume6.push(0.0);
+            for &(v, _) in &terms {
+                v6 += v;
+                volume6.push(v6);
+            }
+        },
+        || {
+            let (mut ao, mut ac) = (0.0, 0.0);
+            area_outer.push(0.0);
+            area_canal.push(0.0);
+            for (&(_, a), l) in terms.iter().zip(&sorted.labels) {
+                if *l == Label::OuterCortex {
+                    ao += a;
+                } else {
+                    ac += a;
+                }
+                area_outer.push(ao);
+                area_canal.push(ac);
+            }
+        },
+    );
     (volume6, area_outer, area_canal)
+}
+
+/// `r[i]`: the largest of `x[..i]` (−∞ for none; length `x.len() + 1`), in
+/// parallel pieces: each piece's running maximum, then the pieces before
+/// it folded in (a maximum is exact in any order).
+fn prefix_max(x: &[f64]) -> Vec<f64> {
+    const PIECE: usize = 1 << 14;
+    let mut r = Vec::with_capacity(x.len() + 1);
+    r.push(f64::NEG_INFINITY);
+    r.extend_from_slice(x);
+    r[1..].par_chunks_mut(PIECE).for_each(|c| {
+        for i in 1..c.len() {
+            c[i] = c[i].max(c[i - 1]);
+        }
+    });
+    let carry: Vec<f64> = r[1..]
+        .chunks(PIECE)
+        .scan(f64::NEG_INFINITY, |m, c| {
+            let before = *m;
+            *m = m.max(*c.last().unwrap());
+            Some(before)
+        })
+        .collect();
+    r[1..]
+        .par_chunks_mut(PIECE)
+        .zip(carry)
+        .for_each(|(c, m)| c.iter_mut().for_each(|v| *v = v.max(m)));
+    r
 }
 
 /// The bits of `x` as an unsigned integer in the order of `f64::total_cmp`.
 fn ordered_bits(x: f64) -> u64 {
     let b = x.to_bits();
     if b >> 63 == 1 { !b } else { b | 1 << 63 }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn prefix_max_is_the_running_maximum() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(3);
+        for n in [0, 1, 2, 16_383, 16_384, 16_385, 50_000, 100_003] {
+            // Falling with noise (a piece's maximum is then its first
+            // values, and the pieces before it decide), rising (as sorted
+            // faces' largest keys are), and with a few ±∞.
+            let x: Vec<f64> = (0..n)
+                .map(|i| match (n % 3, rng.random_range(0..1000)) {
+                    (0, 0) => f64::INFINITY,
+                    (0, 1) => f64::NEG_INFINITY,
+                    (1, _) => -(i as f64) * 0.01 + rng.random_range(-50.0..50.0),
+                    _ => i as f64 * 0.01 + rng.random_range(-50.0..50.0),
+                })
+                .collect();
+            let mut want = vec![f64::NEG_INFINITY];
+            for &m in &x {
+                want.push(want.last().unwrap().max(m));
+            }
+            assert_eq!(prefix_max(&x), want, "n {n}");
+        }
+    }
 }

@@ -88,13 +88,24 @@ fn parse_err(path: &Path, line: Option<usize>, detail: impl Into<String>) -> Mes
 /// Read a mesh, choosing the format by extension. Indices, finiteness and
 /// face counts are checked; topology is not (see `check_mesh`).
 pub fn read_mesh(path: &Path) -> Result<Mesh, MeshIoError> {
-    Format::from_path(path).ok_or_else(|| MeshIoError::UnknownFormat {
+    let format = Format::from_path(path).ok_or_else(|| MeshIoError::UnknownFormat {
         path: path.to_path_buf(),
     })?;
-    let bytes = std::fs::read(path).map_err(|source| MeshIoError::Io {
+    let io = |source| MeshIoError::Io {
         path: path.to_path_buf(),
         source,
-    })?;
+    };
+    // A binary STL is read by the threads that parse it, a piece each.
+    if format == Format::Stl {
+        let file = std::fs::File::open(path).map_err(io)?;
+        if let Some(n) = binary_stl_file_faces(&file).map_err(io)? {
+            return checked(
+                read_binary_stl_file(&file, n, stl_piece_faces(n), path)?,
+                path,
+            );
+        }
+    }
+    let bytes = std::fs::read(path).map_err(io)?;
     parse_mesh(&bytes, path)
 }
 
@@ -104,7 +115,11 @@ pub fn parse_mesh(bytes: &[u8], path: &Path) -> Result<Mesh, MeshIoError> {
     let format = Format::from_path(path).ok_or_else(|| MeshIoError::UnknownFormat {
         path: path.to_path_buf(),
     })?;
-    let mesh = read_mesh_bytes(bytes, format, path)?;
+    checked(read_mesh_bytes(bytes, format, path)?, path)
+}
+
+/// The checks of [`parse_mesh`] on a mesh read from `path`.
+fn checked(mesh: Mesh, path: &Path) -> Result<Mesh, MeshIoError> {
     mesh.validate_buffers()
         .map_err(|d| parse_err(path, None, d))?;
     if mesh.triangles.is_empty() {
@@ -174,14 +189,26 @@ fn read_stl(bytes: &[u8], path: &Path) -> Result<Mesh, MeshIoError> {
 /// rest: ASCII files and the odd cases stl_io decides (see
 /// [`read_stl_with_stl_io`]).
 fn binary_stl_faces(bytes: &[u8]) -> Option<usize> {
-    let count: [u8; 4] = bytes.get(80..84)?.try_into().ok()?;
+    binary_stl_faces_of(bytes.get(..84)?, bytes.len() as u64)
+}
+
+/// [`binary_stl_faces`] of a file of `len` bytes beginning with the 84
+/// bytes `head`.
+fn binary_stl_faces_of(head: &[u8], len: u64) -> Option<usize> {
+    let count: [u8; 4] = head.get(80..84)?.try_into().ok()?;
     let n = u32::from_le_bytes(count) as u64;
     let need = 84 + 50 * n;
-    let binary = match bytes.starts_with(b"solid") {
-        false => need <= bytes.len() as u64,
-        true => need == bytes.len() as u64,
+    let binary = match head.starts_with(b"solid") {
+        false => need <= len,
+        true => need == len,
     };
     binary.then_some(n as usize)
+}
+
+/// Faces in each piece of a binary STL of `n` faces read in parallel: one
+/// piece per thread, of at least [`STL_PIECE_FACES`].
+fn stl_piece_faces(n: usize) -> usize {
+    STL_PIECE_FACES.max(n.div_ceil(rayon::current_num_threads().max(1)))
 }
 
 /// A binary STL of `n` faces (checked against the length by
@@ -197,12 +224,14 @@ fn binary_stl_faces(bytes: &[u8]) -> Option<usize> {
 /// [`STL_PIECE_FACES`] faces each), in parallel, and the pieces joined in
 /// file order ([`join_stl_pieces`]).
 fn read_binary_stl(bytes: &[u8], n: usize, path: &Path) -> Result<Mesh, MeshIoError> {
-    let piece = STL_PIECE_FACES.max(n.div_ceil(rayon::current_num_threads().max(1)));
-    read_binary_stl_in_pieces(bytes, n, piece, path)
+    read_binary_stl_in_pieces(bytes, n, stl_piece_faces(n), path)
 }
 
 /// Faces in a piece of a binary STL read in parallel, at least.
 const STL_PIECE_FACES: usize = 1 << 15;
+
+/// Faces of a binary STL read from its file at a time (400 KiB).
+const STL_RUN_FACES: usize = 8192;
 
 /// One piece of a binary STL: its distinct corners (key bits) in the order
 /// they first appear in it, its faces in those local ids, and the map from
@@ -226,6 +255,84 @@ fn read_binary_stl_in_pieces(
         .enumerate()
         .map(|(i, b)| read_stl_piece(b, if i == 0 { n } else { b.len() / 50 }))
         .collect();
+    mesh_of_pieces(pieces, n, path)
+}
+
+/// The face count of the binary STL `file` as [`binary_stl_faces`] decides
+/// on its bytes (`None`: not one, or without faces; read whole then), from
+/// its length and header alone.
+#[cfg(unix)]
+fn binary_stl_file_faces(file: &std::fs::File) -> std::io::Result<Option<usize>> {
+    use std::os::unix::fs::FileExt;
+    let len = file.metadata()?.len();
+    if len < 84 {
+        return Ok(None);
+    }
+    let mut head = [0u8; 84];
+    file.read_exact_at(&mut head, 0)?;
+    Ok(binary_stl_faces_of(&head, len).filter(|&n| n > 0))
+}
+
+/// (elsewhere the whole file is read first)
+#[cfg(not(unix))]
+fn binary_stl_file_faces(_: &std::fs::File) -> std::io::Result<Option<usize>> {
+    Ok(None)
+}
+
+/// The binary STL `file` of `n` faces ([`binary_stl_file_faces`]) read as
+/// [`read_binary_stl_in_pieces`] reads its bytes, each piece read from the
+/// file by the thread that parses it: the file is not copied whole first,
+/// and its reading is spread over the threads. A file that changes length
+/// meanwhile is an I/O error.
+#[cfg(unix)]
+fn read_binary_stl_file(
+    file: &std::fs::File,
+    n: usize,
+    piece: usize,
+    path: &Path,
+) -> Result<Mesh, MeshIoError> {
+    use rayon::prelude::*;
+    use std::os::unix::fs::FileExt;
+    let piece = piece.clamp(1, 1 << 30);
+    let pieces: Vec<StlPiece> = (0..n.div_ceil(piece))
+        .into_par_iter()
+        .map(|i| {
+            // The piece's records read a run at a time into one buffer
+            // (fresh memory costs the kernel's zeroing of its pages).
+            let faces = piece.min(n - i * piece);
+            let mut reader = PieceReader::new(if i == 0 { n } else { faces }, faces);
+            let mut buf = vec![0u8; 50 * STL_RUN_FACES.min(faces)];
+            let mut done = 0;
+            while done < faces {
+                let run = STL_RUN_FACES.min(faces - done);
+                let body = &mut buf[..50 * run];
+                file.read_exact_at(body, 84 + 50 * (i * piece + done) as u64)?;
+                reader.feed(body);
+                done += run;
+            }
+            Ok(reader.finish())
+        })
+        .collect::<std::io::Result<_>>()
+        .map_err(|source| MeshIoError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+    mesh_of_pieces(pieces, n, path)
+}
+
+#[cfg(not(unix))]
+fn read_binary_stl_file(
+    _: &std::fs::File,
+    _: usize,
+    _: usize,
+    _: &Path,
+) -> Result<Mesh, MeshIoError> {
+    unreachable!("binary_stl_file_faces finds no binary STL here")
+}
+
+/// The mesh of a binary STL of `n` faces read in `pieces` (in file order).
+fn mesh_of_pieces(pieces: Vec<StlPiece>, n: usize, path: &Path) -> Result<Mesh, MeshIoError> {
+    use rayon::prelude::*;
     let (keys, triangles) = join_stl_pieces(pieces).ok_or_else(|| {
         parse_err(
             path,
@@ -243,45 +350,81 @@ fn read_binary_stl_in_pieces(
 /// The corners and faces of the 50-byte records `body` ([`StlPiece`]), the
 /// map sized for the corners of `faces` faces.
 fn read_stl_piece(body: &[u8], faces: usize) -> StlPiece {
-    let n = body.len() / 50;
-    // A closed triangle mesh has about half as many vertices as faces.
-    let mut ids: FxHashMap<[u32; 3], u32> =
-        FxHashMap::with_capacity_and_hasher(faces / 2 + 4, Default::default());
-    let mut keys: Vec<[u32; 3]> = Vec::with_capacity(n / 2 + 4);
-    let mut triangles: Vec<[u32; 3]> = Vec::with_capacity(n);
-    let word = |b: &[u8; 50], o: usize| u32::from_le_bytes([b[o], b[o + 1], b[o + 2], b[o + 3]]);
-    // The corners seen last, by a hash of their key (direct-mapped, 64 KiB):
-    // a vertex's faces are mostly near each other in the file, and a hit
-    // here saves a lookup in a map far larger than the caches. An entry
-    // (key, id) is only ever a pair the map holds; id u32::MAX is empty.
-    const RECENT_BITS: u32 = 12;
-    let mut recent = vec![([0u32; 3], u32::MAX); 1 << RECENT_BITS];
-    for rec in body.chunks_exact(50) {
-        // (a record of known length: the reads below need no bounds checks)
-        let rec: &[u8; 50] = rec.try_into().expect("chunks of 50 bytes");
-        let mut t = [0u32; 3];
-        for (k, id) in t.iter_mut().enumerate() {
-            let o = 12 + 12 * k;
-            let key = [word(rec, o), word(rec, o + 4), word(rec, o + 8)];
-            let h = (key[0] as u64 ^ (key[1] as u64) << 21 ^ (key[2] as u64) << 42)
-                .wrapping_mul(0x9E37_79B9_7F4A_7C15)
-                >> (64 - RECENT_BITS);
-            let slot = &mut recent[h as usize];
-            if slot.1 != u32::MAX && slot.0 == key {
-                *id = slot.1;
-                continue;
-            }
-            // (fewer than 3 · 2³⁰ corners a piece: the id fits)
-            let next = keys.len() as u32;
-            *id = *ids.entry(key).or_insert_with(|| {
-                keys.push(key);
-                next
-            });
-            *slot = (key, *id);
+    let mut piece = PieceReader::new(faces, body.len() / 50);
+    piece.feed(body);
+    piece.finish()
+}
+
+/// A piece of a binary STL read a run of records at a time
+/// ([`PieceReader::feed`]): what [`read_stl_piece`] gives for their
+/// concatenation.
+struct PieceReader {
+    ids: FxHashMap<[u32; 3], u32>,
+    keys: Vec<[u32; 3]>,
+    triangles: Vec<[u32; 3]>,
+    /// The corners seen last, by a hash of their key (direct-mapped, 64
+    /// KiB): a vertex's faces are mostly near each other in the file, and a
+    /// hit here saves a lookup in a map far larger than the caches. An entry
+    /// (key, id) is only ever a pair the map holds; id u32::MAX is empty.
+    recent: Vec<([u32; 3], u32)>,
+}
+
+/// Bits of the hash that picks a [`PieceReader::recent`] slot.
+const RECENT_BITS: u32 = 12;
+
+impl PieceReader {
+    /// A reader with its map sized for the corners of `faces` faces and
+    /// room for `records` faces.
+    fn new(faces: usize, records: usize) -> PieceReader {
+        // A closed triangle mesh has about half as many vertices as faces.
+        PieceReader {
+            ids: FxHashMap::with_capacity_and_hasher(faces / 2 + 4, Default::default()),
+            keys: Vec::with_capacity(records / 2 + 4),
+            triangles: Vec::with_capacity(records),
+            recent: vec![([0u32; 3], u32::MAX); 1 << RECENT_BITS],
         }
-        triangles.push(t);
     }
-    (keys, triangles, ids)
+
+    /// Read the 50-byte records `body` (the next ones of the piece).
+    fn feed(&mut self, body: &[u8]) {
+        let word =
+            |b: &[u8; 50], o: usize| u32::from_le_bytes([b[o], b[o + 1], b[o + 2], b[o + 3]]);
+        let PieceReader {
+            ids,
+            keys,
+            triangles,
+            recent,
+        } = self;
+        for rec in body.chunks_exact(50) {
+            // (a record of known length: the reads below need no bounds checks)
+            let rec: &[u8; 50] = rec.try_into().expect("chunks of 50 bytes");
+            let mut t = [0u32; 3];
+            for (k, id) in t.iter_mut().enumerate() {
+                let o = 12 + 12 * k;
+                let key = [word(rec, o), word(rec, o + 4), word(rec, o + 8)];
+                let h = (key[0] as u64 ^ (key[1] as u64) << 21 ^ (key[2] as u64) << 42)
+                    .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+                    >> (64 - RECENT_BITS);
+                let slot = &mut recent[h as usize];
+                if slot.1 != u32::MAX && slot.0 == key {
+                    *id = slot.1;
+                    continue;
+                }
+                // (fewer than 3 · 2³⁰ corners a piece: the id fits)
+                let next = keys.len() as u32;
+                *id = *ids.entry(key).or_insert_with(|| {
+                    keys.push(key);
+                    next
+                });
+                *slot = (key, *id);
+            }
+            triangles.push(t);
+        }
+    }
+
+    fn finish(self) -> StlPiece {
+        (self.keys, self.triangles, self.ids)
+    }
 }
 
 /// The pieces of a file joined in file order: a corner an earlier piece
@@ -1090,6 +1233,74 @@ mod tests {
         }
         let ply = read_mesh(&root.join("llp26_femur_l_mean.ply")).unwrap();
         same_as_stl_io(&stl_bytes(&ply), "llp26 femur");
+    }
+
+    /// `read_mesh` of a file holding `bytes` against `parse_mesh` of the
+    /// bytes: the same mesh, or the same error.
+    fn file_reads_as_bytes(bytes: &[u8], what: &str) {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("t.stl");
+        std::fs::write(&path, bytes).unwrap();
+        match (read_mesh(&path), parse_mesh(bytes, &path)) {
+            (Ok(a), Ok(b)) => assert_eq!(exact(&a), exact(&b), "{what}"),
+            (Err(a), Err(b)) => assert_eq!(a.to_string(), b.to_string(), "{what}"),
+            (a, b) => panic!(
+                "{what}: file {:?}, bytes {:?}",
+                a.map(|_| ()),
+                b.map(|_| ())
+            ),
+        }
+        // In pieces of a few faces, read from the file: the same mesh.
+        let file = std::fs::File::open(&path).unwrap();
+        if let Some(n) = binary_stl_file_faces(&file).unwrap() {
+            let want = parse_mesh(bytes, &path).unwrap();
+            for piece in [1, 3, n / 2 + 1] {
+                let m = read_binary_stl_file(&file, n, piece, &path).unwrap();
+                assert_eq!(
+                    exact(&m),
+                    exact(&want),
+                    "{what} from the file in pieces of {piece}"
+                );
+            }
+        }
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_binary_stl_read_from_its_file_is_what_its_bytes_give() {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(17);
+        for case in 0..60 {
+            let pool: Vec<[u32; 3]> = (0..rng.random_range(1..30))
+                .map(|_| [0; 3].map(|_| rng.random_range(-50.0f32..50.0).to_bits()))
+                .collect();
+            let faces: Vec<[[u32; 3]; 3]> = (0..rng.random_range(0..40))
+                .map(|_| [0; 3].map(|_| pool[rng.random_range(0..pool.len())]))
+                .collect();
+            let header: &[u8] = if case % 4 == 0 { b"solid by CAD" } else { b"" };
+            let bytes = binary_stl(header, &faces);
+            file_reads_as_bytes(&bytes, &format!("case {case}"));
+            // Longer than declared (ignored, or ASCII under 'solid'), and
+            // shorter (an error).
+            let mut longer = bytes.clone();
+            longer.extend_from_slice(&[9; 31]);
+            file_reads_as_bytes(&longer, &format!("case {case} + 31 bytes"));
+            if bytes.len() > 84 {
+                file_reads_as_bytes(&bytes[..bytes.len() - 7], &format!("case {case} - 7 bytes"));
+            }
+            file_reads_as_bytes(
+                &bytes[..bytes.len().min(60)],
+                &format!("case {case} cut at 60"),
+            );
+        }
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("bones");
+        let femur = std::fs::read(root.join("opensim_femur_r.stl")).unwrap();
+        file_reads_as_bytes(&femur, "opensim femur");
+        // Larger than a run of records ([`STL_RUN_FACES`]) a piece: 59.8 k faces.
+        let ply = read_mesh(&root.join("llp26_femur_l_mean.ply")).unwrap();
+        let big = stl_bytes(&crate::mesh::subdivide::subdivide(&ply, 3));
+        file_reads_as_bytes(&big, "llp26 femur subdivided 3 × 3");
+        let text = b"solid t\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 0 1 0\nendloop\nendfacet\nendsolid t\n";
+        file_reads_as_bytes(text, "ASCII");
     }
 
     #[test]

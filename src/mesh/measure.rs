@@ -61,41 +61,76 @@ pub fn volume_and_areas(mesh: &Mesh) -> (f64, [f64; 4]) {
 /// Connected components of faces (faces sharing a vertex are connected).
 /// Returns the component index of each face and the number of components.
 /// Components are numbered in order of their lowest face index.
+///
+/// A union-find over the vertices, the faces joined in parallel: a root is
+/// only ever linked under a smaller root, by a compare-and-swap that fails
+/// if it stopped being a root meanwhile, so every vertex's parent is
+/// smaller than it, a parent pointer only ever moves up its tree (path
+/// halving sets it to its grandparent), and each tree's root is its
+/// smallest vertex whatever order the links were made in. The numbering
+/// is then one pass over the faces in order.
 pub fn connected_components(mesh: &Mesh) -> (Vec<u32>, usize) {
+    use rayon::prelude::*;
+    use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
     let nv = mesh.positions.len();
-    let mut parent: Vec<u32> = (0..nv as u32).collect();
-    fn find(parent: &mut [u32], mut x: u32) -> u32 {
-        while parent[x as usize] != x {
-            let p = parent[parent[x as usize] as usize];
-            parent[x as usize] = p;
-            x = p;
+    let parent: Vec<AtomicU32> = (0..nv as u32).into_par_iter().map(AtomicU32::new).collect();
+    let find = |mut x: u32| -> u32 {
+        loop {
+            let p = parent[x as usize].load(Relaxed);
+            if p == x {
+                return x;
+            }
+            let g = parent[p as usize].load(Relaxed);
+            if g != p {
+                // (g is an ancestor of x too; a failed swap means x's
+                // parent moved up already)
+                let _ = parent[x as usize].compare_exchange(p, g, Relaxed, Relaxed);
+            }
+            x = g;
         }
-        x
-    }
-    for t in &mesh.triangles {
-        let mut a = find(&mut parent, t[0]);
-        for &v in &t[1..] {
-            let b = find(&mut parent, v);
-            if a != b {
-                let (lo, hi) = if a < b { (a, b) } else { (b, a) };
-                parent[hi as usize] = lo;
-                // The union's root: `a` may no longer be one, and linking it
-                // again would cut it from what it was just joined to.
-                a = lo;
+    };
+    let union = |a: u32, b: u32| {
+        let (mut a, mut b) = (a, b);
+        loop {
+            (a, b) = (find(a), find(b));
+            if a == b {
+                return;
+            }
+            let (lo, hi) = if a < b { (a, b) } else { (b, a) };
+            if parent[hi as usize]
+                .compare_exchange(hi, lo, Relaxed, Relaxed)
+                .is_ok()
+            {
+                return;
             }
         }
-    }
+    };
+    mesh.triangles
+        .par_iter()
+        .with_min_len(1 << 12)
+        .for_each(|t| {
+            union(t[0], t[1]);
+            union(t[0], t[2]);
+        });
+    let roots: Vec<u32> = mesh
+        .triangles
+        .par_iter()
+        .with_min_len(1 << 12)
+        .map(|t| find(t[0]))
+        .collect();
     let mut comp_of_root = vec![u32::MAX; nv];
     let mut count = 0usize;
-    let mut out = Vec::with_capacity(mesh.triangles.len());
-    for t in &mesh.triangles {
-        let r = find(&mut parent, t[0]) as usize;
-        if comp_of_root[r] == u32::MAX {
-            comp_of_root[r] = count as u32;
-            count += 1;
-        }
-        out.push(comp_of_root[r]);
-    }
+    let out = roots
+        .iter()
+        .map(|&r| {
+            let c = &mut comp_of_root[r as usize];
+            if *c == u32::MAX {
+                *c = count as u32;
+                count += 1;
+            }
+            *c
+        })
+        .collect();
     (out, count)
 }
 
@@ -173,6 +208,75 @@ mod tests {
         // which cut 3 off; [3, 6, 7] then made a second component.
         let m = mesh(8, vec![[5, 3, 1], [3, 6, 7]]);
         assert_eq!(connected_components(&m), (vec![0, 0], 1));
+    }
+
+    /// The components by a breadth-first search over the faces sharing a
+    /// vertex, numbered in order of their lowest face: the oracle for
+    /// meshes too large for [`by_search`].
+    fn by_bfs(m: &Mesh) -> (Vec<u32>, usize) {
+        let mut faces_of = vec![Vec::new(); m.positions.len()];
+        for (f, t) in m.triangles.iter().enumerate() {
+            for &v in t {
+                faces_of[v as usize].push(f);
+            }
+        }
+        let mut comp = vec![u32::MAX; m.triangles.len()];
+        let mut n = 0u32;
+        for f0 in 0..m.triangles.len() {
+            if comp[f0] != u32::MAX {
+                continue;
+            }
+            comp[f0] = n;
+            let mut queue = std::collections::VecDeque::from([f0]);
+            while let Some(f) = queue.pop_front() {
+                for &v in &m.triangles[f] {
+                    for &g in &faces_of[v as usize] {
+                        if comp[g] == u32::MAX {
+                            comp[g] = n;
+                            queue.push_back(g);
+                        }
+                    }
+                }
+            }
+            n += 1;
+        }
+        (comp, n as usize)
+    }
+
+    #[test]
+    fn components_of_large_random_meshes_are_a_search_s_whatever_the_threads() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand::rngs::StdRng::seed_from_u64(11);
+        for case in 0..12 {
+            // Many faces over few vertices (a few big components), or
+            // faces mostly among near ids (many small ones, long chains).
+            let nv = rng.random_range(1_000..60_000usize);
+            let nf = rng.random_range(10_000..120_000usize);
+            let tris: Vec<[u32; 3]> = (0..nf)
+                .map(|_| {
+                    if case % 2 == 0 {
+                        [0; 3].map(|_| rng.random_range(0..nv as u32))
+                    } else {
+                        let a = rng.random_range(0..nv as u32 - 8);
+                        [0; 3].map(|_| a + rng.random_range(0..8u32))
+                    }
+                })
+                .collect();
+            let m = mesh(nv, tris);
+            let want = by_bfs(&m);
+            assert_eq!(connected_components(&m), want, "case {case}");
+            for threads in [1, 3] {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap();
+                assert_eq!(
+                    pool.install(|| connected_components(&m)),
+                    want,
+                    "case {case}, {threads} threads"
+                );
+            }
+        }
     }
 
     #[test]

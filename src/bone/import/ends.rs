@@ -42,12 +42,13 @@ pub(super) struct Cut {
 }
 
 /// Keep the part of `mesh` where `keep_sign * (p − f.c)·f.t > 0`; new
-/// vertices (on the cut edges, mm) go to `positions`, ids offset by `base`.
-/// Fails with the reason when the plane meets the surface in anything but
-/// one loop star-shaped around the centerline.
+/// vertices (on the cut edges, mm) go to `extra`, whose first vertex has
+/// id `base` (the mesh's own keep theirs). Fails with the reason when the
+/// plane meets the surface in anything but one loop star-shaped around the
+/// centerline.
 fn cut_part(
     mesh: &Mesh,
-    positions: &mut Vec<DVec3>,
+    extra: &mut Vec<DVec3>,
     base: u32,
     f: &Frame,
     keep_sign: f64,
@@ -61,37 +62,36 @@ fn cut_part(
     let mut edge_vid: FxHashMap<(u32, u32), u32> = FxHashMap::default();
     let mut tris = Vec::new();
     let mut bedges: Vec<(u32, u32)> = Vec::new();
-    let mut point_on = |i: u32, j: u32, positions: &mut Vec<DVec3>| -> u32 {
+    let mut point_on = |i: u32, j: u32, extra: &mut Vec<DVec3>| -> u32 {
         let k = (i.min(j), i.max(j));
         *edge_vid.entry(k).or_insert_with(|| {
             let (pi, pj) = (mesh.positions[k.0 as usize], mesh.positions[k.1 as usize]);
             let (di, dj) = (d[k.0 as usize], d[k.1 as usize]);
-            positions.push(pi + (pj - pi) * (di / (di - dj)));
-            positions.len() as u32 - 1
+            extra.push(pi + (pj - pi) * (di / (di - dj)));
+            base + extra.len() as u32 - 1
         })
     };
     for t in &mesh.triangles {
         let inside = t.map(|v| d[v as usize] > 0.0);
         let cnt = inside.iter().filter(|x| **x).count();
-        let g = |v: u32| v + base;
         match cnt {
-            3 => tris.push(t.map(g)),
+            3 => tris.push(*t),
             0 => {}
             1 => {
                 let k = (0..3).find(|&k| inside[k]).unwrap();
                 let (p0, p1, p2) = (t[k], t[(k + 1) % 3], t[(k + 2) % 3]);
-                let x01 = point_on(p0, p1, positions);
-                let x20 = point_on(p2, p0, positions);
-                tris.push([g(p0), x01, x20]);
+                let x01 = point_on(p0, p1, extra);
+                let x20 = point_on(p2, p0, extra);
+                tris.push([p0, x01, x20]);
                 bedges.push((x01, x20));
             }
             _ => {
                 let k = (0..3).find(|&k| !inside[k]).unwrap();
                 let (q, p1, p2) = (t[k], t[(k + 1) % 3], t[(k + 2) % 3]);
-                let xq1 = point_on(q, p1, positions);
-                let x2q = point_on(p2, q, positions);
-                tris.push([xq1, g(p1), g(p2)]);
-                tris.push([xq1, g(p2), x2q]);
+                let xq1 = point_on(q, p1, extra);
+                let x2q = point_on(p2, q, extra);
+                tris.push([xq1, p1, p2]);
+                tris.push([xq1, p2, x2q]);
                 bedges.push((x2q, xq1));
             }
         }
@@ -116,8 +116,9 @@ fn cut_part(
             2
         ));
     }
+    // (the loop's vertices are all new ones)
     let ang = |v: u32| {
-        let p = positions[v as usize] - c;
+        let p = extra[(v - base) as usize] - c;
         p.dot(b).atan2(p.dot(a)).rem_euclid(TAU)
     };
     // The boundary edges run with decreasing φ on the proximal part (kept side below), increasing on the distal.
@@ -230,32 +231,59 @@ pub(super) fn cut_ends(
 ) -> Result<Ends, ImportError> {
     let arc = cl.length();
     let room = 0.025 * arc;
-    let mut positions: Vec<DVec3> = mesh.positions.clone();
-    let mut va = clear_plane(mesh, cl, band[0]);
-    let prox = loop {
-        match cut_part(mesh, &mut positions, 0, &Frame::at(cl, va), -1.0) {
-            Ok(cut) => break cut,
-            Err(d) if va + 0.01 * arc > diaphysis[0] - room => {
-                return Err(shaft_error(path, va, d));
+    let n0 = mesh.positions.len() as u32;
+    // The two ends are cut independently, in parallel, each adding its new
+    // vertices to a list of its own; the proximal cut's error comes first.
+    // Then the mesh's vertices, the proximal cut's and the distal cut's
+    // (as one list they would be added to in that order, the distal
+    // part's failed attempts included).
+    let (prox, dist) = rayon::join(
+        || {
+            let mut extra = Vec::new();
+            let mut va = clear_plane(mesh, cl, band[0]);
+            loop {
+                match cut_part(mesh, &mut extra, n0, &Frame::at(cl, va), -1.0) {
+                    Ok(cut) => break Ok((cut, va, extra)),
+                    Err(d) if va + 0.01 * arc > diaphysis[0] - room => {
+                        break Err(shaft_error(path, va, d));
+                    }
+                    Err(_) => {
+                        extra.clear();
+                        va = clear_plane(mesh, cl, va + 0.01 * arc);
+                    }
+                }
             }
-            Err(_) => {
-                positions.truncate(mesh.positions.len());
-                va = clear_plane(mesh, cl, va + 0.01 * arc);
+        },
+        || {
+            let mut extra = Vec::new();
+            let mut vb = clear_plane(mesh, cl, band[1]);
+            loop {
+                match cut_part(mesh, &mut extra, n0, &Frame::at(cl, vb), 1.0) {
+                    Ok(cut) => break Ok((cut, vb, extra)),
+                    Err(d) if vb - 0.01 * arc < diaphysis[1] + room => {
+                        break Err(shaft_error(path, vb, d));
+                    }
+                    Err(_) => {
+                        vb = clear_plane(mesh, cl, vb - 0.01 * arc);
+                    }
+                }
             }
+        },
+    );
+    let (prox, va, extra_p) = prox?;
+    let (mut dist, vb, extra_d) = dist?;
+    let shift = extra_p.len() as u32;
+    let moved = |v: &mut u32| {
+        if *v >= n0 {
+            *v += shift;
         }
     };
-    let mut vb = clear_plane(mesh, cl, band[1]);
-    let dist = loop {
-        match cut_part(mesh, &mut positions, 0, &Frame::at(cl, vb), 1.0) {
-            Ok(cut) => break cut,
-            Err(d) if vb - 0.01 * arc < diaphysis[1] + room => {
-                return Err(shaft_error(path, vb, d));
-            }
-            Err(_) => {
-                vb = clear_plane(mesh, cl, vb - 0.01 * arc);
-            }
-        }
-    };
+    dist.tris.iter_mut().flatten().for_each(moved);
+    dist.lp.iter_mut().for_each(moved);
+    let mut positions = Vec::with_capacity(mesh.positions.len() + extra_p.len() + extra_d.len());
+    positions.extend_from_slice(&mesh.positions);
+    positions.extend(extra_p);
+    positions.extend(extra_d);
     Ok(Ends {
         positions,
         prox,

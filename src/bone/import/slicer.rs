@@ -55,14 +55,14 @@ impl<'a> Slicer<'a> {
         let (s0, s1) = s
             .iter()
             .fold((f64::MAX, f64::MIN), |(a, b), &x| (a.min(x), b.max(x)));
-        // Each vertex's distance from the axis.
-        let vr: Vec<f64> = mesh
+        // The largest distance of a vertex from the axis (a maximum: exact
+        // in any order).
+        let radius = mesh
             .positions
             .par_iter()
             .zip(&s)
             .map(|(p, &si)| (*p - axis * si).length())
-            .collect();
-        let radius = vr.iter().copied().fold(0.0, f64::max);
+            .reduce(|| 0.0, f64::max);
         let nf = mesh.triangles.len();
         let span = |t: &[u32; 3]| {
             let (a, b, c) = (s[t[0] as usize], s[t[1] as usize], s[t[2] as usize]);

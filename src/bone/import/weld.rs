@@ -26,50 +26,62 @@ pub(super) fn weld(mesh: &Mesh, tol: f64) -> (Mesh, usize, usize) {
             (p.z / tol).round() as i64,
         ]
     };
+    // (the keys are only kept when two of them may be equal)
+    if all_distinct_by(mesh.positions.len(), |i| key(mesh.positions[i])) {
+        return weld_keyed(mesh, None);
+    }
     let keys: Vec<[i64; 3]> = mesh.positions.par_iter().map(|p| key(*p)).collect();
-    weld_keyed(mesh, &keys, all_distinct(&keys))
+    weld_keyed(mesh, Some(&keys))
 }
 
-/// Whether no two of `keys` are equal. Their 64-bit hashes are sorted (a
-/// third of the bytes of the keys): distinct hashes are distinct keys; only
-/// when two hashes are equal are the keys themselves sorted to decide.
+/// Whether no two of `keys` are equal ([`all_distinct_by`]).
+#[cfg(test)]
 fn all_distinct(keys: &[[i64; 3]]) -> bool {
+    all_distinct_by(keys.len(), |i| keys[i])
+}
+
+/// Whether no two of the `n` keys `key(0..n)` are equal. Their 64-bit
+/// hashes are sorted (a third of the bytes of the keys): distinct hashes
+/// are distinct keys; only when two hashes are equal are the keys
+/// themselves sorted to decide.
+fn all_distinct_by(n: usize, key: impl Fn(usize) -> [i64; 3] + Sync) -> bool {
     use rayon::prelude::*;
     let hash = |k: &[i64; 3]| {
         let mut h = rustc_hash::FxHasher::default();
         std::hash::Hash::hash(k, &mut h);
         std::hash::Hasher::finish(&h)
     };
-    let mut hashes: Vec<u64> = keys.par_iter().map(hash).collect();
+    let mut hashes: Vec<u64> = (0..n).into_par_iter().map(|i| hash(&key(i))).collect();
     hashes.par_sort_unstable();
     hashes.windows(2).all(|w| w[0] != w[1]) || {
-        let mut sorted = keys.to_vec();
+        let mut sorted: Vec<[i64; 3]> = (0..n).into_par_iter().map(&key).collect();
         sorted.par_sort_unstable();
         sorted.windows(2).all(|w| w[0] != w[1])
     }
 }
 
-/// [`weld`] with each vertex's grid key `keys`, `distinct` when no two are
-/// equal (then nothing merges; else through a hash map).
-fn weld_keyed(mesh: &Mesh, keys: &[[i64; 3]], distinct: bool) -> (Mesh, usize, usize) {
-    let (positions, remap) = if distinct {
-        (mesh.positions.clone(), None)
-    } else {
-        let mut map: FxHashMap<[i64; 3], u32> =
-            FxHashMap::with_capacity_and_hasher(mesh.positions.len(), Default::default());
-        let mut positions = Vec::new();
-        let remap: Vec<u32> = mesh
-            .positions
-            .iter()
-            .zip(keys)
-            .map(|(p, k)| {
-                *map.entry(*k).or_insert_with(|| {
-                    positions.push(*p);
-                    positions.len() as u32 - 1
+/// [`weld`] with each vertex's grid key `keys` (through a hash map), or
+/// `None` when no two keys are equal (then nothing merges).
+fn weld_keyed(mesh: &Mesh, keys: Option<&[[i64; 3]]>) -> (Mesh, usize, usize) {
+    let (positions, remap) = match keys {
+        None => (mesh.positions.clone(), None),
+        Some(keys) => {
+            let mut map: FxHashMap<[i64; 3], u32> =
+                FxHashMap::with_capacity_and_hasher(mesh.positions.len(), Default::default());
+            let mut positions = Vec::new();
+            let remap: Vec<u32> = mesh
+                .positions
+                .iter()
+                .zip(keys)
+                .map(|(p, k)| {
+                    *map.entry(*k).or_insert_with(|| {
+                        positions.push(*p);
+                        positions.len() as u32 - 1
+                    })
                 })
-            })
-            .collect();
-        (positions, Some(remap))
+                .collect();
+            (positions, Some(remap))
+        }
     };
     let merged = mesh.positions.len() - positions.len();
     let nf = mesh.triangles.len();
@@ -228,7 +240,7 @@ mod tests {
             };
             let keys: Vec<[i64; 3]> = m.positions.iter().map(|p| key(*p)).collect();
             let (a, am, ac) = weld(&m, tol);
-            let (b, bm, bc) = weld_keyed(&m, &keys, false);
+            let (b, bm, bc) = weld_keyed(&m, Some(&keys));
             assert_eq!((am, ac), (bm, bc), "case {case}");
             assert_eq!(am > 0, case % 2 == 1, "case {case}");
             assert_eq!(a.positions, b.positions, "case {case}");
