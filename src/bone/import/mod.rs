@@ -603,6 +603,10 @@ pub fn import_mesh(
         opts.max_smoothing_mm,
         path,
     )?;
+    // The slicer and the centred copy of the input it reads are done with:
+    // freed before the canal is built (the import's peak of memory).
+    drop(slicer);
+    drop((spec_mm, again_mm));
     let canal_source = match (&canal, &opts.canal_file) {
         (Some(_), Some(f)) => format!("the canal file {}", canal_path(path, f).display()),
         (Some(_), None) => "the file's inner shell".to_string(),
