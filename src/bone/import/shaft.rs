@@ -844,41 +844,60 @@ fn stitch(cl: &Centerline, ends: Ends, rings: &Rings, path: &Path) -> Result<Mes
     let step = TAU / n_seg as f64;
     let (ca, _, aa, ba) = cl.frame_at(va);
     let (cb, _, ab, bb) = cl.frame_at(vb);
-    // Each ring's sample angles and vertex ids.
+    // Each ring's sample angles and points (in parallel), numbered on from
+    // the ends' vertices ring by ring.
+    let ring_points: Vec<(Vec<f64>, Vec<DVec3>)> = rings
+        .vs
+        .par_iter()
+        .zip(&rings.grid)
+        .enumerate()
+        .map(|(i, (&v, r))| {
+            let mut samples: Vec<(f64, f64)> = (0..n_seg)
+                .map(|j| (j as f64 / n_seg as f64 * TAU, r[j]))
+                .collect();
+            for c in &rings.crests[i] {
+                samples[c.j] = (c.phi, c.r);
+            }
+            samples.extend(rings.corners[i].iter().map(|c| (c.phi, c.r)));
+            samples.sort_by(|x, y| x.0.total_cmp(&y.0));
+            let (c, _, a, b) = cl.frame_at(v);
+            let points = samples
+                .iter()
+                .map(|(f, x)| c + a * (x * f.cos()) + b * (x * f.sin()))
+                .collect();
+            (samples.into_iter().map(|s| s.0).collect(), points)
+        })
+        .collect();
     let mut ring_angles: Vec<Vec<f64>> = Vec::with_capacity(rings.vs.len());
     let mut ring_ids: Vec<Vec<u32>> = Vec::with_capacity(rings.vs.len());
-    for (i, (&v, r)) in rings.vs.iter().zip(&rings.grid).enumerate() {
-        let mut samples: Vec<(f64, f64)> = (0..n_seg)
-            .map(|j| (j as f64 / n_seg as f64 * TAU, r[j]))
-            .collect();
-        for c in &rings.crests[i] {
-            samples[c.j] = (c.phi, c.r);
-        }
-        samples.extend(rings.corners[i].iter().map(|c| (c.phi, c.r)));
-        samples.sort_by(|x, y| x.0.total_cmp(&y.0));
-        let (c, _, a, b) = cl.frame_at(v);
+    for (angles, points) in ring_points {
         let base = positions.len() as u32;
-        positions.extend(
-            samples
-                .iter()
-                .map(|(f, x)| c + a * (x * f.cos()) + b * (x * f.sin())),
-        );
-        ring_ids.push((base..base + samples.len() as u32).collect());
-        ring_angles.push(samples.into_iter().map(|s| s.0).collect());
+        ring_ids.push((base..base + points.len() as u32).collect());
+        positions.extend(points);
+        ring_angles.push(angles);
     }
     let mut tris: Vec<[u32; 3]> = Vec::new();
     tris.extend_from_slice(&prox.tris);
     tris.extend_from_slice(&dist.tris);
-    for i in 0..rings.vs.len() - 1 {
-        zip(
-            &ring_ids[i],
-            &ring_angles[i],
-            &ring_ids[i + 1],
-            &ring_angles[i + 1],
-            &positions,
-            step,
-            &mut tris,
-        );
+    // (each pair of rings zipped on its own, joined in ring order)
+    let zipped: Vec<Vec<[u32; 3]>> = (0..rings.vs.len() - 1)
+        .into_par_iter()
+        .map(|i| {
+            let mut t = Vec::new();
+            zip(
+                &ring_ids[i],
+                &ring_angles[i],
+                &ring_ids[i + 1],
+                &ring_angles[i + 1],
+                &positions,
+                step,
+                &mut t,
+            );
+            t
+        })
+        .collect();
+    for t in zipped {
+        tris.extend(t);
     }
     let ang_of = |ids: &[u32], c: DVec3, a: DVec3, b: DVec3| -> Vec<f64> {
         ids.iter()
