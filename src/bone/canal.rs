@@ -263,42 +263,49 @@ impl<'a> OuterIndex<'a> {
         let hi = [khi[0] + 4, khi[1] + 4, khi[2] + 4];
         let dims = [hi[0] - lo[0] + 1, hi[1] - lo[1] + 1, hi[2] - lo[2] + 1];
         let ncell = (dims[0] * dims[1] * dims[2]).max(0) as usize;
-        // Each outer face's clamped key range (None: out of reach).
-        let range = |f: usize| -> Option<([i64; 3], [i64; 3])> {
+        // Each outer face's clamped cell range, relative to `lo`:
+        // [x0, x1, y0, y1, z0, z1], empty (x0 > x1) when out of reach.
+        // (24 bytes a face: the ranges of a 150 k-face shell were 8 MB as
+        // options of key pairs)
+        const OUT: [i32; 6] = [1, 0, 0, 0, 0, 0];
+        let range = |f: usize| -> [i32; 6] {
             if mesh.labels[f] != Label::OuterCortex {
-                return None;
+                return OUT;
             }
             let [a, b, c] = mesh.corners(f);
             let (fl, fh) = (key(a.min(b).min(c)), key(a.max(b).max(c)));
-            let mut r = ([0; 3], [0; 3]);
+            let mut r = [0i32; 6];
             for k in 0..3 {
-                r.0[k] = fl[k].max(lo[k]);
-                r.1[k] = fh[k].min(hi[k]);
-                if r.0[k] > r.1[k] {
-                    return None;
+                let (l, h) = (fl[k].max(lo[k]), fh[k].min(hi[k]));
+                if l > h {
+                    return OUT;
                 }
+                // (within the grid's dims, which index its cells)
+                r[2 * k] = (l - lo[k]) as i32;
+                r[2 * k + 1] = (h - lo[k]) as i32;
             }
-            Some(r)
+            r
         };
-        let at = |x: i64, y: i64, z: i64| {
-            (((x - lo[0]) * dims[1] + (y - lo[1])) * dims[2] + (z - lo[2])) as usize
+        let at = |x: i32, y: i32, z: i32| {
+            ((x as i64 * dims[1] + y as i64) * dims[2] + z as i64) as usize
         };
-        let ranges: Vec<Option<([i64; 3], [i64; 3])>> = (0..mesh.triangles.len())
+        let ranges: Vec<[i32; 6]> = (0..mesh.triangles.len())
             .into_par_iter()
             .map(range)
             .collect();
+        let cells = |r: [i32; 6]| {
+            (r[0]..=r[1]).flat_map(move |x| {
+                (r[2]..=r[3]).flat_map(move |y| (r[4]..=r[5]).map(move |z| (x, y, z)))
+            })
+        };
         // The faces of each cell (a counting sort, in face order) beside
         // the faces' spheres.
         let ((start, faces), spheres) = rayon::join(
             || {
                 let mut start = vec![0u32; ncell + 1];
-                for (l, h) in ranges.iter().flatten() {
-                    for x in l[0]..=h[0] {
-                        for y in l[1]..=h[1] {
-                            for z in l[2]..=h[2] {
-                                start[at(x, y, z) + 1] += 1;
-                            }
-                        }
+                for r in &ranges {
+                    for (x, y, z) in cells(*r) {
+                        start[at(x, y, z) + 1] += 1;
                     }
                 }
                 for i in 0..ncell {
@@ -307,16 +314,10 @@ impl<'a> OuterIndex<'a> {
                 let mut fill = start.clone();
                 let mut faces = vec![0u32; start[ncell] as usize];
                 for (f, r) in ranges.iter().enumerate() {
-                    if let Some((l, h)) = r {
-                        for x in l[0]..=h[0] {
-                            for y in l[1]..=h[1] {
-                                for z in l[2]..=h[2] {
-                                    let i = at(x, y, z);
-                                    faces[fill[i] as usize] = f as u32;
-                                    fill[i] += 1;
-                                }
-                            }
-                        }
+                    for (x, y, z) in cells(*r) {
+                        let i = at(x, y, z);
+                        faces[fill[i] as usize] = f as u32;
+                        fill[i] += 1;
                     }
                 }
                 (start, faces)
@@ -326,7 +327,7 @@ impl<'a> OuterIndex<'a> {
                     .par_iter()
                     .enumerate()
                     .map(|(f, r)| {
-                        if r.is_none() {
+                        if r[0] > r[1] {
                             return (DVec3::ZERO, 0.0);
                         }
                         let [a, b, c] = mesh.corners(f);
