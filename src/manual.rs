@@ -255,6 +255,24 @@ pub fn write_result(
     f: &Fractured,
     out: &OutputOptions,
 ) -> Result<Vec<PathBuf>, ManualError> {
+    write_result_checked(dir, bone, pattern, placement, seed, f, out, || Ok(()))
+}
+
+/// [`write_result`] of a fracture `f` that `check` (its invariant check,
+/// e.g. [`crate::fracture::check_fractured`]) must pass first: the files
+/// are encoded beside the check (`rayon::join`), and nothing is written,
+/// not even `dir`, when it fails (`ManualError::Fracture`, its error).
+#[allow(clippy::too_many_arguments)]
+pub fn write_result_checked(
+    dir: &Path,
+    bone: &Bone,
+    pattern: &Pattern,
+    placement: &Placement,
+    seed: u64,
+    f: &Fractured,
+    out: &OutputOptions,
+    check: impl FnOnce() -> Result<(), FractureError> + Send,
+) -> Result<Vec<PathBuf>, ManualError> {
     let write = |p: &Path, bytes: &[u8]| {
         write_atomic_sync(p, bytes, out.fsync).map_err(|source| ManualError::Write {
             path: p.to_path_buf(),
@@ -265,33 +283,36 @@ pub fn write_result(
         path: p.to_path_buf(),
         source: e,
     };
-    std::fs::create_dir_all(dir).map_err(|source| ManualError::Write {
-        path: dir.to_path_buf(),
-        source,
-    })?;
-    // Each fragment file encoded on its own (in parallel; the list keeps
-    // the fragments' and formats' order), then every file, the pattern
-    // drawing too, written on a thread of its own: writing waits on the
-    // disk, not the cores. The summary comes last: once it is there, so is
-    // everything it lists.
+    // Each fragment file encoded on its own (in parallel, beside the
+    // check; the list keeps the fragments' and formats' order), then every
+    // file, the pattern drawing too, written on a thread of its own:
+    // writing waits on the disk, not the cores. The summary comes last:
+    // once it is there, so is everything it lists.
     let jobs: Vec<(&crate::fracture::Fragment, OutputFormat)> = f
         .fragments
         .iter()
         .flat_map(|g| out.formats.iter().map(move |&fmt| (g, fmt)))
         .collect();
-    let mut encoded: Vec<(String, PathBuf, Vec<u8>)> = jobs
-        .par_iter()
-        .map(|&(g, fmt)| {
-            let what = format!("fragment {} {}", g.region, g.role.name());
-            let name = fragment_file_name(g.region, &g.role.name(), fmt);
-            let p = dir.join(&name);
-            let bytes = fragment_bytes(&g.mesh, fmt, out.case_id, &what)
-                .map_err(|e| encode(&p, e.into()))?;
-            Ok((name, p, bytes))
-        })
-        .collect::<Vec<Result<_, ManualError>>>()
-        .into_iter()
-        .collect::<Result<_, _>>()?;
+    let (checked, encoded) = rayon::join(check, || {
+        jobs.par_iter()
+            .map(|&(g, fmt)| {
+                let what = format!("fragment {} {}", g.region, g.role.name());
+                let name = fragment_file_name(g.region, &g.role.name(), fmt);
+                let p = dir.join(&name);
+                let bytes = fragment_bytes(&g.mesh, fmt, out.case_id, &what)
+                    .map_err(|e| encode(&p, e.into()))?;
+                Ok((name, p, bytes))
+            })
+            .collect::<Vec<Result<_, ManualError>>>()
+            .into_iter()
+            .collect::<Result<Vec<(String, PathBuf, Vec<u8>)>, _>>()
+    });
+    checked?;
+    let mut encoded = encoded?;
+    std::fs::create_dir_all(dir).map_err(|source| ManualError::Write {
+        path: dir.to_path_buf(),
+        source,
+    })?;
     let svg = dir.join("pattern.svg");
     encoded.push((
         "pattern.svg".into(),

@@ -421,3 +421,57 @@ fn bad_mesh_files_get_clear_errors() {
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("open edge"));
 }
+
+#[test]
+fn a_fracture_that_fails_its_check_writes_nothing_and_a_sound_one_writes_what_write_result_writes()
+{
+    use bonefrac::fracture::check_fractured;
+    use bonefrac::manual::{ManualError, OutputOptions, write_result, write_result_checked};
+    let bone = small_bone();
+    let mut unchecked = FractureOptions::default();
+    unchecked.check = false;
+    let mut rng = rand_pcg::Pcg64::seed_from_u64(5);
+    let pattern = sample_transverse(&TransverseParams::default(), &mut rng);
+    let [d0, d1] = bone.diaphysis;
+    let v = 0.5 * (d0 + d1);
+    let placement = Placement {
+        v_center: v,
+        phi0: 0.3,
+        radius: bone.profile_at(v).radius,
+    };
+    let f = fracture(&bone, &pattern, &placement, &unchecked, 5).unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    let out = OutputOptions::default();
+
+    // A sound fracture: the same files, byte for byte, as write_result's.
+    let (a, b) = (tmp.path().join("a"), tmp.path().join("b"));
+    let wa = write_result(&a, &bone, &pattern, &placement, 5, &f, &out).unwrap();
+    let wb = write_result_checked(&b, &bone, &pattern, &placement, 5, &f, &out, || {
+        check_fractured(&f, 1e-6)
+    })
+    .unwrap();
+    assert_eq!(wa.len(), wb.len());
+    for (x, y) in wa.iter().zip(&wb) {
+        assert_eq!(x.file_name(), y.file_name());
+        assert_eq!(
+            std::fs::read(x).unwrap(),
+            std::fs::read(y).unwrap(),
+            "{x:?}"
+        );
+    }
+
+    // A fragment with a face dropped is open: the check fails, and neither
+    // the folder nor any file appears.
+    let mut broken = f.clone();
+    broken.fragments[0].mesh.triangles.pop();
+    broken.fragments[0].mesh.labels.pop();
+    broken.fragments[0].mesh.fragments.pop();
+    let c = tmp.path().join("c");
+    let err = write_result_checked(&c, &bone, &pattern, &placement, 5, &broken, &out, || {
+        check_fractured(&broken, 1e-6)
+    })
+    .unwrap_err();
+    assert!(matches!(err, ManualError::Fracture(_)), "{err}");
+    assert!(err.to_string().contains("fragment 0"), "{err}");
+    assert!(!c.exists(), "nothing is written when the check fails");
+}

@@ -123,7 +123,12 @@ pub fn run_fracture(args: FractureArgs) -> Result<ExitCode> {
     let library = bonefrac::bone::Library::embedded();
     let (bone, _) = bonefrac::bone::cache::resolve_cached(&spec, &library, cache.as_deref())
         .context("--bone")?;
-    match bonefrac::manual::fracture_at(&bone, &pattern, share, phi0, &opts, seed) {
+    // The invariant check runs beside the encoding of the files
+    // (write_result_checked), not inside the fracture: nothing is written
+    // unless it passes.
+    let mut unchecked = opts.clone();
+    unchecked.check = false;
+    match bonefrac::manual::fracture_at(&bone, &pattern, share, phi0, &unchecked, seed) {
         Ok((placement, fractured)) => {
             if let (Some(dir), Some(want)) = (&case, want)
                 && placement != want
@@ -133,7 +138,11 @@ pub fn run_fracture(args: FractureArgs) -> Result<ExitCode> {
                     dir.display()
                 );
             }
-            let files = bonefrac::manual::write_result(
+            let check = || match opts.check {
+                true => bonefrac::fracture::check_fractured(&fractured, opts.volume_tolerance),
+                false => Ok(()),
+            };
+            let files = match bonefrac::manual::write_result_checked(
                 &out,
                 &bone,
                 &pattern,
@@ -145,7 +154,15 @@ pub fn run_fracture(args: FractureArgs) -> Result<ExitCode> {
                     case_id,
                     fsync,
                 },
-            )?;
+                check,
+            ) {
+                Ok(files) => files,
+                Err(bonefrac::manual::ManualError::Fracture(e)) => {
+                    eprintln!("{e}");
+                    return Ok(ExitCode::from(2));
+                }
+                Err(e) => return Err(e.into()),
+            };
             eprintln!(
                 "{}: {} fragments, {} files",
                 out.display(),

@@ -19,7 +19,7 @@ pub use close::{PerturbMethod, Perturbation};
 pub use placement::{fit_share, zone_share};
 
 use crate::bone::Bone;
-use crate::mesh::{self, Mesh};
+use crate::mesh::Mesh;
 use crate::pattern::{Layer, Pattern, Role};
 use cut::LayerCut;
 use index::AxisIndex;
@@ -589,34 +589,6 @@ pub fn long_edge(mesh: &Mesh) -> f64 {
 /// Check the invariants of a fractured bone: every fragment a valid solid,
 /// volumes adding up to the intact volume within `tolerance` (relative).
 pub fn check_fractured(f: &Fractured, tolerance: f64) -> Result<(), FractureError> {
-    for frag in &f.fragments {
-        let report = mesh::check_solid(&frag.mesh).map_err(|e| {
-            FractureError::Invariant(format!(
-                "fragment {} ({}): {e}",
-                frag.region,
-                frag.role.name()
-            ))
-        })?;
-        // The volume assembled on the way (prefix sums for the untouched
-        // parts) must be the volume of the mesh itself.
-        let rel = (report.volume - frag.volume).abs() / frag.volume.abs().max(1e-300);
-        if rel > tolerance {
-            return Err(FractureError::Invariant(format!(
-                "fragment {} ({}): assembled volume {:.6} mm³, its mesh encloses {:.6} mm³",
-                frag.region,
-                frag.role.name(),
-                frag.volume,
-                report.volume
-            )));
-        }
-    }
-    let total: f64 = f.fragments.iter().map(|g| g.volume).sum();
-    let rel = (total - f.intact_volume).abs() / f.intact_volume.abs().max(1e-300);
-    if rel > tolerance {
-        return Err(FractureError::Invariant(format!(
-            "fragment volumes sum to {total:.6} mm³, intact {:.6} mm³ (relative difference {rel:.2e})",
-            f.intact_volume
-        )));
-    }
-    Ok(())
+    // (the fragments checked in parallel; the first failing one in order is the error)
+    verify::check_whole(f, tolerance)
 }

@@ -378,6 +378,27 @@ pub(super) fn check_indexed(
         })
         .collect();
     checked.into_iter().collect::<Result<(), _>>()?;
+    check_total(f, tolerance)
+}
+
+/// Every fragment of `f` checked whole ([`check_full`], in parallel; the
+/// first failing fragment in order is the error), then their volumes
+/// against the intact one: [`check_indexed`] of an index without the
+/// intact check.
+pub(super) fn check_whole(f: &Fractured, tolerance: f64) -> Result<(), FractureError> {
+    use rayon::prelude::*;
+    let checked: Vec<Result<(), FractureError>> = f
+        .fragments
+        .par_iter()
+        .map(|frag| check_full(frag, tolerance))
+        .collect();
+    checked.into_iter().collect::<Result<(), _>>()?;
+    check_total(f, tolerance)
+}
+
+/// The fragments' volumes of `f` add up to the intact volume within
+/// `tolerance` (relative).
+fn check_total(f: &Fractured, tolerance: f64) -> Result<(), FractureError> {
     let total: f64 = f.fragments.iter().map(|g| g.volume).sum();
     let rel = (total - f.intact_volume).abs() / f.intact_volume.abs().max(1e-300);
     if rel > tolerance {
