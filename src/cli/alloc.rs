@@ -53,8 +53,10 @@ pub fn keep_freed_memory() -> i64 {
 /// A block above 512 KiB is a span of the arena, which any thread reuses
 /// once it is freed. Measured on the 2-core VM, the same bytes out: a
 /// `fracture --bone` of the 166 k femur resides in 78–85 MB instead of
-/// 108–122 MB, and the kernel's page zeroing falls from 22 % to 15 % of the
-/// samples (`perf`); run straight after the Manifold peer
+/// 108–122 MB, and the kernel's page zeroing (`perf`, `clear_page_erms`)
+/// from 5–21 % to 3–14 % of the samples in three pairs of runs (the share
+/// depends on how much of the VM's free memory is cold); run straight
+/// after the Manifold peer
 /// (`benches/manifold_split.py`), 110 ms instead of 128 ms (medians of 25
 /// rounds); a 60-case `generate` resides in 120–122 MB instead of
 /// 166–184 MB in the same time. Fresh memory is dearest on a VM that hands
