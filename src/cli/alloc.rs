@@ -47,7 +47,7 @@ pub fn keep_freed_memory() -> i64 {
 /// for blocks up to 84 KiB and 4 MiB up to 512 KiB, and with transparent
 /// huge pages the first block placed in one makes the kernel zero 2 MiB.
 /// A fracture of a 166 k-triangle femur asks for about 1,300 such blocks in
-/// a few dozen size classes on three threads, so most of those pages hold a
+/// many size classes on three threads, so most of those pages hold a
 /// block or two: 120 MiB of memory committed (mimalloc's own count) for a
 /// peak heap of 36 MiB (heaptrack, the same run on the system allocator).
 /// A block above 512 KiB is a span of the arena, which any thread reuses
