@@ -62,11 +62,19 @@ pub struct FractureArgs {
     pub cache: Option<PathBuf>,
 }
 
-/// `bonefrac fracture`.
+/// `bonefrac fracture`, run on a worker thread of rayon's pool: its serial
+/// steps and the parallel ones they start then share the pool's threads.
+/// From the main thread, each of the few hundred parallel steps of an
+/// import would be handed to the pool with the main thread asleep until it
+/// is done, a wake-up each way; on the 2-core VM, a 166 k-triangle
+/// `fracture --bone` took 2–4 % less wall time run this way (medians of
+/// 21 and 15 interleaved rounds, the same bytes out).
 pub fn run_fracture(args: FractureArgs) -> Result<ExitCode> {
-    // Start rayon's worker threads now, while the pattern and the mesh are
-    // read, rather than at the first parallel step (the mesh's parse).
-    let _ = rayon::current_num_threads();
+    rayon::scope(|_| fracture_on_pool(args))
+}
+
+/// [`run_fracture`]'s body.
+fn fracture_on_pool(args: FractureArgs) -> Result<ExitCode> {
     let FractureArgs {
         bone,
         pattern,
