@@ -14,6 +14,35 @@ pub(super) fn ray_dir(j: usize, n: usize) -> DVec2 {
     DVec2::new(phi.cos(), phi.sin())
 }
 
+/// The directions of a ring's `n` samples, computed once per ring size
+/// and shared by every ring (a ring asked a sine and a cosine of the same
+/// few hundred angles four times, 2 % of an import's time): bit for bit
+/// the vectors each use computed itself.
+pub(super) struct RingDirs {
+    /// [`ray_dir`]`(j, n)`, j in 0..n: the rays, and the samples'
+    /// directions where [`super::shaft`]'s corners are looked for.
+    pub ray: Vec<DVec2>,
+    /// (cos, sin) of j · (2π / n), j in 0..=n: the samples' directions
+    /// where its crests are looked for (the last one a turn on).
+    pub uniform: Vec<DVec2>,
+}
+
+impl RingDirs {
+    /// The directions of rings of `n` samples.
+    pub(super) fn new(n: usize) -> RingDirs {
+        let step = TAU / n as f64;
+        RingDirs {
+            ray: (0..n).map(|j| ray_dir(j, n)).collect(),
+            uniform: (0..=n)
+                .map(|j| {
+                    let phi = j as f64 * step;
+                    DVec2::new(phi.cos(), phi.sin())
+                })
+                .collect(),
+        }
+    }
+}
+
 /// The radius of the crossing of the ray from the origin along `d` with the
 /// segment `s`, if they cross: the test `shaft::ray_hit` makes of each
 /// segment, with its tolerances (the tests hold the two equal).
@@ -53,7 +82,7 @@ pub(super) fn segment_angles(segs: &[[DVec2; 2]]) -> Vec<SegmentAngles> {
 /// [`ray_hits_given`] computing the segments' angles itself.
 #[cfg(test)]
 pub(super) fn ray_hits(segs: &[[DVec2; 2]], n: usize) -> Vec<Option<f64>> {
-    ray_hits_given(segs, &segment_angles(segs), n)
+    ray_hits_given(segs, &segment_angles(segs), &RingDirs::new(n).ray)
 }
 
 /// For each of the `n` rays from the origin along [`ray_dir`]`(j, n)`, the
@@ -64,13 +93,14 @@ pub(super) fn ray_hits(segs: &[[DVec2; 2]], n: usize) -> Vec<Option<f64>> {
 /// the origin, unless it spans more than a quarter turn or an end lies
 /// within 1/1000 of its length of the origin (then against every ray):
 /// the rays it leaves out miss it by far more than the crossing test's
-/// tolerance. `angles` are the segments' [`segment_angles`].
+/// tolerance. `angles` are the segments' [`segment_angles`], `dirs` the
+/// rays' directions ([`RingDirs::ray`], n of them).
 pub(super) fn ray_hits_given(
     segs: &[[DVec2; 2]],
     angles: &[SegmentAngles],
-    n: usize,
+    dirs: &[DVec2],
 ) -> Vec<Option<f64>> {
-    let dirs: Vec<DVec2> = (0..n).map(|j| ray_dir(j, n)).collect();
+    let n = dirs.len();
     let mut best: Vec<Option<f64>> = vec![None; n];
     let step = TAU / n.max(1) as f64;
     let mut try_ray = |s: &[DVec2; 2], j: usize| {

@@ -3,6 +3,7 @@
 //! round, between the two cut planes, stitched to the original ends.
 
 use super::ends::{Ends, cut_ends, zip};
+use super::rays::RingDirs;
 use super::slicer::Slicer;
 use super::{ImportError, shaft_error};
 use crate::bone::sweep::{round_segments, smooth_circular};
@@ -50,7 +51,7 @@ fn ring_at(
     slicer: &Slicer,
     cl: &Centerline,
     v: f64,
-    n: usize,
+    dirs: &RingDirs,
     path: &Path,
 ) -> Result<(Vec<f64>, Vec<Crest>, Vec<Corner>), ImportError> {
     let (c, t, a, b) = cl.frame_at(v);
@@ -60,7 +61,7 @@ fn ring_at(
         .map(|s| s.map(|p| DVec2::new((p - c).dot(a), (p - c).dot(b))))
         .collect();
     let angles = super::rays::segment_angles(&segs);
-    let r = super::rays::ray_hits_given(&segs, &angles, n)
+    let r = super::rays::ray_hits_given(&segs, &angles, &dirs.ray)
         .into_iter()
         .map(|hit| {
             hit.ok_or_else(|| {
@@ -73,10 +74,11 @@ fn ring_at(
         })
         .collect::<Result<Vec<f64>, ImportError>>()?;
     let section = section_by_angle_given(&segs, &angles);
-    let crests = crests_of(section.as_ref(), &r, CREST_TOLERANCE_MM);
+    let crests = crests_of(section.as_ref(), &r, &dirs.uniform, CREST_TOLERANCE_MM);
     let corners = corners_of(
         section.as_ref(),
         &r,
+        &dirs.ray,
         &crests,
         CORNER_TOLERANCE_MM,
         CORNER_GAP_MM,
@@ -120,11 +122,17 @@ pub(super) struct Crest {
 /// might then not be what the ray sees).
 #[cfg(test)]
 pub(super) fn crest_samples(segs: &[[DVec2; 2]], r: &[f64], tol: f64) -> Vec<Crest> {
-    crests_of(section_by_angle(segs).as_ref(), r, tol)
+    crests_of(
+        section_by_angle(segs).as_ref(),
+        r,
+        &RingDirs::new(r.len()).uniform,
+        tol,
+    )
 }
 
-/// [`crest_samples`] of a section by angle ([`section_by_angle`]).
-fn crests_of(section: Option<&Section>, r: &[f64], tol: f64) -> Vec<Crest> {
+/// [`crest_samples`] of a section by angle ([`section_by_angle`]), the
+/// samples' directions `uniform` given ([`RingDirs::uniform`]).
+fn crests_of(section: Option<&Section>, r: &[f64], uniform: &[DVec2], tol: f64) -> Vec<Crest> {
     let n = r.len();
     let step = TAU / n as f64;
     let Some((pts, all)) = section else {
@@ -132,10 +140,7 @@ fn crests_of(section: Option<&Section>, r: &[f64], tol: f64) -> Vec<Crest> {
     };
     let (pts, all) = (pts.as_slice(), all.as_slice());
     let dev = |a: f64, b: f64, p: DVec2, q: DVec2| farthest(&all, a, b, p, q).map_or(0.0, |x| x.0);
-    let uniform = |j: usize| {
-        let phi = j as f64 * step;
-        (phi, DVec2::new(phi.cos(), phi.sin()) * r[j % n])
-    };
+    let uniform = |j: usize| (j as f64 * step, uniform[j] * r[j % n]);
     // The candidate of each sample: (gain, angle within half a spacing of its own, point).
     let mut cand: Vec<Option<(f64, f64, DVec2)>> = vec![None; n];
     for &(psi, p) in pts {
@@ -415,13 +420,22 @@ pub(super) fn corner_samples(
     tol: f64,
     gap: f64,
 ) -> Vec<Corner> {
-    corners_of(section_by_angle(segs).as_ref(), r, crests, tol, gap)
+    corners_of(
+        section_by_angle(segs).as_ref(),
+        r,
+        &RingDirs::new(r.len()).ray,
+        crests,
+        tol,
+        gap,
+    )
 }
 
-/// [`corner_samples`] of a section by angle ([`section_by_angle`]).
+/// [`corner_samples`] of a section by angle ([`section_by_angle`]), the
+/// rays' directions `dirs` given ([`RingDirs::ray`]).
 fn corners_of(
     section: Option<&Section>,
     r: &[f64],
+    dirs: &[DVec2],
     crests: &[Crest],
     tol: f64,
     gap: f64,
@@ -431,22 +445,25 @@ fn corners_of(
     };
     let all = all.as_slice();
     let n = r.len();
-    let mut base: Vec<(f64, f64)> = (0..n).map(|j| (j as f64 / n as f64 * TAU, r[j])).collect();
+    // Per sample: angle, radius and direction (angle-radius-direction
+    // triples below, each direction computed once).
+    let dir = |phi: f64| DVec2::new(phi.cos(), phi.sin());
+    let mut base: Vec<(f64, f64, DVec2)> = (0..n)
+        .map(|j| (j as f64 / n as f64 * TAU, r[j], dirs[j]))
+        .collect();
     for c in crests {
-        base[c.j] = (c.phi, c.r);
+        base[c.j] = (c.phi, c.r, dir(c.phi));
     }
-    let at = |(phi, r): (f64, f64)| DVec2::new(phi.cos(), phi.sin()) * r;
+    let wrap = (base[0].0 + TAU, base[0].1, dir(base[0].0 + TAU));
+    let at = |(_, r, d): (f64, f64, DVec2)| d * r;
     let mut out = Vec::new();
+    // Chords still to refine; a stack, the left half on top.
+    let mut todo = Vec::new();
+    let mut found: Vec<(f64, f64)> = Vec::new();
     for k in 0..n {
         let a = base[k];
-        let b = if k + 1 == n {
-            (base[0].0 + TAU, base[0].1)
-        } else {
-            base[k + 1]
-        };
-        // Chords still to refine, as angle-radius pairs; a stack, the left half on top.
-        let mut todo = vec![(a, b)];
-        let mut found = Vec::new();
+        let b = if k + 1 == n { wrap } else { base[k + 1] };
+        todo.push((a, b));
         while let Some((a, b)) = todo.pop() {
             let (p, q) = (at(a), at(b));
             let Some((d, _)) = farthest(&all, a.0, b.0, p, q) else {
@@ -475,13 +492,13 @@ fn corners_of(
             let Some((_, i)) = pick else {
                 continue;
             };
-            let c = (all[i].0, all[i].1.length());
-            found.push(c);
+            let c = (all[i].0, all[i].1.length(), dir(all[i].0));
+            found.push((c.0, c.1));
             todo.push((c, b));
             todo.push((a, c));
         }
         found.sort_by(|x, y| x.0.total_cmp(&y.0));
-        out.extend(found.into_iter().map(|(phi, r)| Corner { phi, r }));
+        out.extend(found.drain(..).map(|(phi, r)| Corner { phi, r }));
     }
     out
 }
@@ -554,7 +571,7 @@ pub(super) fn remesh_shaft(
         ));
     }
     let mesh = slicer.mesh();
-    let probe = ring_at(slicer, cl, v_mid, 64, path)?.0;
+    let probe = ring_at(slicer, cl, v_mid, &RingDirs::new(64), path)?.0;
     let r_mid = probe.iter().sum::<f64>() / 64.0;
     let n_seg = round_segments(TAU * r_mid / h).max(24);
     let hv = TAU * r_mid / n_seg as f64;
@@ -711,10 +728,11 @@ fn ring_grid(
     let vs: Vec<f64> = (1..n_rings)
         .map(|k| va + (vb - va) * k as f64 / n_rings as f64)
         .collect();
+    let dirs = RingDirs::new(n_seg);
     // Rings in parallel; the first failing ring (in order) is the error.
     let rings_at = |vs: &[f64]| -> Result<Vec<RingSamples>, ImportError> {
         vs.par_iter()
-            .map(|&v| ring_at(slicer, cl, v, n_seg, path))
+            .map(|&v| ring_at(slicer, cl, v, &dirs, path))
             .collect::<Vec<_>>()
             .into_iter()
             .collect()
@@ -727,7 +745,7 @@ fn ring_grid(
     // (the cut loops are the sections themselves; these are dropped after).
     let ends: Vec<(f64, RingSamples)> = [va, vb]
         .par_iter()
-        .filter_map(|&v| ring_at(slicer, cl, v, n_seg, path).ok().map(|r| (v, r)))
+        .filter_map(|&v| ring_at(slicer, cl, v, &dirs, path).ok().map(|r| (v, r)))
         .collect();
     rings.extend(ends);
     rings.sort_by(|a, b| a.0.total_cmp(&b.0));
