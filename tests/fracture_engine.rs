@@ -474,6 +474,49 @@ fn check_against_intact(
     check_triangles(b, p, pl, f)
 }
 
+/// Pattern points and junctions that lie on mesh edges: the fixture
+/// patterns are drawn on round coordinates (0, 0.1, 0.3, 0.7 turns), which
+/// on the OpenSim tibia's 40-sample rings are meridians of its vertices at
+/// every quarter turn of rotation. Each fracture must succeed, conserve
+/// the volume (the independent oracle) and give closed solids. (Before the trace took such a point as a point of
+/// its edge, 26 of these 32 were rejected: two cut points 1e-14 mm apart,
+/// the point and the crossing of its own edge.)
+#[test]
+fn pattern_points_on_mesh_edges_cut_cleanly() {
+    let lib = bonefrac::bone::Library::embedded();
+    let b = bonefrac::bone::resolve("opensim_tibia_r", &lib).unwrap();
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/patterns");
+    let mut paths: Vec<_> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    paths.sort();
+    assert_eq!(paths.len(), 8, "the eight fixture patterns");
+    let mut failures = Vec::new();
+    for path in &paths {
+        let p = bonefrac::manual::read_pattern(path).unwrap();
+        for deg in [0.0f64, 90.0, 180.0, 270.0] {
+            let opts = FractureOptions::default();
+            match bonefrac::manual::fracture_at(&b, &p, 0.5, deg.to_radians(), &opts, 0) {
+                Ok((_, f)) => {
+                    // (the triangle oracle assumes a straight centerline:
+                    // the volumes' oracle, and each fragment a closed solid)
+                    let solid = f.fragments.iter().enumerate().find_map(|(i, g)| {
+                        check_solid(&g.mesh)
+                            .err()
+                            .map(|e| format!("fragment {i}: {e}"))
+                    });
+                    if let Some(e) = check_volumes(&b, &f).err().or(solid) {
+                        failures.push(format!("{} at {deg}°: {e}", path.display()));
+                    }
+                }
+                Err(e) => failures.push(format!("{} at {deg}°: {e}", path.display())),
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
+}
+
 type Corners = [glam::DVec3; 3];
 
 fn corners(m: &Mesh, t: usize) -> Corners {

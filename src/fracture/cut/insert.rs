@@ -47,12 +47,25 @@ impl CutPoints {
                 continue;
             }
             let vid = match *pr {
-                Proto::Vertex { w } => w,
-                Proto::Cross { edge, te } => {
-                    let vid = positions.len() as u32;
-                    positions.push(positions[edge.0 as usize].lerp(positions[edge.1 as usize], te));
-                    self.crossings.entry(edge).or_default().push((te, vid));
-                    vid
+                Proto::Vertex { w, node } => {
+                    if let Some(nd) = node {
+                        self.node_vid.entry(nd).or_insert(w);
+                    }
+                    w
+                }
+                Proto::Cross { edge, te, node } => {
+                    if let Some(&vid) = node.and_then(|nd| self.node_vid.get(&nd)) {
+                        vid
+                    } else {
+                        let vid = positions.len() as u32;
+                        positions
+                            .push(positions[edge.0 as usize].lerp(positions[edge.1 as usize], te));
+                        self.crossings.entry(edge).or_default().push((te, vid));
+                        if let Some(nd) = node {
+                            self.node_vid.insert(nd, vid);
+                        }
+                        vid
+                    }
                 }
                 Proto::Point { zf: k, bary, node } => {
                     if let Some(&vid) = node.and_then(|nd| self.node_vid.get(&nd)) {
@@ -69,7 +82,7 @@ impl CutPoints {
                     }
                 }
             };
-            if let Proto::Vertex { w } = *pr {
+            if let Proto::Vertex { w, .. } = *pr {
                 self.used_vertices.insert(w);
             }
             vids.push(vid);

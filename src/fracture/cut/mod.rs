@@ -105,10 +105,16 @@ enum Proto {
         bary: [f64; 3],
         node: Option<u32>,
     },
-    /// A crossing of mesh edge `edge` (lo, hi) at `te` along lo→hi.
-    Cross { edge: (u32, u32), te: f64 },
-    /// An existing mesh vertex the cut was snapped to.
-    Vertex { w: u32 },
+    /// A crossing of mesh edge `edge` (lo, hi) at `te` along lo→hi; `node`
+    /// when it is a junction on that edge.
+    Cross {
+        edge: (u32, u32),
+        te: f64,
+        node: Option<u32>,
+    },
+    /// An existing mesh vertex the cut was snapped to, or a pattern point
+    /// at it (`node` when a junction).
+    Vertex { w: u32, node: Option<u32> },
 }
 
 /// Cut the faces `zf` (indices into `mesh.triangles`) of one shell's charted

@@ -96,10 +96,21 @@ pub(super) fn split_touched(
                 });
             }
         }
+        // (a cut segment whose ends are not both this face's points would be
+        // an inconsistent chain: a rejection, not a panic)
         let cons: Vec<[usize; 2]> = constraints
             .get(&k)
-            .map(|v| v.iter().map(|s| [local[&s[0]], local[&s[1]]]).collect())
-            .unwrap_or_default();
+            .map(|v| {
+                v.iter()
+                    .map(|s| Some([*local.get(&s[0])?, *local.get(&s[1])?]))
+                    .collect::<Option<Vec<_>>>()
+            })
+            .unwrap_or(Some(Vec::new()))
+            .ok_or_else(|| {
+                shell.reject(format!(
+                    "a cut segment through face {f} does not end on its edges or inside it"
+                ))
+            })?;
         let simple = if cons.len() == 1 && pts.len() == boundary.len() {
             split_by_chord(&pts, &boundary, cons[0])
         } else {

@@ -61,9 +61,20 @@ fn snap(
             out.push((*p, n));
             continue;
         }
+        // (a line's first and last events stay as they are: a closed line
+        // repeats its first, a junction is its lines' shared vertex)
+        let ends = n == 0 || last;
         let cand = match *p {
-            Proto::Cross { edge, te } if te < threshold => Some(edge.0),
-            Proto::Cross { edge, te } if te > 1.0 - threshold => Some(edge.1),
+            Proto::Cross {
+                edge,
+                te,
+                node: None,
+            } if te < threshold && !ends => Some(edge.0),
+            Proto::Cross {
+                edge,
+                te,
+                node: None,
+            } if te > 1.0 - threshold && !ends => Some(edge.1),
             Proto::Point {
                 zf: k,
                 bary,
@@ -81,25 +92,26 @@ fn snap(
             }
             _ => None,
         };
-        let prev_is = |w: u32, out: &[(Proto, usize)]| matches!(out.last(), Some((Proto::Vertex { w: v }, _)) if *v == w);
+        let prev_is = |w: u32, out: &[(Proto, usize)]| matches!(out.last(), Some((Proto::Vertex { w: v, .. }, _)) if *v == w);
         match cand {
             Some(w) if !used.contains(&w) && (!mine.contains(&w) || prev_is(w, &out)) => {
                 if prev_is(w, &out) {
                     continue; // the same vertex again
                 }
-                // Absorb crossings of edges at w just before it.
+                // Absorb crossings of edges at w just before it (not the
+                // line's first event).
                 while out
                     .last()
-                    .is_some_and(|q| incident(&q.0, w) && !pinned.contains(&q.1))
+                    .is_some_and(|q| incident(&q.0, w) && !pinned.contains(&q.1) && q.1 != 0)
                 {
                     out.pop();
                 }
                 mine.insert(w);
-                out.push((Proto::Vertex { w }, n));
+                out.push((Proto::Vertex { w, node: None }, n));
             }
             _ => {
-                if let Some((Proto::Vertex { w }, _)) = out.last() {
-                    if incident(p, *w) {
+                if let Some((Proto::Vertex { w, .. }, _)) = out.last() {
+                    if incident(p, *w) && !ends {
                         continue; // absorbed by the vertex before it
                     }
                 }
@@ -123,12 +135,12 @@ pub(super) fn chain_faces(chain: &[Proto], faces: &VertexFaces) -> Option<Vec<Op
         match *p {
             Proto::Point { zf, .. } => vec![zf],
             Proto::Cross { edge, .. } => faces.of_edge(edge.0, edge.1),
-            Proto::Vertex { w } => faces.of(w).to_vec(),
+            Proto::Vertex { w, .. } => faces.of(w).to_vec(),
         }
     };
     let mut out = Vec::with_capacity(chain.len());
     for w in chain.windows(2) {
-        if let (Proto::Vertex { w: a }, Proto::Vertex { w: b }) = (w[0], w[1]) {
+        if let (Proto::Vertex { w: a, .. }, Proto::Vertex { w: b, .. }) = (w[0], w[1]) {
             if a == b || faces.of_edge(a, b).len() != 2 {
                 return None;
             }
@@ -137,7 +149,7 @@ pub(super) fn chain_faces(chain: &[Proto], faces: &VertexFaces) -> Option<Vec<Op
         }
         // A segment from a snapped vertex along one of its own edges is degenerate.
         for (v, o) in [(w[0], w[1]), (w[1], w[0])] {
-            if let (Proto::Vertex { w: a }, Proto::Cross { edge, .. }) = (v, o) {
+            if let (Proto::Vertex { w: a, .. }, Proto::Cross { edge, .. }) = (v, o) {
                 if edge.0 == a || edge.1 == a {
                     return None;
                 }
