@@ -342,50 +342,86 @@ fn cut_shells(
     min_area_mm2: f64,
     positions: &mut Vec<glam::DVec3>,
 ) -> Result<Shells, FractureError> {
-    let mut cuts = Vec::with_capacity(2);
-    let mut fallbacks = 0u32;
-    for (li, layer) in [Layer::Outer, Layer::Inner].into_iter().enumerate() {
-        let threshold = opts.strategy.threshold(opts.approximation_threshold);
-        let n0 = positions.len();
-        let zf = &zone.faces[li];
-        let mesh = &zone.mesh;
-        // The configured strategy; where its snapped cut fails, exact
-        // subdivision; where subdivision leaves a face too small to keep
-        // (a cut point nanometres from a vertex), a snap of 0.1 % of the
-        // edge length, which moves such points onto the vertex.
-        let attempts: &[f64] = if threshold > 0.0 {
-            &[threshold, 0.0, TINY_SNAP]
-        } else {
-            &[0.0, TINY_SNAP]
-        };
-        let mut first_exact_error = None;
-        let mut cut = None;
-        for (k, &t) in attempts.iter().enumerate() {
-            positions.truncate(n0);
-            match cut::cut_layer(mesh, zf, chart, pattern, layer, positions, t, min_area_mm2) {
-                Ok(c) => {
-                    fallbacks += u32::from(k > 0);
-                    cut = Some(c);
-                    break;
-                }
-                Err(e) if t == 0.0 => first_exact_error = Some(e),
-                Err(_) => {}
-            }
+    // The two shells share no face, and neither reads the other's new
+    // vertices: each is cut on its own copy of the zone's vertices, both at
+    // once, and the canal's new vertices are then numbered after the outer
+    // shell's, as cutting one after the other numbers them (the same ids
+    // and positions, bit for bit).
+    let n0 = positions.len();
+    let mut inner_positions = positions.clone();
+    let (outer, inner) = rayon::join(
+        || cut_shell(zone, 0, chart, pattern, opts, min_area_mm2, positions),
+        || {
+            cut_shell(
+                zone,
+                1,
+                chart,
+                pattern,
+                opts,
+                min_area_mm2,
+                &mut inner_positions,
+            )
+        },
+    );
+    let (outer, outer_fallback) = outer?;
+    let (mut inner, inner_fallback) = inner?;
+    let shift = (positions.len() - n0) as u32;
+    let moved = |v: &mut u32| {
+        if *v as usize >= n0 {
+            *v += shift;
         }
-        let cut = match (cut, first_exact_error) {
-            (Some(c), _) => c,
-            (None, Some(e)) => return Err(e),
-            (None, None) => unreachable!("exact subdivision is always attempted"),
-        };
-        cuts.push(cut);
+    };
+    for (t, _) in &mut inner.faces {
+        t.iter_mut().for_each(moved);
     }
-    let inner = cuts.pop().unwrap();
-    let outer = cuts.pop().unwrap();
+    for line in &mut inner.lines {
+        line.iter_mut().for_each(moved);
+    }
+    positions.extend_from_slice(&inner_positions[n0..]);
     Ok(Shells {
         outer,
         inner,
-        fallbacks,
+        fallbacks: u32::from(outer_fallback) + u32::from(inner_fallback),
     })
+}
+
+/// Cut shell `li` (0: outer, 1: canal) of the `zone` as [`cut_shells`]
+/// says: the configured strategy, then exact subdivision, then the tiny
+/// snap; new vertices appended to `positions`. Also whether a fallback was
+/// used.
+fn cut_shell(
+    zone: &ZoneMesh,
+    li: usize,
+    chart: &cut::Chart,
+    pattern: &Pattern,
+    opts: &FractureOptions,
+    min_area_mm2: f64,
+    positions: &mut Vec<glam::DVec3>,
+) -> Result<(LayerCut, bool), FractureError> {
+    let layer = [Layer::Outer, Layer::Inner][li];
+    let threshold = opts.strategy.threshold(opts.approximation_threshold);
+    let n0 = positions.len();
+    let zf = &zone.faces[li];
+    let mesh = &zone.mesh;
+    // The configured strategy; where its snapped cut fails, exact
+    // subdivision; where subdivision leaves a face too small to keep
+    // (a cut point nanometres from a vertex), a snap of 0.1 % of the
+    // edge length, which moves such points onto the vertex.
+    let attempts: &[f64] = if threshold > 0.0 {
+        &[threshold, 0.0, TINY_SNAP]
+    } else {
+        &[0.0, TINY_SNAP]
+    };
+    let mut first_exact_error = None;
+    for (k, &t) in attempts.iter().enumerate() {
+        positions.truncate(n0);
+        match cut::cut_layer(mesh, zf, chart, pattern, layer, positions, t, min_area_mm2) {
+            Ok(c) => return Ok((c, k > 0)),
+            Err(e) if t == 0.0 => first_exact_error = Some(e),
+            Err(_) => {}
+        }
+    }
+    Err(first_exact_error.expect("exact subdivision is always attempted"))
 }
 
 /// Surface spacing, mm: `opts.surface_spacing_mm` unless 0, else the median
