@@ -432,28 +432,53 @@ impl PieceReader {
 /// they first appear, which is the numbering one pass over the whole file
 /// gives. `None` past 2³² distinct corners.
 fn join_stl_pieces(pieces: Vec<StlPiece>) -> Option<(Vec<[u32; 3]>, Vec<[u32; 3]>)> {
+    use rayon::prelude::*;
+    // Each piece's corners are distinct within it. First, in parallel, the
+    // earliest earlier piece holding each corner and its number there
+    // (looked up in the pieces' own maps, which only read); then, in file
+    // order, the numbers: a corner found keeps the number it has in that
+    // piece, the others are numbered on. No map is written.
+    let found: Vec<Vec<Option<(u32, u32)>>> = pieces
+        .iter()
+        .enumerate()
+        .skip(1)
+        .map(|(k, (keys, _, _))| {
+            keys.par_iter()
+                .map(|key| {
+                    pieces[..k]
+                        .iter()
+                        .enumerate()
+                        .find_map(|(j, (_, _, ids))| ids.get(key).map(|&l| (j as u32, l)))
+                })
+                .collect()
+        })
+        .collect();
     let mut pieces = pieces.into_iter();
-    let Some((mut keys, mut triangles, mut ids)) = pieces.next() else {
+    let Some((mut keys, mut triangles, _)) = pieces.next() else {
         return Some((Vec::new(), Vec::new()));
     };
-    for (piece_keys, piece_triangles, _) in pieces {
-        let mut global = Vec::with_capacity(piece_keys.len());
-        ids.reserve(piece_keys.len());
-        for k in piece_keys {
-            global.push(match ids.entry(k) {
-                std::collections::hash_map::Entry::Occupied(e) => *e.get(),
-                std::collections::hash_map::Entry::Vacant(e) => {
+    // Per piece after the first: the number of each of its corners.
+    let mut global: Vec<Vec<u32>> = Vec::with_capacity(found.len());
+    for ((piece_keys, piece_triangles, _), found) in pieces.zip(found) {
+        let mut numbers = Vec::with_capacity(piece_keys.len());
+        for (k, at) in piece_keys.into_iter().zip(found) {
+            numbers.push(match at {
+                Some((0, l)) => l,
+                Some((j, l)) => global[j as usize - 1][l as usize],
+                None => {
                     let next = u32::try_from(keys.len()).ok()?;
                     keys.push(k);
-                    *e.insert(next)
+                    next
                 }
             });
         }
-        triangles.extend(
-            piece_triangles
-                .iter()
-                .map(|t| t.map(|v| global[v as usize])),
-        );
+        let start = triangles.len();
+        triangles.resize(start + piece_triangles.len(), [0; 3]);
+        triangles[start..]
+            .par_iter_mut()
+            .zip(piece_triangles.par_iter())
+            .for_each(|(t, p)| *t = p.map(|v| numbers[v as usize]));
+        global.push(numbers);
     }
     Some((keys, triangles))
 }
