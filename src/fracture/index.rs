@@ -284,37 +284,30 @@ impl AxisIndex {
 /// of the canal, mm².
 fn prefix_sums(sorted: &Mesh, origin: DVec3) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
     let nf = sorted.triangles.len();
-    let mut volume6 = Vec::with_capacity(nf + 1);
-    let mut area_outer = Vec::with_capacity(nf + 1);
-    let mut area_canal = Vec::with_capacity(nf + 1);
-    // Each face's terms in parallel; the sums in face order, as one loop
-    // would add them (the same values, bit for bit).
-    let terms: Vec<(f64, f64)> = sorted
-        .triangles
-        .par_iter()
-        .map(|t| {
-            let p = t.map(|v| sorted.positions[v as usize]);
-            (
-                volume6_term(p, origin),
-                0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length(),
-            )
-        })
-        .collect();
-    // (the volume's sums beside the areas')
-    rayon::join(
+    let corners = |t: &[u32; 3]| t.map(|v| sorted.positions[v as usize]);
+    // The volume's sums beside the areas', each term computed where it is
+    // added, in face order, as one loop would add them (the same values,
+    // bit for bit; no list of terms in between).
+    let (volume6, (area_outer, area_canal)) = rayon::join(
         || {
+            let mut volume6 = Vec::with_capacity(nf + 1);
             let mut v6 = 0.0;
             volume6.push(0.0);
-            for &(v, _) in &terms {
-                v6 += v;
+            for t in &sorted.triangles {
+                v6 += volume6_term(corners(t), origin);
                 volume6.push(v6);
             }
+            volume6
         },
         || {
+            let mut area_outer = Vec::with_capacity(nf + 1);
+            let mut area_canal = Vec::with_capacity(nf + 1);
             let (mut ao, mut ac) = (0.0, 0.0);
             area_outer.push(0.0);
             area_canal.push(0.0);
-            for (&(_, a), l) in terms.iter().zip(&sorted.labels) {
+            for (t, l) in sorted.triangles.iter().zip(&sorted.labels) {
+                let p = corners(t);
+                let a = 0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length();
                 if *l == Label::OuterCortex {
                     ao += a;
                 } else {
@@ -323,6 +316,7 @@ fn prefix_sums(sorted: &Mesh, origin: DVec3) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
                 area_outer.push(ao);
                 area_canal.push(ac);
             }
+            (area_outer, area_canal)
         },
     );
     (volume6, area_outer, area_canal)
