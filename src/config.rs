@@ -398,6 +398,9 @@ pub struct OutputConfig {
     /// Labelled voxel volumes (NIfTI), a synthetic CT and CT-like fragment
     /// meshes per case. Default value: disabled.
     pub volume: crate::volume::VolumeOptions,
+    /// Radiographs of each case's CT with one projected mask per fragment
+    /// (needs `output.volume`). Default value: disabled.
+    pub radiographs: crate::imaging::RadiographOptions,
     /// Flush every file and folder of a case to the disk (fsync) before the
     /// case counts as done, so a power loss never costs a completed case, and
     /// likewise the manifests, journal and other run files before they are
@@ -418,6 +421,7 @@ impl Default for OutputConfig {
             assembly: AssemblyConfig::default(),
             displacement: DisplacementConfig::default(),
             volume: crate::volume::VolumeOptions::default(),
+            radiographs: crate::imaging::RadiographOptions::default(),
             fsync: false,
         }
     }
@@ -837,17 +841,63 @@ impl Config {
                 format!("{} must be within [0.05, 10] mm", v.voxel_mm),
             ));
         }
-        for (f, x, max) in [
-            ("margin_mm", v.margin_mm, 100.0),
-            ("blur_mm", v.blur_mm, 10.0),
-            ("noise_hu", v.noise_hu, 1000.0),
-        ] {
-            if !(x.is_finite() && (0.0..=max).contains(&x)) {
+        if let Some(sp) = v.spacing_mm {
+            if !sp.iter().all(|x| x.is_finite() && (0.05..=10.0).contains(x)) {
                 return Err(bad(
-                    &format!("output.volume.{f}"),
-                    format!("{x} must be within [0, {max}]"),
+                    "output.volume.spacing_mm",
+                    format!("{sp:?}: each must be within [0.05, 10] mm"),
                 ));
             }
+        }
+        for (f, x, lo, hi) in [
+            ("margin_mm", v.margin_mm, 0.0, 100.0),
+            ("blur_mm", v.blur_mm, 0.0, 10.0),
+            ("noise_hu", v.noise_hu, 0.0, 1000.0),
+            ("noise_grain_mm", v.noise_grain_mm, 0.05, 10.0),
+            ("cortex_sd_hu", v.cortex_sd_hu, 0.0, 1000.0),
+            ("shell_mm", v.shell_mm, 0.0, 20.0),
+            ("wall_mm", v.wall_mm, 0.0, 100.0),
+            ("bvtv", v.bvtv, 0.0, 1.0),
+            ("trabecula_mm", v.trabecula_mm, 0.1, 20.0),
+            ("fat_mm", v.fat_mm, 0.0, 200.0),
+            ("skin_mm", v.skin_mm, 0.0, 20.0),
+            ("slice_mm", v.slice_mm.unwrap_or(1.0), 0.05, 20.0),
+            ("muscle_radii", v.muscle_radii.unwrap_or(1.0), 0.0, 20.0),
+        ] {
+            if !(x.is_finite() && (lo..=hi).contains(&x)) {
+                return Err(bad(
+                    &format!("output.volume.{f}"),
+                    format!("{x} must be within [{lo}, {hi}]"),
+                ));
+            }
+        }
+        for (f, x) in [
+            ("cortex_hu", v.cortex_hu),
+            ("trabecula_hu", v.trabecula_hu),
+            ("marrow_hu", v.marrow_hu),
+            ("muscle_hu", v.muscle_hu),
+            ("fat_hu", v.fat_hu),
+            ("skin_hu", v.skin_hu),
+            ("air_hu", v.air_hu),
+        ] {
+            if !(x.is_finite() && (-1024.0..=30000.0).contains(&x)) {
+                return Err(bad(
+                    &format!("output.volume.{f}"),
+                    format!("{x} HU must be within [-1024, 30000]"),
+                ));
+            }
+        }
+        if !(1..=8).contains(&v.supersample) {
+            return Err(bad(
+                "output.volume.supersample",
+                format!("{} must be within 1..=8", v.supersample),
+            ));
+        }
+        if !["default", "fast", "none"].contains(&v.compression.as_str()) {
+            return Err(bad(
+                "output.volume.compression",
+                format!("{:?}: expected \"default\", \"fast\" or \"none\"", v.compression),
+            ));
         }
         if v.smoothing > 100 {
             return Err(bad("output.volume.smoothing", "must be at most 100".into()));

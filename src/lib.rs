@@ -97,6 +97,7 @@ pub mod fracture;
 #[doc(hidden)]
 pub mod fsutil;
 pub mod heightmap;
+pub mod imaging;
 pub mod mesh;
 pub mod one_case;
 #[doc(hidden)]

@@ -125,18 +125,87 @@ pub struct ContactRecord {
 /// The voxel volume of a case (`output.volume`).
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct VolumeRecord {
-    /// Voxel side, mm.
+    /// Voxel side along x, mm (`spacing_mm` has all three).
     pub voxel_mm: f64,
+    /// Voxel spacing along x, y, z, mm.
+    #[serde(default)]
+    pub spacing_mm: [f64; 3],
     /// Voxels along x, y, z.
     pub dims: [usize; 3],
-    /// Voxel index → mm (the fragments' frame), row-major 4×4 (NIfTI sform).
+    /// Voxel index → RAS mm (the bone's canonical frame: +x the patient's
+    /// right, +y anterior, +z proximal), row-major 4×4 (NIfTI sform).
     pub affine: [[f64; 4]; 4],
+    /// RAS mm → the meshes' coordinates (the bone's frame, `bone.frame`),
+    /// row-major 4×4: a voxel's position in a fragment file's frame is
+    /// `mesh_from_ras · affine · (i, j, k, 1)`.
+    #[serde(default)]
+    pub mesh_from_ras: [[f64; 4]; 4],
+    /// Whether the volume shows the displaced fragments (else assembled).
+    #[serde(default)]
+    pub displaced: bool,
+    /// The tissue classes (0 air, 1 skin, 2 fat, 3 muscle, 4 marrow,
+    /// 5 cancellous, 6 cortical), relative; empty when not written.
+    #[serde(default)]
+    pub tissue_path: String,
     /// The label volume (0 background, fragment k → k + 1), relative to the dataset root.
     pub labels_path: String,
     /// The synthetic CT volume (HU), relative; empty when not written.
     pub ct_path: String,
-    /// The CT-like fragment meshes (unlabelled iso-surfaces), relative; empty when not written.
+    /// The CT-like fragment meshes (unlabelled iso-surfaces, in the meshes'
+    /// frame), relative; empty when not written.
     pub ct_meshes: Vec<String>,
+    /// The radiographs of the CT (`output.radiographs`), one per view.
+    #[serde(default)]
+    pub radiographs: Vec<RadiographRecord>,
+}
+
+/// One radiograph of a case's CT.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct RadiographRecord {
+    /// The view's name.
+    pub view: String,
+    /// The 16-bit PNG (value = ∫μ dl · `png_scale`), relative.
+    pub path: String,
+    /// Columns, rows.
+    pub pixels: [usize; 2],
+    /// Detector pixel pitch, mm.
+    pub pixel_mm: f64,
+    /// Source to detector, mm.
+    pub sdd_mm: f64,
+    /// Source to isocentre, mm.
+    pub sod_mm: f64,
+    /// The source's angle about the long axis from anterior, degrees.
+    pub azimuth_deg: f64,
+    /// Effective energy, keV.
+    pub energy_kev: f64,
+    /// Image value per unit of ∫μ dl.
+    pub png_scale: f64,
+    /// RAS mm (homogeneous) → (column, row, 1) up to scale, row-major 3×4;
+    /// pixel centres at integers.
+    pub projection: [[f64; 4]; 3],
+    /// The source, RAS mm.
+    pub source_mm: [f64; 3],
+    /// The fracture surfaces' projected mask (8-bit PNG), relative.
+    pub fracture_mask: String,
+    /// One projected mask per fragment.
+    pub masks: Vec<MaskRecord>,
+}
+
+/// One fragment's projected mask in a radiograph.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct MaskRecord {
+    /// The fragment's id.
+    pub fragment_id: u32,
+    /// Its role.
+    pub role: String,
+    /// The 8-bit PNG (255 inside), relative.
+    pub path: String,
+    /// COCO's uncompressed RLE counts (column-major, starting with 0s).
+    pub rle_counts: Vec<u32>,
+    /// Box `[x, y, width, height]`, pixels.
+    pub bbox: [u32; 4],
+    /// Pixels inside.
+    pub area: u64,
 }
 
 /// One fragment of a [`CaseRecord`].
@@ -232,6 +301,23 @@ fn frame_json(frame: &[[f64; 4]; 4]) -> String {
         })
         .collect();
     format!("[{}]", rows.join(","))
+}
+
+/// The radiographs of a case for the manifest: per view its name, image and
+/// projection matrix, as JSON.
+fn radiographs_json(r: &[RadiographRecord]) -> String {
+    let v: Vec<serde_json::Value> = r
+        .iter()
+        .map(|x| {
+            serde_json::json!({
+                "view": x.view,
+                "path": x.path,
+                "projection": x.projection,
+                "masks": x.masks.iter().map(|m| &m.path).collect::<Vec<_>>(),
+            })
+        })
+        .collect();
+    serde_json::to_string(&v).unwrap_or_default()
 }
 
 fn nan(v: Option<f64>) -> f64 {
@@ -375,6 +461,8 @@ pub(crate) fn cases_frame(
         "voxel_mm" => f(&|r| nan(r.volume.as_ref().map(|v| v.voxel_mm))),
         "volume_path" => s(&|r| r.volume.as_ref().map(|v| v.labels_path.clone()).unwrap_or_default()),
         "ct_path" => s(&|r| r.volume.as_ref().map(|v| v.ct_path.clone()).unwrap_or_default()),
+        "tissue_path" => s(&|r| r.volume.as_ref().map(|v| v.tissue_path.clone()).unwrap_or_default()),
+        "radiographs" => s(&|r| r.volume.as_ref().map(|v| radiographs_json(&v.radiographs)).unwrap_or_default()),
         "volume_affine" => s(&|r| r.volume.as_ref().map(|v| serde_json::to_string(&v.affine).unwrap_or_default()).unwrap_or_default()),
     )?;
     let reasons: Vec<Series> = records
