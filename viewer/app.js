@@ -233,7 +233,7 @@ function applyPose() {
   }
   // Keep every fragment in view as they move.
   root.updateMatrixWorld(true);
-  if (state.frags.length) fitCamera(new THREE.Box3().setFromObject(root));
+  if (state.frags.length) fitCamera(new THREE.Box3().setFromObject(root), state.rec?.bone?.frame);
   draw();
 }
 
@@ -263,12 +263,21 @@ function applyColours() {
   draw();
 }
 
-function fitCamera(box) {
+// From the side, proximal end up: the bone's canonical frame (bone.frame,
+// row-major 4×4, canonical → mesh coordinates) gives the long axis (its +z)
+// and the anterior direction (its +y); the camera looks from behind (−y),
+// so an imported bone in its own file's frame is not seen end-on.
+function fitCamera(box, frame) {
   const centre = box.getCenter(new THREE.Vector3());
   const size = box.getSize(new THREE.Vector3());
   const r = 0.5 * size.length();
   const dist = r / Math.sin(THREE.MathUtils.degToRad(camera.fov / 2)) * 1.05;
-  camera.position.copy(centre).add(new THREE.Vector3(0, -dist, 0));
+  const column = (k) => (frame ? new THREE.Vector3(frame[0][k], frame[1][k], frame[2][k]) : new THREE.Vector3(...[0, 1, 2].map((i) => (i === k ? 1 : 0)))).normalize();
+  camera.up.copy(column(2));
+  // OrbitControls keeps the up direction it was made with: tell it the new one.
+  controls._quat.setFromUnitVectors(camera.up, new THREE.Vector3(0, 1, 0));
+  controls._quatInverse.copy(controls._quat).invert();
+  camera.position.copy(centre).add(column(1).multiplyScalar(-dist));
   camera.near = dist / 100;
   camera.far = dist * 10;
   camera.updateProjectionMatrix();

@@ -98,6 +98,16 @@ pub fn finalize(
         if cfg.output.assembly.enabled {
             write_assembly(out, cfg, &records, &places, fsync)?;
         }
+        if cfg.output.volume.enabled && cfg.output.radiographs.enabled {
+            let cd = out.join("coco");
+            std::fs::create_dir_all(&cd).map_err(|e| werr(&cd, e))?;
+            for name in ["train", "val", "test"] {
+                let doc = crate::export::coco_radiographs(&records, &splits, name);
+                let p = cd.join(format!("radiographs_{name}.json"));
+                let json = serde_json::to_vec(&doc).map_err(|e| werr(&p, e))?;
+                write_if_changed(&p, &json, fsync).map_err(|e| werr(&p, e))?;
+            }
+        }
         let cfgp = out.join("config.toml");
         let canonical = canonical_config(cfg).map_err(|e| werr(&cfgp, e))?;
         write_if_changed(&cfgp, canonical.as_bytes(), fsync).map_err(|e| werr(&cfgp, e))?;

@@ -2,6 +2,7 @@
 //! Parquet manifests (`cases.parquet`, `fragments.parquet`, `timings.parquet`)
 //! written with polars.
 
+mod coco;
 mod correspondence;
 mod fragment;
 mod glb;
@@ -9,6 +10,7 @@ mod manifest;
 mod points;
 pub mod reduction;
 
+pub use coco::coco_radiographs;
 pub use correspondence::{PairPoints, pair_points, pair_points_ply, shared_surface};
 pub use fragment::{fragment_bytes, fragment_file_name};
 pub use glb::{GlbError, glb_bytes};

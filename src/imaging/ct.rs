@@ -19,7 +19,7 @@
 //!    (the bone's cross-section grown by muscle, subcutaneous fat and
 //!    skin, the muscle tapering towards the ends), air outside;
 //! 5. blurs by the scanner's point spread and slice profile, adds band-pass
-//!    noise per slice ([`super::noise`]) and rounds to i16.
+//!    noise per slice (`imaging::noise`, see docs/imaging.md) and rounds to i16.
 //!
 //! The tissue classes at each voxel's centre come with it ([`Tissue`]).
 
@@ -196,9 +196,10 @@ impl Model<'_> {
 /// The CT of a case's fragments: `assembled` (closed, outward, labelled,
 /// in the bone's canonical frame: z along the long axis) moved by `poses`
 /// (one rigid motion per fragment in that frame; empty: as assembled), a
-/// bone of `kind`, with `opts`; textures and noise from `seed`. The limb is
-/// the assembled bone's (displaced fragments move inside it, and it grows
-/// where one would leave it); each canal's marrow moves with its fragment.
+/// bone of `kind`, with `opts`; textures and noise from `seed`. The limb
+/// follows the posed fragments with the assembled bone's girth (and grows
+/// where a fragment would leave it); each canal's marrow moves with its
+/// fragment.
 pub fn render_ct(
     assembled: &[&Mesh],
     poses: &[DAffine3],
@@ -441,8 +442,10 @@ struct Limb {
 }
 
 impl Limb {
-    /// From the assembled bone's vertices in 1 mm slabs along z over
-    /// `z_range`: each slab's box, its half-extents smoothed over ±10 mm,
+    /// From the bone's vertices in 1 mm slabs along z over `z_range`: each
+    /// slab's box, its centre (of the posed fragments: the limb moves with
+    /// them) and its half-extents (of the assembled bone: its girth)
+    /// smoothed over ±10 mm,
     /// grown by the soft tissue (the muscle at mid-shaft `muscle_radii`
     /// bone radii, tapering to 35 % at the bone's ends, then fat and skin);
     /// slabs past the bone take the nearest slab's box. Then grown where a
@@ -468,18 +471,27 @@ impl Limb {
             }
             b
         };
+        let fill = |boxes: &[Option<Box2>]| -> Vec<Box2> {
+            let with: Vec<usize> = (0..n).filter(|&s| boxes[s].is_some()).collect();
+            let (first, last) = (with[0], *with.last().expect("a vertex"));
+            (0..n)
+                .map(|s| {
+                    let s = s.clamp(first, last);
+                    (0..n)
+                        .flat_map(|d| [s.saturating_sub(d), (s + d).min(n - 1)])
+                        .find_map(|q| boxes[q])
+                        .expect("some slab has bone")
+                })
+                .collect()
+        };
         let boxes = slab_boxes(assembled);
         let with_bone: Vec<usize> = (0..n).filter(|&s| boxes[s].is_some()).collect();
         let (first, last) = (with_bone[0], *with_bone.last().expect("a vertex"));
-        let filled: Vec<Box2> = (0..n)
-            .map(|s| {
-                let s = s.clamp(first, last);
-                (0..n)
-                    .flat_map(|d| [s.saturating_sub(d), (s + d).min(n - 1)])
-                    .find_map(|q| boxes[q])
-                    .expect("some slab has bone")
-            })
-            .collect();
+        let filled = fill(&boxes);
+        // The limb follows the posed bone (the leg moves with its fragment)
+        // and keeps the assembled bone's girth.
+        let posed_boxes = slab_boxes(posed);
+        let posed_filled = fill(&posed_boxes);
         // The bone's median half-width sets the muscle.
         let mut r: Vec<f64> = with_bone
             .iter()
@@ -491,14 +503,14 @@ impl Limb {
         let muscle = opts.muscle_radii.unwrap_or_else(|| muscle_radii(kind)) * radius;
         let (b0, b1) = (first as f64, last as f64);
         let pad = opts.fat_mm + opts.skin_mm + 3.0;
-        let posed_boxes = slab_boxes(posed);
         let sections = (0..n)
             .map(|s| {
                 let (mut c, mut h, mut k) = (glam::DVec2::ZERO, glam::DVec2::ZERO, 0.0);
                 for d in -10isize..=10 {
                     let q = (s as isize + d).clamp(0, n as isize - 1) as usize;
                     let (lo, hi) = filled[q];
-                    c += 0.5 * (lo + hi);
+                    let (plo, phi) = posed_filled[q];
+                    c += 0.5 * (plo + phi);
                     h += 0.5 * (hi - lo);
                     k += 1.0;
                 }

@@ -8,7 +8,7 @@
 //! patient's right. The image's columns run along `z × s` (s the unit
 //! vector from the isocentre to the source: for AP, the patient's right is
 //! on the image's left, as a radiograph is read), its rows from proximal
-//! (top) to distal. [`View::projection`] is the 3×4 matrix that takes RAS
+//! (top) to distal. [`Geometry::projection`] is the 3×4 matrix that takes RAS
 //! mm (homogeneous) to (column, row, 1) up to scale, pixel centres at
 //! integers.
 //!

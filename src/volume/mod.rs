@@ -1,16 +1,17 @@
 //! Voxel volumes of a case, as a CT segmentation sees it.
 //!
-//! [`voxelize`] fills a regular grid (axis-aligned, `voxel_mm` per side,
-//! in the fragments' frame) with one label per fragment (0 background,
-//! fragment k → k + 1) by casting one ray per grid row along x through the
-//! closed fragment meshes (winding numbers, so touching fragments stay
-//! apart). [`ct_intensity`] turns the labels into a synthetic CT: cortex,
-//! marrow inside the canal, soft tissue around, blurred (the scanner's point
-//! spread) and with Gaussian noise. [`write_labels_nifti`] and [`write_ct_nifti`] write either as NIfTI-1
-//! (`.nii.gz`) with its affine (voxel index → mm, the same frame as the
-//! meshes). [`ct_like_meshes`] extracts each label's iso-surface (naive
-//! surface nets) and smooths it lightly: fragment meshes with a
-//! segmentation's triangulation and staircase, and no labels.
+//! [`voxelize`] fills a regular grid (axis-aligned, its own spacing per
+//! axis) with one label per fragment (0 background, fragment k → k + 1) by
+//! casting one ray per grid row along x through the closed fragment meshes
+//! (winding numbers, so touching fragments stay apart). [`coverage`] gives
+//! each voxel's share inside the meshes (the partial volume) and
+//! [`canal_owners`] each canal voxel's fragment; `imaging::ct` builds the
+//! synthetic CT on them. [`write_labels_nifti`] and [`write_ct_nifti`]
+//! write a volume as NIfTI-1 (`.nii.gz` at a gzip level, or `.nii`) with
+//! its affine (voxel index → mm in the grid's frame). [`ct_like_meshes`]
+//! extracts each label's iso-surface (naive surface nets) and smooths it
+//! lightly: fragment meshes with a segmentation's triangulation and
+//! staircase, and no labels.
 
 use crate::mesh::{Label, Mesh};
 use glam::DVec3;

@@ -150,4 +150,27 @@ for row in cases:
         assert (root / m).stat().st_size > 0
     checked += 1
 assert checked > 0, "no ok case with a volume"
+# The COCO files, read by pycocotools: every mask decodes to its PNG.
+from pycocotools.coco import COCO  # noqa: E402
+from pycocotools import mask as mask_util  # noqa: E402
+
+annotated = 0
+for split in ["train", "val", "test"]:
+    path = root / "coco" / f"radiographs_{split}.json"
+    if not any(r["radiographs"] for r in cases):
+        break
+    coco = COCO(str(path))
+    for ann in coco.loadAnns(coco.getAnnIds()):
+        img = coco.loadImgs(ann["image_id"])[0]
+        assert (root / img["file_name"]).exists(), img["file_name"]
+        m = coco.annToMask(ann).astype(bool)
+        png = np.asarray(Image.open(root / ann["mask_path"])) > 0
+        assert np.array_equal(m, png), ann["mask_path"]
+        assert float(mask_util.area(mask_util.frPyObjects(ann["segmentation"], *ann["segmentation"]["size"]))) == ann["area"]
+        ys, xs = np.nonzero(m)
+        assert ann["bbox"] == [int(xs.min()), int(ys.min()), int(xs.max() - xs.min() + 1), int(ys.max() - ys.min() + 1)]
+        annotated += 1
+if any(r["radiographs"] for r in cases):
+    assert annotated > 0, "no COCO annotation"
+    print(f"COCO: {annotated} fragment masks decode to their PNGs (pycocotools)")
 print(f"volumes ok: {checked} cases (nibabel {nib.__version__}, SimpleITK {sitk.Version_VersionString()})")
