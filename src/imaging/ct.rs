@@ -335,16 +335,42 @@ pub fn render_ct(
             let at = k * plane;
             let bone = |i: usize| vol.labels[at + i] > 0;
             let inside: Vec<bool> = (0..plane).map(|i| bone(i) || marrow[at + i]).collect();
-            let (d_out, d_canal) = if (0..plane).any(bone) {
-                let outside: Vec<bool> = inside.iter().map(|x| !x).collect();
-                let canal: Vec<bool> = (0..plane).map(|i| marrow[at + i]).collect();
-                let (sx, sy) = (spacing[0] as f32, spacing[1] as f32);
-                (
-                    distance_2d(&outside, nx, ny, sx, sy),
-                    distance_2d(&canal, nx, ny, sx, sy),
-                )
-            } else {
-                (Vec::new(), Vec::new())
+            // The distances, over the box of the slice's bone plus a ring
+            // (outside, so the nearest outside point is always in it).
+            let (mut i0, mut i1, mut j0, mut j1) = (usize::MAX, 0, usize::MAX, 0);
+            for j in 0..ny {
+                for i in 0..nx {
+                    if inside[i + nx * j] {
+                        (i0, i1, j0, j1) = (i0.min(i), i1.max(i), j0.min(j), j1.max(j));
+                    }
+                }
+            }
+            let window = (i0 <= i1).then(|| {
+                let (i0, j0) = (i0.saturating_sub(1), j0.saturating_sub(1));
+                let (i1, j1) = ((i1 + 1).min(nx - 1), (j1 + 1).min(ny - 1));
+                (i0, j0, i1 - i0 + 1, j1 - j0 + 1)
+            });
+            let (d_out, d_canal) = match window {
+                Some((i0, j0, wx, wy)) => {
+                    let sub = |f: &dyn Fn(usize) -> bool| -> Vec<bool> {
+                        (0..wx * wy)
+                            .map(|q| f(i0 + q % wx + nx * (j0 + q / wx)))
+                            .collect()
+                    };
+                    let outside = sub(&|v| !inside[v]);
+                    let canal = sub(&|v| marrow[at + v]);
+                    let (sx, sy) = (spacing[0] as f32, spacing[1] as f32);
+                    (
+                        distance_2d(&outside, wx, wy, sx, sy),
+                        distance_2d(&canal, wx, wy, sx, sy),
+                    )
+                }
+                None => (Vec::new(), Vec::new()),
+            };
+            let local = |i: usize, j: usize| -> Option<usize> {
+                let (i0, j0, wx, wy) = window?;
+                (i >= i0 && j >= j0 && i < i0 + wx && j < j0 + wy)
+                    .then(|| (i - i0) + wx * (j - j0))
             };
             let z = grid.origin[2] + spacing[2] * k as f64;
             let section = limb.at(z);
@@ -352,11 +378,15 @@ pub fn render_ct(
                 for i in 0..nx {
                     let v = i + nx * j;
                     let p = grid.point(i, j, k);
-                    let (soft_hu, soft_class) = if opts.limb {
-                        let q = p.truncate();
-                        let h = spacing[0].min(spacing[1]);
-                        let d = |inset: f64| ellipse_distance(q, section.centre, section.axes, inset);
-                        let (ds, df, dm) = (d(0.0), d(opts.skin_mm), d(opts.skin_mm + opts.fat_mm));
+                    let h = spacing[0].min(spacing[1]);
+                    let q = p.truncate();
+                    let d = |inset: f64| ellipse_distance(q, section.centre, section.axes, inset);
+                    let ds = if opts.limb { d(0.0) } else { f64::NEG_INFINITY };
+                    let (soft_hu, soft_class) = if ds >= 0.5 * h {
+                        // Wholly outside the skin.
+                        (opts.air_hu, Tissue::Air)
+                    } else if opts.limb {
+                        let (df, dm) = (d(opts.skin_mm), d(opts.skin_mm + opts.fat_mm));
                         let (fs, ff, fm) = (inside_share(ds, h), inside_share(df, h), inside_share(dm, h));
                         let hu = fm * opts.muscle_hu
                             + (ff - fm).max(0.0) * opts.fat_hu
@@ -381,9 +411,13 @@ pub fn render_ct(
                     } else {
                         (cov.outer[at + v] as f64).max(fb)
                     };
-                    let cortical = d_out.is_empty()
-                        || d_out[v] <= opts.shell_mm as f32
-                        || d_out[v] + d_canal[v] <= opts.wall_mm as f32;
+                    let cortical = match local(i, j) {
+                        Some(w) => {
+                            d_out[w] <= opts.shell_mm as f32
+                                || d_out[w] + d_canal[w] <= opts.wall_mm as f32
+                        }
+                        None => true,
+                    };
                     let bone_hu = if fb > 0.0 {
                         if cortical {
                             model.cortical_hu(p)

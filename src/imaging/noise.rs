@@ -25,38 +25,71 @@ fn kernel(sigma: f64) -> Vec<f32> {
     k.iter().map(|x| (x / s) as f32).collect()
 }
 
-/// Convolve every line of `v` along `axis` with `k` (odd length), clamped
-/// at the borders.
+/// `dst[i] = Σ_t k[t] · src[clamp(i + t − r)]` along one contiguous row (`k`
+/// odd, r its half-width): clamped at the ends, straight in the interior.
+fn convolve_row(src: &[f32], dst: &mut [f32], k: &[f32]) {
+    let n = src.len();
+    let r = k.len() / 2;
+    let at = |i: isize| src[i.clamp(0, n as isize - 1) as usize];
+    for i in 0..n {
+        if i >= r && i + r < n {
+            let w = &src[i - r..i + r + 1];
+            dst[i] = w.iter().zip(k).map(|(x, c)| x * c).sum();
+        } else {
+            dst[i] = k
+                .iter()
+                .enumerate()
+                .map(|(t, c)| c * at(i as isize + t as isize - r as isize))
+                .sum();
+        }
+    }
+}
+
+/// `dst = Σ_t k[t] · line(clamp(j + t − r))` for every line j of `src`
+/// (`lines` of `len` contiguous values): a convolution across lines, as
+/// row-wise multiply-adds.
+fn convolve_lines(src: &[f32], dst: &mut [f32], len: usize, k: &[f32]) {
+    let lines = src.len() / len;
+    let r = k.len() / 2;
+    for (j, out) in dst.chunks_mut(len).enumerate() {
+        out.fill(0.0);
+        for (t, c) in k.iter().enumerate() {
+            let q = (j as isize + t as isize - r as isize).clamp(0, lines as isize - 1) as usize;
+            for (o, x) in out.iter_mut().zip(&src[q * len..(q + 1) * len]) {
+                *o += c * x;
+            }
+        }
+    }
+}
+
+/// Convolve `v` (x fastest) along `axis` with `k`, clamped at the borders.
 fn convolve_axis(v: &mut [f32], dims: [usize; 3], axis: usize, k: &[f32]) {
-    let [nx, ny, nz] = dims;
-    let r = (k.len() / 2) as isize;
-    let len = dims[axis];
-    let stride = [1, nx, nx * ny][axis];
-    let lines = nx * ny * nz / len;
-    let start = |l: usize| match axis {
-        0 => l * nx,
-        1 => (l / nx) * nx * ny + l % nx,
-        _ => l,
-    };
-    let out: Vec<(usize, Vec<f32>)> = (0..lines)
-        .into_par_iter()
-        .map(|l| {
-            let s0 = start(l);
-            let src: Vec<f32> = (0..len).map(|i| v[s0 + i * stride]).collect();
-            let line = (0..len as isize)
-                .map(|i| {
-                    k.iter().enumerate().fold(0.0f32, |acc, (kk, w)| {
-                        let j = (i + kk as isize - r).clamp(0, len as isize - 1) as usize;
-                        acc + w * src[j]
-                    })
-                })
-                .collect();
-            (s0, line)
-        })
-        .collect();
-    for (s0, line) in out {
-        for (i, x) in line.into_iter().enumerate() {
-            v[s0 + i * stride] = x;
+    let [nx, ny, _] = dims;
+    match axis {
+        0 => v.par_chunks_mut(nx).for_each(|row| {
+            let src = row.to_vec();
+            convolve_row(&src, row, k);
+        }),
+        1 => v.par_chunks_mut(nx * ny).for_each(|slice| {
+            let src = slice.to_vec();
+            convolve_lines(&src, slice, nx, k);
+        }),
+        _ => {
+            // Planes from the original planes: one copy of the volume.
+            let src = v.to_vec();
+            let plane = nx * ny;
+            let planes = src.len() / plane;
+            let r = k.len() / 2;
+            v.par_chunks_mut(plane).enumerate().for_each(|(p, out)| {
+                out.fill(0.0);
+                for (t, c) in k.iter().enumerate() {
+                    let q = (p as isize + t as isize - r as isize).clamp(0, planes as isize - 1)
+                        as usize;
+                    for (o, x) in out.iter_mut().zip(&src[q * plane..(q + 1) * plane]) {
+                        *o += c * x;
+                    }
+                }
+            });
         }
     }
 }
@@ -115,38 +148,20 @@ pub(crate) fn add_slice_noise(
         let white: Vec<f32> = (0..nx * ny)
             .map(|_| StandardNormal.sample(&mut rng))
             .collect();
-        let mut a = white.clone();
-        let mut b = white;
-        let d = [nx, ny, 1];
-        for axis in 0..2 {
-            convolve_slice(&mut a, d, axis, &k1[axis]);
-            convolve_slice(&mut b, d, axis, &k2[axis]);
+        // a = G(σ) * white, b = G(2σ) * white: rows, then across rows.
+        let mut tmp = vec![0f32; nx * ny];
+        let mut a = vec![0f32; nx * ny];
+        let mut b = vec![0f32; nx * ny];
+        for (kx, ky, out) in [(&k1[0], &k1[1], &mut a), (&k2[0], &k2[1], &mut b)] {
+            for (src, dst) in white.chunks(nx).zip(tmp.chunks_mut(nx)) {
+                convolve_row(src, dst, kx);
+            }
+            convolve_lines(&tmp, out, nx, ky);
         }
         for ((x, p), q) in slice.iter_mut().zip(&a).zip(&b) {
             *x += scale * (p - q);
         }
     });
-}
-
-/// [`convolve_axis`] on one slice, serially (the slices run in parallel).
-fn convolve_slice(v: &mut [f32], dims: [usize; 3], axis: usize, k: &[f32]) {
-    let [nx, ny, _] = dims;
-    let r = (k.len() / 2) as isize;
-    let (len, stride, lines) = if axis == 0 { (nx, 1, ny) } else { (ny, nx, nx) };
-    let mut src = vec![0f32; len];
-    for l in 0..lines {
-        let s0 = if axis == 0 { l * nx } else { l };
-        for (i, x) in src.iter_mut().enumerate() {
-            *x = v[s0 + i * stride];
-        }
-        for i in 0..len as isize {
-            let acc = k.iter().enumerate().fold(0.0f32, |acc, (kk, w)| {
-                let j = (i + kk as isize - r).clamp(0, len as isize - 1) as usize;
-                acc + w * src[j]
-            });
-            v[s0 + i as usize * stride] = acc;
-        }
-    }
 }
 
 #[cfg(test)]

@@ -14,9 +14,9 @@
 //!
 //! [`render_view`]:
 //! - the image: per pixel, the ray from the source to the pixel's centre
-//!   through the CT, sampled every half of the smallest voxel spacing with
-//!   trilinear interpolation of μ = μ_water (1 + HU/1000) (HU → μ at the
-//!   view's effective energy, μ_water from NIST XCOM), summed: the line
+//!   through the CT by Joseph's method (a sample per voxel plane across the
+//!   ray, bilinear in the plane) of μ = μ_water (1 + HU/1000) (HU → μ at
+//!   the view's effective energy, μ_water from NIST XCOM), summed: the line
 //!   integral ∫μ dl (Beer–Lambert: I = I₀ e^−∫μ dl); with `photons`, I is
 //!   drawn from a Poisson law of mean I₀ e^−∫μ dl (plus the scatter
 //!   fraction of I₀'s mean primary) and the image is −ln(I/I₀);
@@ -304,61 +304,63 @@ pub fn render_view(
     }
 }
 
-/// ∫ (1000 + HU) dl from `a` to `b` through the grid (trilinear, steps of
-/// half the smallest spacing; voxels outside read as HU −1000, μ = 0).
+/// ∫ (1000 + HU) dl from `a` to `b` through the grid by Joseph's method
+/// (P. M. Joseph, "An improved algorithm for reprojecting rays through
+/// pixel images", IEEE TMI 1(3), 1982): one sample per voxel plane across
+/// the ray's principal axis, bilinear in that plane, each worth the ray's
+/// length between two planes. Voxels outside read as HU −1000 (μ = 0).
 fn ray_sum(grid: &Grid, hu: &[i16], a: DVec3, b: DVec3) -> f32 {
     let o = DVec3::from_array(grid.origin);
     let sp = DVec3::from_array(grid.spacing);
     let dims = grid.dims;
-    let hi = o + sp * DVec3::new(dims[0] as f64 - 1.0, dims[1] as f64 - 1.0, dims[2] as f64 - 1.0);
-    // Clip the segment to the grid's box (slab test).
-    let d = b - a;
-    let (mut t0, mut t1) = (0.0f64, 1.0f64);
-    for k in 0..3 {
-        if d[k].abs() < 1e-12 {
-            if a[k] < o[k] || a[k] > hi[k] {
-                return 0.0;
-            }
+    // The ray in index space: q(t) = q0 + t·dq, t in [0, 1].
+    let q0 = (a - o) / sp;
+    let dq = (b - a) / sp;
+    let m = if dq.x.abs() >= dq.y.abs() && dq.x.abs() >= dq.z.abs() {
+        0
+    } else if dq.y.abs() >= dq.z.abs() {
+        1
+    } else {
+        2
+    };
+    if dq[m].abs() < 1e-12 {
+        return 0.0;
+    }
+    let (u, w) = ((m + 1) % 3, (m + 2) % 3);
+    let stride = [1, dims[0], dims[0] * dims[1]];
+    // Planes p along m between the ends and inside the grid.
+    let (t_lo, t_hi) = ((0.0 - q0[m]) / dq[m], ((dims[m] - 1) as f64 - q0[m]) / dq[m]);
+    let (t_lo, t_hi) = (t_lo.min(t_hi).max(0.0), t_lo.max(t_hi).min(1.0));
+    if t_hi < t_lo {
+        return 0.0;
+    }
+    let (pa, pb) = (q0[m] + t_lo * dq[m], q0[m] + t_hi * dq[m]);
+    let (p0, p1) = (pa.min(pb).ceil() as isize, pa.max(pb).floor() as isize);
+    let (nu, nw) = (dims[u] as isize, dims[w] as isize);
+    let at = |p: isize, i: isize, j: isize| -> f32 {
+        if i < 0 || j < 0 || i >= nu || j >= nw {
+            return 0.0;
+        }
+        let idx = p as usize * stride[m] + i as usize * stride[u] + j as usize * stride[w];
+        (1000.0 + hu[idx] as f32).max(0.0)
+    };
+    let mut sum = 0.0f32;
+    for p in p0..=p1 {
+        let t = (p as f64 - q0[m]) / dq[m];
+        let (qu, qw) = (q0[u] + t * dq[u], q0[w] + t * dq[w]);
+        let (fu, fw) = (qu.floor(), qw.floor());
+        let (i, j) = (fu as isize, fw as isize);
+        if i < -1 || j < -1 || i >= nu || j >= nw {
             continue;
         }
-        let (p, q) = ((o[k] - a[k]) / d[k], (hi[k] - a[k]) / d[k]);
-        t0 = t0.max(p.min(q));
-        t1 = t1.min(p.max(q));
+        let (tu, tw) = ((qu - fu) as f32, (qw - fw) as f32);
+        let c0 = at(p, i, j) * (1.0 - tu) + at(p, i + 1, j) * tu;
+        let c1 = at(p, i, j + 1) * (1.0 - tu) + at(p, i + 1, j + 1) * tu;
+        sum += c0 * (1.0 - tw) + c1 * tw;
     }
-    if t1 <= t0 {
-        return 0.0;
-    }
-    let len = d.length();
-    let step = 0.5 * sp.min_element();
-    let n = ((t1 - t0) * len / step).ceil() as usize;
-    if n == 0 {
-        return 0.0;
-    }
-    let dt = (t1 - t0) / n as f64;
-    let (nx, ny) = (dims[0], dims[1]);
-    let mut sum = 0.0f32;
-    for s in 0..n {
-        let p = a + d * (t0 + (s as f64 + 0.5) * dt);
-        let q = (p - o) / sp;
-        let (fx, fy, fz) = (q.x.floor(), q.y.floor(), q.z.floor());
-        let (i, j, k) = (fx as isize, fy as isize, fz as isize);
-        let (tx, ty, tz) = ((q.x - fx) as f32, (q.y - fy) as f32, (q.z - fz) as f32);
-        let at = |di: isize, dj: isize, dk: isize| -> f32 {
-            let (x, y, z) = (i + di, j + dj, k + dk);
-            if x < 0 || y < 0 || z < 0 || x >= dims[0] as isize || y >= dims[1] as isize || z >= dims[2] as isize {
-                return 0.0;
-            }
-            (1000.0 + hu[x as usize + nx * (y as usize + ny * z as usize)] as f32).max(0.0)
-        };
-        let c00 = at(0, 0, 0) * (1.0 - tx) + at(1, 0, 0) * tx;
-        let c10 = at(0, 1, 0) * (1.0 - tx) + at(1, 1, 0) * tx;
-        let c01 = at(0, 0, 1) * (1.0 - tx) + at(1, 0, 1) * tx;
-        let c11 = at(0, 1, 1) * (1.0 - tx) + at(1, 1, 1) * tx;
-        let c0 = c00 * (1.0 - ty) + c10 * ty;
-        let c1 = c01 * (1.0 - ty) + c11 * ty;
-        sum += c0 * (1.0 - tz) + c1 * tz;
-    }
-    sum * (dt * len) as f32
+    // World length between consecutive planes.
+    let step = (b - a).length() / dq[m].abs();
+    sum * step as f32
 }
 
 /// Quantum noise and scatter on the line integrals (see the module).

@@ -108,12 +108,23 @@ pub fn transfer(
     );
     let [d0, d1] = b.diaphysis;
     let v = d0 + share * (d1 - d0);
-    let target_placement = Placement {
-        v_center: v,
-        phi0: extracted.placement.phi0,
-        radius: b.profile_at(v).radius,
+    // At the source's rotation; where the target's mesh rejects the cut
+    // there (two cut vertices closer than the output's precision, say),
+    // turned by a few thousandths of a radian, as the factory redraws.
+    let mut attempt = 0usize;
+    let (target_placement, fractured) = loop {
+        let turn = [0.0, 1e-3, -1e-3, 2e-3, -2e-3, 4e-3, -4e-3][attempt];
+        let placement = Placement {
+            v_center: v,
+            phi0: extracted.placement.phi0 + turn,
+            radius: b.profile_at(v).radius,
+        };
+        match target.fracture(&extracted.pattern, &placement, fracture_opts, 0) {
+            Ok(f) => break (placement, f),
+            Err(FractureError::Rejected(_)) if attempt < 6 => attempt += 1,
+            Err(e) => return Err(e.into()),
+        }
     };
-    let fractured = target.fracture(&extracted.pattern, &target_placement, fracture_opts, 0)?;
     let frag = fractured
         .fragments
         .iter()

@@ -712,10 +712,14 @@ fn write_array(
         .unwrap_or_default();
     let tmp = path.with_file_name(format!(".tmp-{}-{name}", std::process::id()));
     let h = header(grid, description);
-    let options = nifti::writer::WriterOptions::new(&tmp)
+    // The level only when compressing: nifti's compression_level turns
+    // compression on.
+    let mut options = nifti::writer::WriterOptions::new(&tmp)
         .reference_header(&h)
-        .compress(level.is_some())
-        .compression_level(flate2::Compression::new(level.unwrap_or(6)));
+        .compress(level.is_some());
+    if let Some(l) = level {
+        options = options.compression_level(flate2::Compression::new(l));
+    }
     write(options).map_err(|source| {
         let _ = std::fs::remove_file(&tmp);
         VolumeError::Write {

@@ -79,6 +79,17 @@ fn labels_add_up_to_the_fragments_and_read_back_with_their_affine() {
         let (i, j, k) = (idx % nx, (idx / nx) % ny, idx / (nx * ny));
         assert_eq!(arr[[i, j, k]], vol.labels[idx], "voxel {i},{j},{k}");
     }
+    // Uncompressed (`.nii`) and at gzip level 6: the same voxels.
+    for (name, level) in [("labels.nii", None), ("labels6.nii.gz", Some(6))] {
+        let p = dir.path().join(name);
+        write_labels_nifti(&p, &g, &vol.labels, "test", level).unwrap();
+        let bytes = std::fs::read(&p).unwrap();
+        assert_eq!(bytes[..2] == [0x1f, 0x8b], level.is_some(), "{name}: gzip magic");
+        let back = ReaderOptions::new().read_file(&p).unwrap();
+        let arr = back.into_volume().into_ndarray::<u8>().unwrap();
+        assert_eq!(arr.shape(), &g.dims);
+        std::fs::remove_file(&p).unwrap();
+    }
     // A file that already exists is replaced whole; no temporary file is left.
     write_labels_nifti(&path, &g, &vol.labels, "test", Some(1)).unwrap();
     let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();

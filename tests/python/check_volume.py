@@ -145,7 +145,7 @@ for row in cases:
             ok = (c >= 0) & (c < w) & (rr >= 0) & (rr < h)
             hit = mask[rr[ok], c[ok]].mean()
             assert hit > 0.97, f"{m['path']}: {hit:.3f} of the fragment's voxels project inside its mask"
-        print(f"{r['path']}: NCC {ncc:.4f} against the numpy ray sum; masks on the CT")
+        print(f"{r['path']}: NCC {ncc:.6f} against the numpy ray sum; masks on the CT")
     for m in vol["ct_meshes"]:
         assert (root / m).stat().st_size > 0
     checked += 1
