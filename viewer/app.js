@@ -141,6 +141,7 @@ async function openCase(c) {
   if (c.status !== 'ok') {
     $('controls').disabled = true;
     $('pattern').removeAttribute('src');
+    $('images').replaceChildren();
     showNumbers(c, null);
     finishOpen(c, t0);
     return;
@@ -207,6 +208,7 @@ async function openCase(c) {
   $('displaced').disabled = !hasPoses;
   if (!hasPoses) $('displaced').checked = false;
   $('pattern').src = `data/${c.path}/pattern.svg`;
+  showRadiographs(rec, token).catch(fail);
   applyPose();
   applyColours();
   showNumbers(c, rec);
@@ -283,6 +285,108 @@ function fitCamera(box, frame) {
   camera.updateProjectionMatrix();
   controls.target.copy(centre);
   controls.update();
+}
+
+// ---- radiographs ----------------------------------------------------------
+
+// The bytes of `bytes` inflated (`format`: 'deflate' for zlib, 'gzip').
+async function inflate(bytes, format) {
+  const stream = new Blob([bytes]).stream().pipeThrough(new DecompressionStream(format));
+  return new Uint8Array(await new Response(stream).arrayBuffer());
+}
+
+// A greyscale PNG (8 or 16 bits, not interlaced) as {width, height, values}:
+// a browser's <img> would drop a 16-bit image to 8 bits before any window.
+async function readGreyPng(url) {
+  const buf = new Uint8Array(await (await fetch(url)).arrayBuffer());
+  const view = new DataView(buf.buffer);
+  let width = 0, height = 0, depth = 8;
+  const idat = [];
+  for (let at = 8; at < buf.length;) {
+    const len = view.getUint32(at);
+    const type = String.fromCharCode(...buf.subarray(at + 4, at + 8));
+    if (type === 'IHDR') {
+      width = view.getUint32(at + 8);
+      height = view.getUint32(at + 12);
+      depth = buf[at + 16];
+      if (buf[at + 17] !== 0 || buf[at + 20] !== 0) throw new Error(`${url}: not a plain greyscale PNG`);
+    } else if (type === 'IDAT') {
+      idat.push(buf.subarray(at + 8, at + 8 + len));
+    }
+    at += 12 + len;
+  }
+  const raw = await inflate(new Blob(idat), 'deflate');
+  const bpp = depth / 8, stride = width * bpp;
+  const out = new Uint8Array(height * stride);
+  for (let y = 0; y < height; y++) {
+    const f = raw[y * (stride + 1)];
+    const src = raw.subarray(y * (stride + 1) + 1, (y + 1) * (stride + 1));
+    const row = out.subarray(y * stride, (y + 1) * stride);
+    const prev = y > 0 ? out.subarray((y - 1) * stride, y * stride) : new Uint8Array(stride);
+    for (let i = 0; i < stride; i++) {
+      const a = i >= bpp ? row[i - bpp] : 0, b = prev[i], c = i >= bpp ? prev[i - bpp] : 0;
+      let p = 0;
+      if (f === 1) p = a;
+      else if (f === 2) p = b;
+      else if (f === 3) p = (a + b) >> 1;
+      else if (f === 4) { const q = a + b - c, pa = Math.abs(q - a), pb = Math.abs(q - b), pc = Math.abs(q - c); p = pa <= pb && pa <= pc ? a : pb <= pc ? b : c; }
+      row[i] = (src[i] + p) & 255;
+    }
+  }
+  const values = new Float32Array(width * height);
+  for (let i = 0; i < values.length; i++) values[i] = depth === 16 ? (out[2 * i] << 8) | out[2 * i + 1] : out[i];
+  return { width, height, values };
+}
+
+// Each radiograph of the case (volume.radiographs in case.json), windowed
+// to its own 1st–99.5th percentiles, with every fragment's projected mask
+// outlined in its colour and the fracture surfaces' mask in white.
+async function showRadiographs(rec, token) {
+  const box = $('images');
+  box.replaceChildren();
+  delete document.body.dataset.radiographs;
+  const views = rec.volume?.radiographs ?? [];
+  for (const r of views) {
+    const [img, ...masks] = await Promise.all([r.path, ...r.masks.map((m) => m.path), r.fracture_mask].map((p) => readGreyPng(`data/${p}`)));
+    if (token !== state.token) return;
+    const fracture = masks.pop();
+    const { width: w, height: h, values } = img;
+    const sorted = Float32Array.from(values).sort();
+    const lo = sorted[Math.floor(0.01 * sorted.length)], hi = sorted[Math.floor(0.995 * sorted.length)];
+    const canvas = document.createElement('canvas');
+    canvas.width = w;
+    canvas.height = h;
+    const ctx = canvas.getContext('2d');
+    const data = ctx.createImageData(w, h);
+    for (let i = 0; i < w * h; i++) {
+      const g = Math.max(0, Math.min(255, (255 * (values[i] - lo)) / Math.max(hi - lo, 1e-9)));
+      data.data.set([g, g, g, 255], 4 * i);
+    }
+    const outline = (mask, colour) => {
+      const c = new THREE.Color(colour);
+      for (let y = 1; y < h - 1; y++) {
+        for (let x = 1; x < w - 1; x++) {
+          const i = x + w * y;
+          if (mask.values[i] && !(mask.values[i - 1] && mask.values[i + 1] && mask.values[i - w] && mask.values[i + w])) {
+            data.data.set([255 * c.r, 255 * c.g, 255 * c.b, 255], 4 * i);
+          }
+        }
+      }
+    };
+    masks.forEach((m, k) => {
+      const g = state.frags.find((f) => f.userData.fragment.fragment_id === r.masks[k].fragment_id);
+      outline(m, g ? g.userData.colour : 0xffff00);
+    });
+    outline(fracture, 0xffffff);
+    ctx.putImageData(data, 0, 0);
+    const fig = document.createElement('figure');
+    const cap = document.createElement('figcaption');
+    cap.textContent = `${r.view}: ${w}×${h} px, ${r.pixel_mm.toFixed(2)} mm`;
+    fig.append(canvas, cap);
+    fig.dataset.view = r.view;
+    box.append(fig);
+  }
+  document.body.dataset.radiographs = String(views.length);
 }
 
 // ---- numbers ------------------------------------------------------------

@@ -252,7 +252,8 @@ pub fn cases_json(root: &Path) -> Result<Vec<u8>, ViewError> {
 
 /// Write a self-contained copy of the viewer for the dataset at `root` into
 /// `out` (`bonefrac view DIR --static OUT`): the page and its assets, the
-/// case table, and for every ok case its `case.json`, `pattern.svg` and one
+/// case table, and for every ok case its `case.json`, `pattern.svg`, its
+/// radiographs and their masks, and one
 /// GLB per fragment, at the paths the page asks for. Serve `out` with any
 /// static file server (browsers refuse ES modules from `file://`).
 /// Returns the number of files written.
@@ -308,6 +309,18 @@ pub fn write_static(root: &Path, out: &Path) -> Result<usize, ViewError> {
                 let src = dataset_file(root, &mesh)?;
                 write(&format!("glb/{mesh}"), &glb_of(&src)?)?;
                 n += 1;
+            }
+        }
+        // The radiographs and their masks (the page draws them).
+        for r in rec["volume"]["radiographs"].as_array().into_iter().flatten() {
+            let masks = r["masks"].as_array().into_iter().flatten().map(|m| &m["path"]);
+            for p in [&r["path"], &r["fracture_mask"]].into_iter().chain(masks) {
+                if let Some(rel) = p.as_str() {
+                    let src = dataset_file(root, rel)?;
+                    let b = std::fs::read(&src).map_err(|e| werr(&src, e))?;
+                    write(&format!("data/{rel}"), &b)?;
+                    n += 1;
+                }
             }
         }
     }

@@ -213,6 +213,25 @@ const numbers = await page.locator('#numbers').innerText();
 check(/intact .* cm³/.test(numbers) && /role/.test(numbers), 'the case numbers are shown');
 await page.screenshot({ path: path.join(shots, '2-case-by-fragment.png') });
 
+// Radiographs (output.radiographs): each drawn, windowed, with the
+// fragments' masks outlined in colour.
+const views = await page.evaluate(async (p) => (await (await fetch(`data/${p}/case.json`)).json()).volume?.radiographs?.length ?? 0, target.path);
+if (views) {
+  await page.waitForSelector(`body[data-radiographs="${views}"]`, { timeout: 120000 });
+  const drawn = await page.evaluate(() => [...document.querySelectorAll('#images canvas')].map((c) => {
+    const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+    let bright = 0, coloured = 0;
+    for (let i = 0; i < d.length; i += 4) {
+      if (d[i] + d[i + 1] + d[i + 2] > 300) bright++;
+      if (Math.abs(d[i] - d[i + 1]) > 60 || Math.abs(d[i + 1] - d[i + 2]) > 60) coloured++;
+    }
+    return { bright, coloured, n: d.length / 4 };
+  }));
+  check(drawn.length === views, `${drawn.length} radiographs drawn of ${views}`);
+  check(drawn.every((s) => s.bright > 0.01 * s.n && s.coloured > 50), `radiographs windowed with coloured mask outlines: ${JSON.stringify(drawn)}`);
+  await page.screenshot({ path: path.join(shots, '2b-case-radiographs.png') });
+}
+
 await page.check('input[name=colour][value=label]');
 await page.waitForSelector('body[data-colour=label]');
 const byLabel = await canvasStats();
