@@ -338,13 +338,26 @@ async function readGreyPng(url) {
   return { width, height, values };
 }
 
-// Each radiograph of the case (volume.radiographs in case.json), windowed
+// The CT's slice previews, then each radiograph of the case
+// (volume.radiographs in case.json), windowed
 // to its own 1st–99.5th percentiles, with every fragment's projected mask
 // outlined in its colour and the fracture surfaces' mask in white.
 async function showRadiographs(rec, token) {
   const box = $('images');
   box.replaceChildren();
   delete document.body.dataset.radiographs;
+  // The CT's slices through the fracture (8-bit previews, as read).
+  for (const p of rec.volume?.previews ?? []) {
+    const fig = document.createElement('figure');
+    const img = document.createElement('img');
+    img.className = 'slice';
+    img.src = `data/${p}`;
+    img.alt = p;
+    const cap = document.createElement('figcaption');
+    cap.textContent = `CT ${p.replace(/^.*ct_(\w+)\.png$/, '$1')}`;
+    fig.append(img, cap);
+    box.append(fig);
+  }
   const views = rec.volume?.radiographs ?? [];
   for (const r of views) {
     const [img, ...masks] = await Promise.all([r.path, ...r.masks.map((m) => m.path), r.fracture_mask].map((p) => readGreyPng(`data/${p}`)));

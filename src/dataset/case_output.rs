@@ -327,6 +327,7 @@ fn volume_files(
         .map_err(|e| werr(&path_of(&labels_file), e))?;
     files.push((labels_file.clone(), bytes));
     let mut ct_path = String::new();
+    let mut previews = Vec::new();
     if o.ct {
         let file = format!("ct{ext}");
         let desc = format!("bonefrac case {} synthetic CT (HU)", inputs.case_id);
@@ -334,6 +335,14 @@ fn volume_files(
             .map_err(|e| werr(&path_of(&file), e))?;
         ct_path = format!("{rel}/{file}");
         files.push((file, bytes));
+        for ((axis, index), name) in crate::imaging::fracture_slices(&ct)
+            .into_iter()
+            .zip(["axial", "coronal", "sagittal"])
+        {
+            let file = format!("ct_{name}.png");
+            previews.push(format!("{rel}/{file}"));
+            files.push((file, crate::imaging::slice_png(&ct, axis, index, PREVIEW_WINDOW_HU)));
+        }
     }
     let mut tissue_path = String::new();
     if o.tissue {
@@ -382,9 +391,14 @@ fn volume_files(
         ct_path,
         tissue_path,
         ct_meshes,
+        previews,
         radiographs,
     })
 }
+
+/// The window of the CT slice previews (`ct_<plane>.png`), HU: bone and
+/// soft tissue both readable.
+const PREVIEW_WINDOW_HU: [f64; 2] = [-200.0, 1600.0];
 
 /// The radiographs of a case's CT (`output.radiographs`): per view the
 /// 16-bit image, one mask per fragment, the fracture-surface mask, and the

@@ -154,6 +154,11 @@ pub struct VolumeRecord {
     /// The CT-like fragment meshes (unlabelled iso-surfaces, in the meshes'
     /// frame), relative; empty when not written.
     pub ct_meshes: Vec<String>,
+    /// 8-bit PNG previews of the CT through the fracture (axial, coronal,
+    /// sagittal; window −200…1600 HU, as read: the patient's right on the
+    /// left, anterior and proximal up), relative; empty without a CT.
+    #[serde(default)]
+    pub previews: Vec<String>,
     /// The radiographs of the CT (`output.radiographs`), one per view.
     #[serde(default)]
     pub radiographs: Vec<RadiographRecord>,

@@ -469,6 +469,98 @@ pub fn render_ct(
     })
 }
 
+/// A slice of the CT as an 8-bit grey PNG, windowed to `window` (HU, low
+/// and high), as a radiologist reads it: `axis` 2 an axial slice (the
+/// patient's right on the image's left, anterior up), 1 a coronal slice
+/// (right on the left, proximal up), 0 a sagittal slice (anterior on the
+/// left, proximal up); `index` the slice along `axis`. Pixels are resampled
+/// to square ones of the finer in-plane spacing (nearest voxel).
+pub fn slice_png(ct: &Ct, axis: usize, index: usize, window: [f64; 2]) -> Vec<u8> {
+    let [nx, ny, nz] = ct.grid.dims;
+    let sp = ct.grid.spacing;
+    let at = |i: usize, j: usize, k: usize| ct.hu[i + nx * (j + ny * k)] as f64;
+    // (columns, rows) axes: the voxel index each image pixel reads.
+    let (cu, cv) = match axis {
+        2 => (0, 1),
+        1 => (0, 2),
+        _ => (1, 2),
+    };
+    let (nu, nv) = (ct.grid.dims[cu], ct.grid.dims[cv]);
+    let px = sp[cu].min(sp[cv]);
+    let (w, h) = (
+        ((nu as f64 * sp[cu]) / px).round().max(1.0) as usize,
+        ((nv as f64 * sp[cv]) / px).round().max(1.0) as usize,
+    );
+    let index = index.min(ct.grid.dims[axis] - 1);
+    let mut data = vec![0u8; w * h];
+    for r in 0..h {
+        for c in 0..w {
+            // Right (+x) on the left, anterior (+y) and proximal (+z) up.
+            let u = (((w - 1 - c) as f64 + 0.5) * px / sp[cu]) as usize;
+            let v = (((h - 1 - r) as f64 + 0.5) * px / sp[cv]) as usize;
+            let (u, v) = (u.min(nu - 1), v.min(nv - 1));
+            let hu = match axis {
+                2 => at(u, v, index),
+                1 => at(u, index, v),
+                _ => at(index, u, v),
+            };
+            let g = 255.0 * (hu - window[0]) / (window[1] - window[0]);
+            data[c + w * r] = g.round().clamp(0.0, 255.0) as u8;
+        }
+    }
+    let _ = (nx, ny, nz);
+    let mut out = Vec::new();
+    {
+        let mut e = png::Encoder::new(&mut out, w as u32, h as u32);
+        e.set_color(png::ColorType::Grayscale);
+        e.set_depth(png::BitDepth::Eight);
+        let mut wr = e.write_header().expect("PNG header to memory");
+        wr.write_image_data(&data).expect("PNG data to memory");
+    }
+    out
+}
+
+/// The slices through the fracture: the axial slice where most voxels lie
+/// next to a voxel of another fragment (the fracture; the volume's middle
+/// when none), and the coronal and sagittal slices through the fragments'
+/// voxels' centre: (axis, index) for [`slice_png`].
+pub fn fracture_slices(ct: &Ct) -> [(usize, usize); 3] {
+    let [nx, ny, nz] = ct.grid.dims;
+    let plane = nx * ny;
+    let mut per_slice = vec![0usize; nz];
+    let (mut si, mut sj, mut n) = (0.0f64, 0.0f64, 0.0f64);
+    for k in 0..nz {
+        for j in 0..ny {
+            for i in 0..nx {
+                let v = i + nx * j + plane * k;
+                let l = ct.labels[v];
+                if l == 0 {
+                    continue;
+                }
+                si += i as f64;
+                sj += j as f64;
+                n += 1.0;
+                if i + 1 < nx && ct.labels[v + 1] != 0 && ct.labels[v + 1] != l
+                    || j + 1 < ny && ct.labels[v + nx] != 0 && ct.labels[v + nx] != l
+                    || k + 1 < nz && ct.labels[v + plane] != 0 && ct.labels[v + plane] != l
+                {
+                    per_slice[k] += 1;
+                }
+            }
+        }
+    }
+    let k = match per_slice.iter().enumerate().max_by_key(|(_, c)| **c) {
+        Some((k, c)) if *c > 0 => k,
+        _ => nz / 2,
+    };
+    let (ci, cj) = if n > 0.0 {
+        ((si / n).round() as usize, (sj / n).round() as usize)
+    } else {
+        (nx / 2, ny / 2)
+    };
+    [(2, k), (1, cj), (0, ci)]
+}
+
 /// The limb: its elliptical cross-section every millimetre along z.
 struct Limb {
     z0: f64,

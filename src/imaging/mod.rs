@@ -12,5 +12,5 @@ mod edt;
 mod noise;
 pub mod radiograph;
 
-pub use ct::{Ct, Tissue, render_ct};
+pub use ct::{Ct, Tissue, fracture_slices, render_ct, slice_png};
 pub use radiograph::{Radiograph, RadiographOptions, View, render_view};

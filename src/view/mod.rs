@@ -311,7 +311,16 @@ pub fn write_static(root: &Path, out: &Path) -> Result<usize, ViewError> {
                 n += 1;
             }
         }
-        // The radiographs and their masks (the page draws them).
+        // The CT's slice previews, the radiographs and their masks (the
+        // page draws them).
+        for p in rec["volume"]["previews"].as_array().into_iter().flatten() {
+            if let Some(rel) = p.as_str() {
+                let src = dataset_file(root, rel)?;
+                let b = std::fs::read(&src).map_err(|e| werr(&src, e))?;
+                write(&format!("data/{rel}"), &b)?;
+                n += 1;
+            }
+        }
         for r in rec["volume"]["radiographs"].as_array().into_iter().flatten() {
             let masks = r["masks"].as_array().into_iter().flatten().map(|m| &m["path"]);
             for p in [&r["path"], &r["fracture_mask"]].into_iter().chain(masks) {

@@ -228,6 +228,12 @@ if (views) {
     return { bright, coloured, n: d.length / 4 };
   }));
   check(drawn.length === views, `${drawn.length} radiographs drawn of ${views}`);
+  const slices = await page.evaluate(async () => {
+    const imgs = [...document.querySelectorAll('#images img.slice')];
+    await Promise.all(imgs.map((i) => (i.complete ? null : new Promise((r) => { i.onload = r; i.onerror = r; }))));
+    return imgs.map((i) => i.naturalWidth);
+  });
+  check(slices.length === 3 && slices.every((w) => w > 0), `CT slice previews shown: ${JSON.stringify(slices)}`);
   check(drawn.every((s) => s.bright > 0.01 * s.n && s.coloured > 50), `radiographs windowed with coloured mask outlines: ${JSON.stringify(drawn)}`);
   await page.screenshot({ path: path.join(shots, '2b-case-radiographs.png') });
 }
