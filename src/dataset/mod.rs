@@ -27,6 +27,7 @@
 
 mod assembly;
 mod case;
+mod case_imaging;
 mod case_output;
 mod finalize;
 #[doc(hidden)]
