@@ -902,6 +902,7 @@ impl Config {
         if v.smoothing > 100 {
             return Err(bad("output.volume.smoothing", "must be at most 100".into()));
         }
+        self.output.radiographs.validate(v.enabled).map_err(|(f, m)| bad(&f, m))?;
         Ok(())
     }
 

@@ -104,6 +104,63 @@ impl Default for RadiographOptions {
     }
 }
 
+impl RadiographOptions {
+    /// Check the options (with `volume`: whether `output.volume` is on, which
+    /// radiographs need): `Err((dotted field, message))`.
+    pub fn validate(&self, volume: bool) -> Result<(), (String, String)> {
+        let f = |k: &str| format!("output.radiographs.{k}");
+        if !self.enabled {
+            return Ok(());
+        }
+        if !volume {
+            return Err((f("enabled"), "radiographs are made from the CT: set output.volume.enabled = true".into()));
+        }
+        if self.views.is_empty() {
+            return Err((f("views"), "no view".into()));
+        }
+        for (k, x, lo, hi) in [
+            ("energy_kev", self.energy_kev, 30.0, 150.0),
+            ("photons", self.photons, 0.0, 1e12),
+            ("scatter_fraction", self.scatter_fraction, 0.0, 10.0),
+            ("png_scale", self.png_scale, 1e-6, 1e9),
+        ] {
+            if !(x.is_finite() && (lo..=hi).contains(&x)) {
+                return Err((f(k), format!("{x} must be within [{lo}, {hi}]")));
+            }
+        }
+        let mut names = std::collections::BTreeSet::new();
+        for (i, v) in self.views.iter().enumerate() {
+            let at = |k: &str| format!("output.radiographs.views[{i}].{k}");
+            let ok_name = !v.name.is_empty()
+                && v.name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+            if !ok_name {
+                return Err((at("name"), format!("{:?}: letters, digits, _ and - only (it names files)", v.name)));
+            }
+            if !names.insert(v.name.as_str()) {
+                return Err((at("name"), format!("{:?} names two views", v.name)));
+            }
+            if !(v.azimuth_deg.is_finite()) {
+                return Err((at("azimuth_deg"), "must be finite".into()));
+            }
+            if !(v.sod_mm.is_finite() && v.sod_mm > 0.0 && v.sdd_mm.is_finite() && v.sdd_mm > v.sod_mm) {
+                return Err((at("sdd_mm"), format!(
+                    "source to detector {} mm must exceed source to isocentre {} mm > 0",
+                    v.sdd_mm, v.sod_mm
+                )));
+            }
+            if !v.pixels.iter().all(|p| (1..=8192).contains(p)) {
+                return Err((at("pixels"), format!("{:?}: each within 1..=8192", v.pixels)));
+            }
+            if let Some(p) = v.pixel_mm {
+                if !(p.is_finite() && p > 0.0 && p <= 100.0) {
+                    return Err((at("pixel_mm"), format!("{p} must be within (0, 100] mm")));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Water's mass attenuation coefficient with coherent scattering, cm²/g
 /// (NIST XCOM), at 30, 40, 50, 60, 80, 100 and 150 keV.
 const WATER: [(f64, f64); 7] = [

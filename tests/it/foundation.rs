@@ -389,6 +389,24 @@ fn bad_config_is_one_clear_error_and_writes_nothing() {
         .unwrap();
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("dataset.cases"));
+    // Radiographs without the CT they are made from, and a bad view.
+    for (text, needle) in [
+        ("[output.radiographs]\nenabled = true\n", "output.radiographs.enabled"),
+        (
+            "[output.volume]\nenabled = true\n[output.radiographs]\nenabled = true\n[[output.radiographs.views]]\nname = \"ap\"\nsdd_mm = 500.0\nsod_mm = 800.0\n",
+            "output.radiographs.views[0].sdd_mm",
+        ),
+    ] {
+        std::fs::write(&cfg, format!("[dataset]\nname = \"x\"\ncases = 1\n{text}")).unwrap();
+        let out = bonefrac_cmd()
+            .args(["config", "check"])
+            .arg(&cfg)
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(1), "{text}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(needle), "{err}");
+    }
     assert!(
         !dir.path().join("outputs").exists(),
         "a failed run leaves nothing"
