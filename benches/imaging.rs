@@ -34,8 +34,14 @@ fn bench(c: &mut Criterion) {
     let mut spec = ProceduralSpec::new(BoneKind::Femur);
     spec.resolution = Resolution::Triangles(100_000);
     let prepared = PreparedBone::new(procedural_bone(&spec).expect("femur")).expect("prepared");
-    let case = bonefrac::roundtrip::make_case(&prepared, &rules, AoType::B2, 4, &FractureOptions::default())
-        .expect("a B2 case");
+    let case = bonefrac::roundtrip::make_case(
+        &prepared,
+        &rules,
+        AoType::B2,
+        4,
+        &FractureOptions::default(),
+    )
+    .expect("a B2 case");
     let meshes: Vec<_> = case.fractured.fragments.iter().map(|f| &f.mesh).collect();
     let voxel: f64 = std::env::var("IMAGING_VOXEL_MM")
         .ok()
@@ -49,12 +55,40 @@ fn bench(c: &mut Criterion) {
     let tris: usize = meshes.iter().map(|m| m.triangles.len()).sum();
     let n = ct.grid.len();
     let labels = median(|| drop(black_box(voxelize(&meshes, ct.grid).unwrap())), 3);
-    let full = median(|| drop(black_box(render_ct(&meshes, &[], BoneKind::Femur, &opts, 1).unwrap())), 3);
-    let gz = median(|| drop(black_box(ct_nifti_bytes(&ct.grid, &ct.hu, "b", Some(1)).unwrap())), 3);
-    let raw = median(|| drop(black_box(ct_nifti_bytes(&ct.grid, &ct.hu, "b", None).unwrap())), 3);
+    let full = median(
+        || {
+            drop(black_box(
+                render_ct(&meshes, &[], BoneKind::Femur, &opts, 1).unwrap(),
+            ))
+        },
+        3,
+    );
+    let gz = median(
+        || {
+            drop(black_box(
+                ct_nifti_bytes(&ct.grid, &ct.hu, "b", Some(1)).unwrap(),
+            ))
+        },
+        3,
+    );
+    let raw = median(
+        || {
+            drop(black_box(
+                ct_nifti_bytes(&ct.grid, &ct.hu, "b", None).unwrap(),
+            ))
+        },
+        3,
+    );
     let view = View::default();
     let r = RadiographOptions::default();
-    let xray = median(|| drop(black_box(render_view(&ct.grid, &ct.hu, &meshes, &view, &r, 1))), 3);
+    let xray = median(
+        || {
+            drop(black_box(render_view(
+                &ct.grid, &ct.hu, &meshes, &view, &r, 1,
+            )))
+        },
+        3,
+    );
     println!(
         "imaging: {tris} fragment triangles, {:?} voxels ({:.1} M) at {voxel} mm, one thread: labels {:.2} s, CT (labels, tissues, texture, blur, noise) {:.2} s, NIfTI gzip-1 {:.2} s / uncompressed {:.2} s, AP 512² radiograph {:.0} ms",
         ct.grid.dims,

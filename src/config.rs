@@ -842,7 +842,10 @@ impl Config {
             ));
         }
         if let Some(sp) = v.spacing_mm {
-            if !sp.iter().all(|x| x.is_finite() && (0.05..=10.0).contains(x)) {
+            if !sp
+                .iter()
+                .all(|x| x.is_finite() && (0.05..=10.0).contains(x))
+            {
                 return Err(bad(
                     "output.volume.spacing_mm",
                     format!("{sp:?}: each must be within [0.05, 10] mm"),
@@ -896,13 +899,19 @@ impl Config {
         if !["default", "fast", "none"].contains(&v.compression.as_str()) {
             return Err(bad(
                 "output.volume.compression",
-                format!("{:?}: expected \"default\", \"fast\" or \"none\"", v.compression),
+                format!(
+                    "{:?}: expected \"default\", \"fast\" or \"none\"",
+                    v.compression
+                ),
             ));
         }
         if v.smoothing > 100 {
             return Err(bad("output.volume.smoothing", "must be at most 100".into()));
         }
-        self.output.radiographs.validate(v.enabled).map_err(|(f, m)| bad(&f, m))?;
+        self.output
+            .radiographs
+            .validate(v.enabled)
+            .map_err(|(f, m)| bad(&f, m))?;
         Ok(())
     }
 

@@ -78,8 +78,8 @@ pub(super) fn volume_files(
     if o.ct {
         let file = format!("ct{ext}");
         let desc = format!("bonefrac case {} synthetic CT (HU)", inputs.case_id);
-        let bytes = ct_nifti_bytes(&ct.grid, &ct.hu, &desc, level)
-            .map_err(|e| werr(&path_of(&file), e))?;
+        let bytes =
+            ct_nifti_bytes(&ct.grid, &ct.hu, &desc, level).map_err(|e| werr(&path_of(&file), e))?;
         ct_path = format!("{rel}/{file}");
         files.push((file, bytes));
         for ((axis, index), name) in crate::imaging::fracture_slices(&ct)
@@ -88,7 +88,10 @@ pub(super) fn volume_files(
         {
             let file = format!("ct_{name}.png");
             previews.push(format!("{rel}/{file}"));
-            files.push((file, crate::imaging::slice_png(&ct, axis, index, PREVIEW_WINDOW_HU)));
+            files.push((
+                file,
+                crate::imaging::slice_png(&ct, axis, index, PREVIEW_WINDOW_HU),
+            ));
         }
     }
     let mut tissue_path = String::new();
@@ -172,7 +175,12 @@ fn radiograph_files(
         files.push((file.clone(), png16(&img, r.png_scale)));
         let mut masks = Vec::new();
         for (frag, mask) in fr.fragments.iter().zip(&img.masks) {
-            let name = format!("xray_{}_mask_{:02}_{}.png", view.name, frag.region, frag.role.name());
+            let name = format!(
+                "xray_{}_mask_{:02}_{}.png",
+                view.name,
+                frag.region,
+                frag.role.name()
+            );
             files.push((name.clone(), mask_png(mask, g.pixels)));
             let (counts, bbox, area) = coco_rle(mask, g.pixels);
             masks.push(crate::export::MaskRecord {
@@ -204,4 +212,3 @@ fn radiograph_files(
     }
     out
 }
-

@@ -16,7 +16,7 @@ pub use fragment::{fragment_bytes, fragment_file_name};
 pub use glb::{GlbError, glb_bytes};
 pub use manifest::{
     AssemblyPlace, CaseRecord, CaseTimings, ContactRecord, FragmentRecord, ManifestError,
-    RunColumns, VolumeRecord, RadiographRecord, MaskRecord, read_parquet_rows, write_cases_parquet, write_fragments_parquet,
-    write_timings_parquet,
+    MaskRecord, RadiographRecord, RunColumns, VolumeRecord, read_parquet_rows, write_cases_parquet,
+    write_fragments_parquet, write_timings_parquet,
 };
 pub use points::{PointCloud, point_cloud_ply, points_by_area, sample_points};

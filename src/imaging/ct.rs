@@ -26,8 +26,8 @@
 use super::edt::distance_2d;
 use super::noise::{add_slice_noise, blur};
 use crate::mesh::Mesh;
-use crate::volume::{Grid, VolumeError, VolumeOptions, coverage, voxelize};
 use crate::vocab::BoneKind;
+use crate::volume::{Grid, VolumeError, VolumeOptions, coverage, voxelize};
 use glam::{DAffine3, DVec3};
 use noise::{NoiseFn, OpenSimplex};
 use rayon::prelude::*;
@@ -321,7 +321,9 @@ pub fn render_ct(
             .collect()
     } else {
         match &vol.inside_outer {
-            Some(v) => (0..grid.len()).map(|i| v[i] && vol.labels[i] == 0).collect(),
+            Some(v) => (0..grid.len())
+                .map(|i| v[i] && vol.labels[i] == 0)
+                .collect(),
             None => vec![false; grid.len()],
         }
     };
@@ -369,8 +371,7 @@ pub fn render_ct(
             };
             let local = |i: usize, j: usize| -> Option<usize> {
                 let (i0, j0, wx, wy) = window?;
-                (i >= i0 && j >= j0 && i < i0 + wx && j < j0 + wy)
-                    .then(|| (i - i0) + wx * (j - j0))
+                (i >= i0 && j >= j0 && i < i0 + wx && j < j0 + wy).then(|| (i - i0) + wx * (j - j0))
             };
             let z = grid.origin[2] + spacing[2] * k as f64;
             let section = limb.at(z);
@@ -387,7 +388,11 @@ pub fn render_ct(
                         (opts.air_hu, Tissue::Air)
                     } else if opts.limb {
                         let (df, dm) = (d(opts.skin_mm), d(opts.skin_mm + opts.fat_mm));
-                        let (fs, ff, fm) = (inside_share(ds, h), inside_share(df, h), inside_share(dm, h));
+                        let (fs, ff, fm) = (
+                            inside_share(ds, h),
+                            inside_share(df, h),
+                            inside_share(dm, h),
+                        );
                         let hu = fm * opts.muscle_hu
                             + (ff - fm).max(0.0) * opts.fat_hu
                             + (fs - ff).max(0.0) * opts.skin_hu
@@ -427,8 +432,8 @@ pub fn render_ct(
                     } else {
                         0.0
                     };
-                    hu_k[v] = (fb * bone_hu + (fo - fb) * opts.marrow_hu + (1.0 - fo) * soft_hu)
-                        as f32;
+                    hu_k[v] =
+                        (fb * bone_hu + (fo - fb) * opts.marrow_hu + (1.0 - fo) * soft_hu) as f32;
                     tissue_k[v] = if bone(v) {
                         if cortical {
                             Tissue::Cortical

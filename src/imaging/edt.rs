@@ -93,7 +93,9 @@ mod tests {
         let mut state = 12345u64;
         let feature: Vec<bool> = (0..nx * ny)
             .map(|_| {
-                state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                state = state
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
                 (state >> 33).is_multiple_of(29)
             })
             .collect();
@@ -111,7 +113,11 @@ mod tests {
                         }
                     }
                 }
-                assert!((d[i + nx * j] - best).abs() < 1e-4, "{i},{j}: {} vs {best}", d[i + nx * j]);
+                assert!(
+                    (d[i + nx * j] - best).abs() < 1e-4,
+                    "{i},{j}: {} vs {best}",
+                    d[i + nx * j]
+                );
             }
         }
         let none = distance_2d(&[false; 12], 4, 3, 1.0, 1.0);

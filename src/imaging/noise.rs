@@ -143,25 +143,27 @@ pub(crate) fn add_slice_noise(
         }
     }
     let scale = (sd / gain.sqrt().max(1e-12)) as f32;
-    v.par_chunks_mut(nx * ny).enumerate().for_each(|(k, slice)| {
-        let mut rng = rand_pcg::Pcg64::seed_from_u64(crate::seeds::case_seed(seed, k as u64));
-        let white: Vec<f32> = (0..nx * ny)
-            .map(|_| StandardNormal.sample(&mut rng))
-            .collect();
-        // a = G(σ) * white, b = G(2σ) * white: rows, then across rows.
-        let mut tmp = vec![0f32; nx * ny];
-        let mut a = vec![0f32; nx * ny];
-        let mut b = vec![0f32; nx * ny];
-        for (kx, ky, out) in [(&k1[0], &k1[1], &mut a), (&k2[0], &k2[1], &mut b)] {
-            for (src, dst) in white.chunks(nx).zip(tmp.chunks_mut(nx)) {
-                convolve_row(src, dst, kx);
+    v.par_chunks_mut(nx * ny)
+        .enumerate()
+        .for_each(|(k, slice)| {
+            let mut rng = rand_pcg::Pcg64::seed_from_u64(crate::seeds::case_seed(seed, k as u64));
+            let white: Vec<f32> = (0..nx * ny)
+                .map(|_| StandardNormal.sample(&mut rng))
+                .collect();
+            // a = G(σ) * white, b = G(2σ) * white: rows, then across rows.
+            let mut tmp = vec![0f32; nx * ny];
+            let mut a = vec![0f32; nx * ny];
+            let mut b = vec![0f32; nx * ny];
+            for (kx, ky, out) in [(&k1[0], &k1[1], &mut a), (&k2[0], &k2[1], &mut b)] {
+                for (src, dst) in white.chunks(nx).zip(tmp.chunks_mut(nx)) {
+                    convolve_row(src, dst, kx);
+                }
+                convolve_lines(&tmp, out, nx, ky);
             }
-            convolve_lines(&tmp, out, nx, ky);
-        }
-        for ((x, p), q) in slice.iter_mut().zip(&a).zip(&b) {
-            *x += scale * (p - q);
-        }
-    });
+            for ((x, p), q) in slice.iter_mut().zip(&a).zip(&b) {
+                *x += scale * (p - q);
+            }
+        });
 }
 
 #[cfg(test)]

@@ -113,7 +113,10 @@ impl RadiographOptions {
             return Ok(());
         }
         if !volume {
-            return Err((f("enabled"), "radiographs are made from the CT: set output.volume.enabled = true".into()));
+            return Err((
+                f("enabled"),
+                "radiographs are made from the CT: set output.volume.enabled = true".into(),
+            ));
         }
         if self.views.is_empty() {
             return Err((f("views"), "no view".into()));
@@ -132,9 +135,17 @@ impl RadiographOptions {
         for (i, v) in self.views.iter().enumerate() {
             let at = |k: &str| format!("output.radiographs.views[{i}].{k}");
             let ok_name = !v.name.is_empty()
-                && v.name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+                && v.name
+                    .chars()
+                    .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
             if !ok_name {
-                return Err((at("name"), format!("{:?}: letters, digits, _ and - only (it names files)", v.name)));
+                return Err((
+                    at("name"),
+                    format!(
+                        "{:?}: letters, digits, _ and - only (it names files)",
+                        v.name
+                    ),
+                ));
             }
             if !names.insert(v.name.as_str()) {
                 return Err((at("name"), format!("{:?} names two views", v.name)));
@@ -142,14 +153,24 @@ impl RadiographOptions {
             if !(v.azimuth_deg.is_finite()) {
                 return Err((at("azimuth_deg"), "must be finite".into()));
             }
-            if !(v.sod_mm.is_finite() && v.sod_mm > 0.0 && v.sdd_mm.is_finite() && v.sdd_mm > v.sod_mm) {
-                return Err((at("sdd_mm"), format!(
-                    "source to detector {} mm must exceed source to isocentre {} mm > 0",
-                    v.sdd_mm, v.sod_mm
-                )));
+            if !(v.sod_mm.is_finite()
+                && v.sod_mm > 0.0
+                && v.sdd_mm.is_finite()
+                && v.sdd_mm > v.sod_mm)
+            {
+                return Err((
+                    at("sdd_mm"),
+                    format!(
+                        "source to detector {} mm must exceed source to isocentre {} mm > 0",
+                        v.sdd_mm, v.sod_mm
+                    ),
+                ));
             }
             if !v.pixels.iter().all(|p| (1..=8192).contains(p)) {
-                return Err((at("pixels"), format!("{:?}: each within 1..=8192", v.pixels)));
+                return Err((
+                    at("pixels"),
+                    format!("{:?}: each within 1..=8192", v.pixels),
+                ));
             }
             if let Some(p) = v.pixel_mm {
                 if !(p.is_finite() && p > 0.0 && p <= 100.0) {
@@ -222,14 +243,7 @@ impl Geometry {
         );
         let kr = k * r;
         let kt = k * t;
-        let row = |i: usize| {
-            [
-                kr.col(0)[i],
-                kr.col(1)[i],
-                kr.col(2)[i],
-                kt[i],
-            ]
-        };
+        let row = |i: usize| [kr.col(0)[i], kr.col(1)[i], kr.col(2)[i], kt[i]];
         [row(0), row(1), row(2)]
     }
 
@@ -342,10 +356,7 @@ pub fn render_view(
     if opts.photons > 0.0 {
         add_quantum_noise(&mut line_integral, opts, seed);
     }
-    let masks = meshes
-        .par_iter()
-        .map(|m| fill(&g, m, |_| true))
-        .collect();
+    let masks = meshes.par_iter().map(|m| fill(&g, m, |_| true)).collect();
     let mut fracture = vec![false; w * h];
     for m in meshes {
         let f = fill(&g, m, |l| l == Label::Fracture);
@@ -386,7 +397,10 @@ fn ray_sum(grid: &Grid, hu: &[i16], a: DVec3, b: DVec3) -> f32 {
     let (u, w) = ((m + 1) % 3, (m + 2) % 3);
     let stride = [1, dims[0], dims[0] * dims[1]];
     // Planes p along m between the ends and inside the grid.
-    let (t_lo, t_hi) = ((0.0 - q0[m]) / dq[m], ((dims[m] - 1) as f64 - q0[m]) / dq[m]);
+    let (t_lo, t_hi) = (
+        (0.0 - q0[m]) / dq[m],
+        ((dims[m] - 1) as f64 - q0[m]) / dq[m],
+    );
     let (t_lo, t_hi) = (t_lo.min(t_hi).max(0.0), t_lo.max(t_hi).min(1.0));
     if t_hi < t_lo {
         return 0.0;
@@ -470,7 +484,10 @@ fn fill(g: &Geometry, m: &Mesh, keep: impl Fn(Label) -> bool) -> Vec<bool> {
         for y in (y0.ceil().max(0.0) as usize)..=(y1.floor().min((h - 1) as f64) as usize) {
             for x in (x0.ceil().max(0.0) as usize)..=(x1.floor().min((w - 1) as f64) as usize) {
                 let (xf, yf) = (x as f64, y as f64);
-                if edge(a, b, xf, yf) >= 0.0 && edge(b, c, xf, yf) >= 0.0 && edge(c, a, xf, yf) >= 0.0 {
+                if edge(a, b, xf, yf) >= 0.0
+                    && edge(b, c, xf, yf) >= 0.0
+                    && edge(c, a, xf, yf) >= 0.0
+                {
                     mask[x + w * y] = true;
                 }
             }
@@ -540,7 +557,12 @@ pub fn coco_rle(mask: &[bool], pixels: [usize; 2]) -> (Vec<u32>, [u32; 4], u64) 
     let bbox = if area == 0 {
         [0, 0, 0, 0]
     } else {
-        [x0 as u32, y0 as u32, (x1 - x0 + 1) as u32, (y1 - y0 + 1) as u32]
+        [
+            x0 as u32,
+            y0 as u32,
+            (x1 - x0 + 1) as u32,
+            (y1 - y0 + 1) as u32,
+        ]
     };
     (counts, bbox, area)
 }
@@ -623,7 +645,13 @@ mod tests {
         let g = img.geometry;
         let mu = mu_water_per_mm(opts.energy_kev) * (1.0 + h / 1000.0);
         let chord = |b: f64| {
-            let c = |r: f64| if b < r { 2.0 * (r * r - b * b).sqrt() } else { 0.0 };
+            let c = |r: f64| {
+                if b < r {
+                    2.0 * (r * r - b * b).sqrt()
+                } else {
+                    0.0
+                }
+            };
             c(r2) - c(r1)
         };
         let (mut worst, mut got_sum, mut want_sum) = (0.0f64, 0.0, 0.0);
@@ -644,7 +672,10 @@ mod tests {
             }
         }
         assert!(worst < 0.025, "worst relative error {worst}");
-        assert!((got_sum - want_sum).abs() < 0.005 * want_sum, "{got_sum} vs {want_sum}");
+        assert!(
+            (got_sum - want_sum).abs() < 0.005 * want_sum,
+            "{got_sum} vs {want_sum}"
+        );
     }
 
     #[test]

@@ -321,8 +321,16 @@ pub fn write_static(root: &Path, out: &Path) -> Result<usize, ViewError> {
                 n += 1;
             }
         }
-        for r in rec["volume"]["radiographs"].as_array().into_iter().flatten() {
-            let masks = r["masks"].as_array().into_iter().flatten().map(|m| &m["path"]);
+        for r in rec["volume"]["radiographs"]
+            .as_array()
+            .into_iter()
+            .flatten()
+        {
+            let masks = r["masks"]
+                .as_array()
+                .into_iter()
+                .flatten()
+                .map(|m| &m["path"]);
             for p in [&r["path"], &r["fracture_mask"]].into_iter().chain(masks) {
                 if let Some(rel) = p.as_str() {
                     let src = dataset_file(root, rel)?;

@@ -391,7 +391,10 @@ fn bad_config_is_one_clear_error_and_writes_nothing() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("dataset.cases"));
     // Radiographs without the CT they are made from, and a bad view.
     for (text, needle) in [
-        ("[output.radiographs]\nenabled = true\n", "output.radiographs.enabled"),
+        (
+            "[output.radiographs]\nenabled = true\n",
+            "output.radiographs.enabled",
+        ),
         (
             "[output.volume]\nenabled = true\n[output.radiographs]\nenabled = true\n[[output.radiographs.views]]\nname = \"ap\"\nsdd_mm = 500.0\nsod_mm = 800.0\n",
             "output.radiographs.views[0].sdd_mm",

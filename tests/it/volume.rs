@@ -6,10 +6,10 @@
 use bonefrac::bone::{self, Library};
 use bonefrac::extract::open_edges;
 use bonefrac::fracture::{FractureOptions, PreparedBone};
+use bonefrac::imaging::{Tissue, render_ct};
 use bonefrac::mesh::{Label, signed_volume};
 use bonefrac::pattern::{AoType, Rules};
 use bonefrac::roundtrip::{Case, make_case};
-use bonefrac::imaging::{Tissue, render_ct};
 use bonefrac::volume::{
     Grid, VolumeOptions, coverage, ct_like_meshes, grid_around, voxelize, write_labels_nifti,
 };
@@ -84,7 +84,11 @@ fn labels_add_up_to_the_fragments_and_read_back_with_their_affine() {
         let p = dir.path().join(name);
         write_labels_nifti(&p, &g, &vol.labels, "test", level).unwrap();
         let bytes = std::fs::read(&p).unwrap();
-        assert_eq!(bytes[..2] == [0x1f, 0x8b], level.is_some(), "{name}: gzip magic");
+        assert_eq!(
+            bytes[..2] == [0x1f, 0x8b],
+            level.is_some(),
+            "{name}: gzip magic"
+        );
         let back = ReaderOptions::new().read_file(&p).unwrap();
         let arr = back.into_volume().into_ndarray::<u8>().unwrap();
         assert_eq!(arr.shape(), &g.dims);
@@ -183,17 +187,30 @@ fn the_synthetic_ct_has_its_tissues_at_their_hu() {
     let bone_slices: Vec<usize> = (0..nz).filter(|&k| slice_share(k).1 > 0).collect();
     let (first, last) = (bone_slices[0], *bone_slices.last().unwrap());
     let mid = (first + last) / 2;
-    assert!(slice_share(mid).0 < 0.05, "mid-shaft {}", slice_share(mid).0);
+    assert!(
+        slice_share(mid).0 < 0.05,
+        "mid-shaft {}",
+        slice_share(mid).0
+    );
     let near_end = first + (last - first) / 40;
-    assert!(slice_share(near_end).0 > 0.3, "distal end {}", slice_share(near_end).0);
+    assert!(
+        slice_share(near_end).0 > 0.3,
+        "distal end {}",
+        slice_share(near_end).0
+    );
     // Displaced: each fragment keeps its voxels and its marrow, and the
     // gap between them is soft tissue.
     let mut poses = vec![glam::DAffine3::IDENTITY; meshes.len()];
     poses[1] = glam::DAffine3::from_translation(glam::DVec3::new(0.0, 0.0, -30.0));
     let moved = render_ct(&meshes, &poses, bonefrac::vocab::BoneKind::Femur, &quiet, 1).unwrap();
-    let count = |ct: &bonefrac::imaging::Ct, t: Tissue| ct.tissue.iter().filter(|c| **c == t as u8).count() as f64;
+    let count = |ct: &bonefrac::imaging::Ct, t: Tissue| {
+        ct.tissue.iter().filter(|c| **c == t as u8).count() as f64
+    };
     let (m0, m1) = (count(&ct, Tissue::Marrow), count(&moved, Tissue::Marrow));
-    assert!((m1 - m0).abs() < 0.05 * m0, "marrow {m0} assembled, {m1} displaced");
+    assert!(
+        (m1 - m0).abs() < 0.05 * m0,
+        "marrow {m0} assembled, {m1} displaced"
+    );
     for l in 1..=meshes.len() as u8 {
         let n = |c: &bonefrac::imaging::Ct| c.labels.iter().filter(|x| **x == l).count() as f64;
         assert!((n(&moved) - n(&ct)).abs() < 0.03 * n(&ct), "fragment {l}");
