@@ -103,11 +103,20 @@ pub(super) fn volume_files(
         tissue_path = format!("{rel}/{file}");
         files.push((file, bytes));
     }
+    // The radiographs first (they read the CT), their files after the
+    // CT-like meshes'; then the labels move into the meshes' volume.
+    let mut xray_files = Vec::new();
+    let radiographs = if cfg.output.radiographs.enabled {
+        radiograph_files(cfg, inputs, fr, (&ct, &meshes), rel, &mut xray_files)
+    } else {
+        Vec::new()
+    };
+    let grid = ct.grid;
     let mut ct_meshes = Vec::new();
     if o.ct_meshes {
         let vol = crate::volume::LabelVolume {
-            grid: ct.grid,
-            labels: ct.labels.clone(),
+            grid,
+            labels: ct.labels,
             inside_outer: None,
         };
         let frame: [f64; 16] = m.transpose().to_cols_array();
@@ -118,23 +127,19 @@ pub(super) fn volume_files(
                 &mesh,
                 &[format!(
                     "bonefrac case {} CT-like fragment {} (iso-surface at {:?} mm, unlabelled)",
-                    inputs.case_id, frag.region, ct.grid.spacing
+                    inputs.case_id, frag.region, grid.spacing
                 )],
             );
             ct_meshes.push(format!("{rel}/{file}"));
             files.push((file, bytes));
         }
     }
-    let radiographs = if cfg.output.radiographs.enabled {
-        radiograph_files(cfg, inputs, fr, (&ct, &meshes), rel, files)
-    } else {
-        Vec::new()
-    };
+    files.extend(xray_files);
     Ok(crate::export::VolumeRecord {
-        voxel_mm: ct.grid.spacing[0],
-        spacing_mm: ct.grid.spacing,
-        dims: ct.grid.dims,
-        affine: ct.grid.affine(),
+        voxel_mm: grid.spacing[0],
+        spacing_mm: grid.spacing,
+        dims: grid.dims,
+        affine: grid.affine(),
         mesh_from_ras,
         displaced,
         labels_path: format!("{rel}/{labels_file}"),

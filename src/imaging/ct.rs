@@ -481,7 +481,7 @@ pub fn render_ct(
 /// left, proximal up); `index` the slice along `axis`. Pixels are resampled
 /// to square ones of the finer in-plane spacing (nearest voxel).
 pub fn slice_png(ct: &Ct, axis: usize, index: usize, window: [f64; 2]) -> Vec<u8> {
-    let [nx, ny, nz] = ct.grid.dims;
+    let [nx, ny, _] = ct.grid.dims;
     let sp = ct.grid.spacing;
     let at = |i: usize, j: usize, k: usize| ct.hu[i + nx * (j + ny * k)] as f64;
     // (columns, rows) axes: the voxel index each image pixel reads.
@@ -513,7 +513,6 @@ pub fn slice_png(ct: &Ct, axis: usize, index: usize, window: [f64; 2]) -> Vec<u8
             data[c + w * r] = g.round().clamp(0.0, 255.0) as u8;
         }
     }
-    let _ = (nx, ny, nz);
     let mut out = Vec::new();
     {
         let mut e = png::Encoder::new(&mut out, w as u32, h as u32);

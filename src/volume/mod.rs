@@ -444,7 +444,6 @@ pub fn coverage(meshes: &[&Mesh], grid: &Grid, rays: usize) -> Coverage {
                         }
                     }
                 }
-                let _ = nx;
             };
             let outer_rows: Vec<&mut [f32]> = if labelled {
                 outer.chunks_mut(nx).collect()

@@ -100,6 +100,16 @@ fn labels_add_up_to_the_fragments_and_read_back_with_their_affine() {
     assert_eq!(names.len(), 1);
 }
 
+/// CT options at 1.5 mm without blur or noise: each tissue at its value.
+fn quiet() -> VolumeOptions {
+    VolumeOptions {
+        voxel_mm: 1.5,
+        blur_mm: 0.0,
+        noise_hu: 0.0,
+        ..Default::default()
+    }
+}
+
 /// The share of each voxel inside a solid adds up to its volume: exactly for
 /// a box whose y and z faces lie on voxel boundaries (x is exact), within
 /// the sampling for one that does not.
@@ -139,12 +149,7 @@ fn coverage_adds_up_to_the_volume() {
 fn the_synthetic_ct_has_its_tissues_at_their_hu() {
     let (_, c) = case();
     let meshes: Vec<_> = c.fractured.fragments.iter().map(|f| &f.mesh).collect();
-    let quiet = VolumeOptions {
-        voxel_mm: 1.5,
-        blur_mm: 0.0,
-        noise_hu: 0.0,
-        ..Default::default()
-    };
+    let quiet = quiet();
     let ct = render_ct(&meshes, &[], bonefrac::vocab::BoneKind::Femur, &quiet, 1).unwrap();
     assert_eq!(ct.labels, voxelize(&meshes, ct.grid).unwrap().labels);
     let of = |t: Tissue| -> Vec<f64> {
@@ -253,12 +258,7 @@ fn ct_like_meshes_are_closed_unlabelled_and_keep_the_volume() {
 fn identity_poses_give_the_assembled_tissues() {
     let (_, c) = case();
     let meshes: Vec<_> = c.fractured.fragments.iter().map(|f| &f.mesh).collect();
-    let quiet = VolumeOptions {
-        voxel_mm: 1.5,
-        blur_mm: 0.0,
-        noise_hu: 0.0,
-        ..Default::default()
-    };
+    let quiet = quiet();
     let a = render_ct(&meshes, &[], bonefrac::vocab::BoneKind::Femur, &quiet, 1).unwrap();
     let poses = vec![glam::DAffine3::IDENTITY; meshes.len()];
     let b = render_ct(&meshes, &poses, bonefrac::vocab::BoneKind::Femur, &quiet, 1).unwrap();
